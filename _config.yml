@@ -1,0 +1,44 @@
+# Jupyter Book 1.x configuration (jupyter-book==1.0.4.post1; not 2.x/mystmd).
+# Built from the repository root: `make book`.
+title: "BCDA reproduced: Broad Critic Deep Actor RL, checked"
+author: bcda-book developers
+copyright: "2026"
+
+only_build_toc_files: true
+exclude_patterns:
+  - .venv
+  - .venv/**
+  - _build
+  - _build/**
+  - data
+  - data/**
+  - tests
+  - tests/**
+  - README.md
+  - runs
+  - runs/**
+  - bcda
+  - bcda/**
+  - "**/.ipynb_checkpoints"
+
+execute:
+  # Notebooks are committed executed; the book renders their outputs as they are.
+  execute_notebooks: "off"
+  raise_on_error: true
+
+parse:
+  myst_enable_extensions:
+    - dollarmath
+    - amsmath
+
+html:
+  use_repository_button: false
+  use_issues_button: false
+  use_edit_page_button: false
+
+launch_buttons:
+  notebook_interface: classic
+  binderhub_url: ""
+  jupyterhub_url: ""
+  colab_url: ""
+  thebe: false

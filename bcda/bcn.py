@@ -1,0 +1,348 @@
+"""Broad critic network (BCN): a Broad Learning System whose output is Q(s, a).
+
+``Q(s, a) = [Z | H] W`` (Eq. (7)) with
+
+* ``Z`` feature-mapping nodes (Eq. (3)-(4)): ``theta([x, 0.1] W_f)`` on standardised
+  inputs ``x = (s, a)``. **Plain random features**: ``W_f ~ U(-1, 1) * sqrt(3 / (d + 1))``
+  (unit pre-activation variance, so tanh does not saturate on Humanoid's 365 inputs),
+  fixed after initialisation. The authors' sparse-autoencoder refinement (REFERENCE §4)
+  is *not* used: the features must stay fixed between the ridge fit and the actor step,
+  and plain features keep that trivially true.
+* ``H`` enhancement nodes (Eq. (5)-(6)): ``tanh(shrink * [Z, 0.1] W_h / scale)`` with
+  orthogonalised random ``W_h`` and shrinkage 0.8. ``scale`` is BLS's ``max |pre|``
+  (``enh_scale="max"``) or a per-node standard deviation (``"std"``).
+* ``W`` output weights by ridge regression (Eq. (9), corrected, REFERENCE §2), solved in
+  float64 in the primal ``(A^T A + lam I)`` or the dual ``(A A^T + lam I)`` form, whichever
+  is smaller, by Cholesky (no explicit inverse); an SVD least-squares solve of the
+  augmented system ``[A; sqrt(lam) I] W = [Y; 0]`` is the fallback when Cholesky fails.
+
+Input scaling: the mean and standard deviation of ``x`` and the enhancement scales are
+measured once, on the data of the first fit, and then frozen. They live in the shared
+:class:`BroadFeatures`, so the online and the target output weights (Eq. (14)) always
+read the same features.
+
+Incremental learning (Eq. (10)-(13), corrected): :meth:`BCN.grow` adds ``p`` enhancement
+nodes, or ``q`` feature nodes with their enhancement nodes, as a new column block ``H``
+of ``A`` and updates ``W`` exactly for the last fit's data: in the primal form by
+extending the Cholesky factor of ``A^T A + lam I`` with the Schur complement of the new
+block, in the dual form by a Woodbury solve of ``(A A^T + H H^T + lam I)``. Both equal a
+full refit on ``[A | H]`` to rounding (tested) without the case split of Eq. (12).
+
+The forward pass is an ordinary differentiable torch graph, so ``dQ/da`` reaches the
+actor (the paper's public code cuts this gradient; REFERENCE §3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+
+from .config import BCNConfig
+
+DTYPE = torch.float64
+BIAS = 0.1  # BLS appends a constant 0.1 column before each random layer.
+
+
+# --------------------------------------------------------------------------- ridge
+@dataclass
+class RidgeState:
+    """What an exact incremental update needs from the last fit."""
+
+    x: Tensor  # raw inputs of the fit (N, d), to scale new enhancement blocks
+    A: Tensor  # node outputs used in the fit (N, L)
+    Y: Tensor  # targets (N, 1)
+    lam: float
+    form: str  # "primal" or "dual"
+    chol: Tensor  # Cholesky factor of A^T A + lam I (primal) or A A^T + lam I (dual)
+
+
+def ridge(A: Tensor, Y: Tensor, lam: float, form: str | None = None
+          ) -> tuple[Tensor, RidgeState | None]:
+    """``W = argmin ||A W - Y||^2 + lam ||W||^2`` in float64.
+
+    Primal ``W = (A^T A + lam I_L)^{-1} A^T Y`` when ``L <= N``, else dual
+    ``W = A^T (A A^T + lam I_N)^{-1} Y`` (Eq. (9) corrected). Returns the weights and the
+    factorisation (``None`` when Cholesky failed and the SVD fallback was used).
+    ``form`` forces "primal" or "dual" (for tests and benchmarks).
+    """
+    A = A.to(DTYPE)
+    Y = Y.to(DTYPE).reshape(A.shape[0], -1)
+    n, L = A.shape
+    form = form or ("primal" if L <= n else "dual")
+    gram = A.T @ A if form == "primal" else A @ A.T
+    gram.diagonal().add_(lam)
+    chol, info = torch.linalg.cholesky_ex(gram)
+    if int(info) == 0:
+        if form == "primal":
+            W = torch.cholesky_solve(A.T @ Y, chol)
+        else:
+            W = A.T @ torch.cholesky_solve(Y, chol)
+        if torch.isfinite(W).all():
+            return W, RidgeState(torch.empty(0), A, Y, lam, form, chol)
+    return ridge_lstsq(A, Y, lam), None
+
+
+def ridge_lstsq(A: Tensor, Y: Tensor, lam: float) -> Tensor:
+    """Reference solve: SVD least squares on ``[A; sqrt(lam) I] W = [Y; 0]``."""
+    A = A.to(DTYPE)
+    Y = Y.to(DTYPE).reshape(A.shape[0], -1)
+    L = A.shape[1]
+    aug = torch.cat([A, math.sqrt(lam) * torch.eye(L, dtype=DTYPE)])
+    rhs = torch.cat([Y, torch.zeros(L, Y.shape[1], dtype=DTYPE)])
+    return torch.linalg.lstsq(aug, rhs, driver="gelsd").solution
+
+
+def ridge_add_columns(state: RidgeState, H: Tensor) -> tuple[Tensor, RidgeState | None]:
+    """Exact ridge weights for ``[A | H]`` from the factorisation of ``A`` (Eq. (11)-(13)).
+
+    Primal: block Cholesky, ``chol' = [[L, 0], [F^T, chol(S)]]`` with ``F = L^{-1} A^T H``
+    and the Schur complement ``S = H^T H + lam I - F^T F``. Dual: Woodbury on
+    ``K' = K + H H^T``. Returns ``(W', state')``; ``state'`` is ``None`` on breakdown,
+    in which case ``W'`` comes from a full solve.
+    """
+    A, Y, lam = state.A, state.Y, state.lam
+    H = H.to(DTYPE)
+    A_new = torch.cat([A, H], dim=1)
+    p = H.shape[1]
+    if state.form == "primal":
+        F = torch.linalg.solve_triangular(state.chol, A.T @ H, upper=False)
+        S = H.T @ H - F.T @ F
+        S.diagonal().add_(lam)
+        chol_s, info = torch.linalg.cholesky_ex(S)
+        if int(info) != 0:
+            W, st = ridge(A_new, Y, lam)
+            return W, st
+        L = state.chol.shape[0]
+        chol = torch.zeros(L + p, L + p, dtype=DTYPE)
+        chol[:L, :L] = state.chol
+        chol[L:, :L] = F.T
+        chol[L:, L:] = chol_s
+        W = torch.cholesky_solve(A_new.T @ Y, chol)
+    else:
+        u = torch.cholesky_solve(Y, state.chol)  # K^{-1} Y
+        V = torch.cholesky_solve(H, state.chol)  # K^{-1} H
+        T = H.T @ V
+        T.diagonal().add_(1.0)
+        alpha = u - V @ torch.linalg.solve(T, H.T @ u)  # (K + H H^T)^{-1} Y
+        W = A_new.T @ alpha
+        K = state.chol @ state.chol.T + H @ H.T
+        chol, info = torch.linalg.cholesky_ex(K)
+        if int(info) != 0:
+            return W, None
+    return W, RidgeState(state.x, A_new, Y, lam, state.form, chol)
+
+
+# --------------------------------------------------------------------------- nodes
+def _uniform(shape: tuple[int, ...], gen: torch.Generator) -> Tensor:
+    return 2 * torch.rand(shape, generator=gen, dtype=DTYPE) - 1
+
+
+def _orthogonal(rows: int, cols: int, gen: torch.Generator) -> Tensor:
+    """Orthonormal columns (rows >= cols) or rows (rows < cols), as BLS's ``orth``."""
+    if rows >= cols:
+        return torch.linalg.qr(_uniform((rows, cols), gen)).Q
+    return torch.linalg.qr(_uniform((cols, rows), gen)).Q.T.contiguous()
+
+
+def _aug(x: Tensor) -> Tensor:
+    return torch.cat([x, torch.full((x.shape[0], 1), BIAS, dtype=x.dtype)], dim=1)
+
+
+class _Window(nn.Module):
+    """A window of feature-mapping nodes, Eq. (3)."""
+
+    def __init__(self, in_dim: int, nodes: int, act: str, gen: torch.Generator):
+        super().__init__()
+        self.register_buffer("weight", _uniform((in_dim + 1, nodes), gen) * math.sqrt(3 / (in_dim + 1)))
+        self.act = act
+
+    def forward(self, x: Tensor) -> Tensor:
+        z = _aug(x) @ self.weight
+        return torch.tanh(z) if self.act == "tanh" else z
+
+
+class _Enhancement(nn.Module):
+    """A block of enhancement nodes fed by some feature windows, Eq. (5)."""
+
+    def __init__(self, sources: tuple[int, ...], in_dim: int, nodes: int, shrink: float,
+                 mode: str, gen: torch.Generator):
+        super().__init__()
+        self.sources = sources
+        self.shrink = shrink
+        self.mode = mode
+        self.register_buffer("weight", _orthogonal(in_dim + 1, nodes, gen))
+        self.register_buffer("scale", torch.ones(nodes if mode == "std" else 1, dtype=DTYPE))
+        self.calibrated = False
+
+    def pre(self, zs: list[Tensor]) -> Tensor:
+        return _aug(torch.cat([zs[i] for i in self.sources], dim=1)) @ self.weight
+
+    def calibrate(self, zs: list[Tensor]) -> None:
+        pre = self.pre(zs)
+        s = pre.abs().max() if self.mode == "max" else pre.std(dim=0)
+        self.scale.copy_(torch.clamp(s, min=1e-8))
+        self.calibrated = True
+
+    def forward(self, zs: list[Tensor]) -> Tensor:
+        return torch.tanh(self.shrink * self.pre(zs) / self.scale)
+
+
+class BroadFeatures(nn.Module):
+    """The random layers of a BCN, shared by its online and target output weights."""
+
+    def __init__(self, in_dim: int, cfg: BCNConfig, gen: torch.Generator):
+        super().__init__()
+        self.in_dim = in_dim
+        self.cfg = cfg
+        self.register_buffer("mean", torch.zeros(in_dim, dtype=DTYPE))
+        self.register_buffer("std", torch.ones(in_dim, dtype=DTYPE))
+        self.calibrated = False
+        self.windows = nn.ModuleList()
+        self.enhancements = nn.ModuleList()
+        self.order: list[tuple[str, int]] = []  # column blocks of A, in order of creation
+        for _ in range(cfg.windows):
+            self._add_window(cfg.feature_nodes, gen)
+        self._add_enhancement(tuple(range(cfg.windows)), cfg.enhancement_nodes, gen)
+
+    # -- structure
+    def _add_window(self, nodes: int, gen: torch.Generator) -> None:
+        self.windows.append(_Window(self.in_dim, nodes, self.cfg.feature_act, gen))
+        self.order.append(("z", len(self.windows) - 1))
+
+    def _add_enhancement(self, sources: tuple[int, ...], nodes: int, gen: torch.Generator) -> None:
+        if nodes == 0:
+            return
+        width = sum(self.windows[i].weight.shape[1] for i in sources)
+        self.enhancements.append(
+            _Enhancement(sources, width, nodes, self.cfg.shrink, self.cfg.enh_scale, gen))
+        self.order.append(("h", len(self.enhancements) - 1))
+
+    def _block_width(self, kind: str, i: int) -> int:
+        mod = self.windows[i] if kind == "z" else self.enhancements[i]
+        return mod.weight.shape[1]
+
+    @property
+    def width(self) -> int:
+        """Number of nodes L, the columns of A."""
+        return sum(self._block_width(k, i) for k, i in self.order)
+
+    @property
+    def enhancement_mask(self) -> Tensor:
+        """Boolean mask of the enhancement columns of A (where dropout applies)."""
+        return torch.cat([torch.full((self._block_width(k, i),), k == "h") for k, i in self.order])
+
+    # -- computation
+    def calibrate(self, x: Tensor) -> None:
+        """Freeze the input standardisation and enhancement scales on the data ``x``."""
+        x = x.to(DTYPE)
+        self.mean.copy_(x.mean(0))
+        self.std.copy_(torch.clamp(x.std(0), min=1e-6))
+        self.calibrated = True
+        self._calibrate_new_blocks(x)
+
+    def _calibrate_new_blocks(self, x: Tensor) -> None:
+        zs = self._windows(x.to(DTYPE))
+        for e in self.enhancements:
+            if not e.calibrated:
+                e.calibrate(zs)
+
+    def _windows(self, x: Tensor) -> list[Tensor]:
+        xs = (x - self.mean) / self.std
+        return [w(xs) for w in self.windows]
+
+    def forward(self, x: Tensor) -> Tensor:
+        """A = [Z | H] for inputs x (N, d), float64, differentiable in x."""
+        zs = self._windows(x.to(DTYPE))
+        hs = [e(zs) for e in self.enhancements]
+        return torch.cat([zs[i] if k == "z" else hs[i] for k, i in self.order], dim=1)
+
+    def grow(self, feature_nodes: int, enhancement_nodes: int, gen: torch.Generator,
+             x: Tensor) -> list[tuple[str, int]]:
+        """Add a window of ``feature_nodes`` with ``enhancement_nodes`` fed by it, or (with no
+        new features) ``enhancement_nodes`` fed by all windows. New scales come from ``x``.
+        Returns the new column blocks."""
+        before = len(self.order)
+        if feature_nodes > 0:
+            self._add_window(feature_nodes, gen)
+            sources: tuple[int, ...] = (len(self.windows) - 1,)
+        else:
+            sources = tuple(range(len(self.windows)))
+        self._add_enhancement(sources, enhancement_nodes, gen)
+        self._calibrate_new_blocks(x)
+        return self.order[before:]
+
+    def block_outputs(self, x: Tensor, blocks: list[tuple[str, int]]) -> Tensor:
+        zs = self._windows(x.to(DTYPE))
+        return torch.cat([zs[i] if k == "z" else self.enhancements[i](zs) for k, i in blocks], dim=1)
+
+
+# --------------------------------------------------------------------------- BCN
+class BCN(nn.Module):
+    """One broad network: shared random features, online weights ``W`` and target ``W_t``."""
+
+    def __init__(self, in_dim: int, cfg: BCNConfig, gen: torch.Generator):
+        super().__init__()
+        self.cfg = cfg
+        self.gen = gen
+        self.features = BroadFeatures(in_dim, cfg, gen)
+        L = self.features.width
+        self.register_buffer("weight", torch.zeros(L, 1, dtype=DTYPE))
+        self.register_buffer("target_weight", torch.zeros(L, 1, dtype=DTYPE))
+        self.state: RidgeState | None = None
+
+    def forward(self, x: Tensor, target: bool = False) -> Tensor:
+        """Q for inputs ``x = [s, a]`` (N, d) as float32 (N,); Eq. (7)."""
+        A = self.features(x)
+        return (A @ (self.target_weight if target else self.weight)).squeeze(-1).to(torch.float32)
+
+    def fit(self, x: Tensor, y: Tensor) -> float:
+        """Ridge-fit ``W`` to targets ``y`` on inputs ``x`` (Eq. (9)); return the normalised
+        squared error of the *previous* W on this fresh batch (a held-out loss)."""
+        x = x.detach().to(DTYPE)
+        y = y.detach().to(DTYPE).reshape(-1, 1)
+        if not self.features.calibrated:
+            self.features.calibrate(x)
+        with torch.no_grad():
+            A = self.features(x)
+            held_out = float(((A @ self.weight - y) ** 2).mean() / (y.var() + 1e-12))
+            p = self.cfg.dropout
+            if p > 0:  # inverted dropout on enhancement nodes, during the fit only
+                enh = self.features.enhancement_mask
+                drop = enh & (torch.rand(A.shape[1], generator=self.gen, dtype=DTYPE) < p)
+                A = A * torch.where(enh, (~drop).to(DTYPE) / (1 - p), 1.0)
+            W, self.state = ridge(A, y, self.cfg.lam)
+            if self.state is not None:
+                self.state.x = x
+            self.weight.copy_(W)
+        return held_out
+
+    def soft_update(self, tau: float) -> None:
+        """Eq. (14): ``W_t <- (1 - tau) W_t + tau W``; the features are shared, not averaged."""
+        self.target_weight.lerp_(self.weight, tau)
+
+    def grow(self, feature_nodes: int, enhancement_nodes: int, x: Tensor | None = None,
+             y: Tensor | None = None) -> None:
+        """Incremental learning: add nodes and update ``W`` exactly for the last fit.
+
+        New target weights start equal to the new online ones. Without a stored fit
+        (none yet, or ``x, y`` given) the new weights come from a refit on ``x, y``.
+        """
+        if x is None:
+            if self.state is None:
+                raise RuntimeError("grow() needs a previous fit or data x, y")
+            x = self.state.x
+        blocks = self.features.grow(feature_nodes, enhancement_nodes, self.gen, x)
+        with torch.no_grad():
+            if self.state is not None and y is None:
+                H = self.features.block_outputs(self.state.x, blocks)
+                W, self.state = ridge_add_columns(self.state, H)
+                if self.state is not None:
+                    self.state.x = x
+            else:
+                W, self.state = ridge(self.features(x.to(DTYPE)), y, self.cfg.lam)
+        L_old = self.weight.shape[0]
+        self.weight = W.clone()
+        self.target_weight = torch.cat([self.target_weight, W[L_old:]])

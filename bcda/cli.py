@@ -1,0 +1,85 @@
+"""Command line: ``python -m bcda train ...``. Bad input gets one line and exit code 2."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .config import CONFIGS, CRITICS, ConfigError, config_class, with_overrides
+
+EPILOG = """\
+examples:
+  python -m bcda train --env InvertedPendulum-v5 --algo ddpg --critic bcn --steps 20000 \\
+      --seed 0 --out runs/inp-bcn --set bcn.lam=2**-20
+  python -m bcda train --env HalfCheetah-v5 --algo td3 --critic mlp --out runs/hch-td3
+
+--set takes any config field (see bcda.config), BCN fields as bcn.NAME;
+lam-like values accept a number or a power of two written 2**-N.
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        self.exit(2, f"error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m bcda", description=__doc__.splitlines()[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    t = sub.add_parser("train", help="train one agent and write curve.csv and run.json",
+                       formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
+    t.add_argument("--env", default="InvertedPendulum-v5",
+                   help="Gymnasium id or paper abbreviation (INP, DIN, REA, PUS, ANT, HCH, HUM)")
+    t.add_argument("--algo", default="ddpg", help=f"one of {', '.join(CONFIGS)}")
+    t.add_argument("--critic", default="mlp", help=f"one of {', '.join(CRITICS)}")
+    t.add_argument("--steps", default="100000", help="environment steps (paper: 100000)")
+    t.add_argument("--seed", default="0", help="integer seed >= 0")
+    t.add_argument("--out", required=True, type=Path, help="output directory")
+    t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field, e.g. batch_size=64 or bcn.lam=2**-20")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .envs import TASKS, check_env
+    from .train import train
+
+    cls = config_class(args.algo)
+    env_id = TASKS.get(args.env, args.env)
+    base = cls(env_id=env_id, progress=not args.no_progress)
+    config = with_overrides(base, [f"critic={args.critic}", f"steps={args.steps}",
+                                   f"seed={args.seed}", *args.set])
+    check_env(config.env_id)
+    _check_writable(args.out)
+    result = train(config)
+    out = result.save(args.out)
+    print(f"{result.status}: final return {result.final_return:.2f}, "
+          f"{result.timing['cpu_s']:.1f} s CPU -> {out}/run.json")
+    return 0
+
+
+def _check_writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ConfigError(f"--out: cannot write to {str(out)!r} ({e.strerror})") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "train":
+            return cmd_train(args)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return 2

@@ -1,0 +1,354 @@
+"""Run configurations: one frozen dataclass per algorithm, plus the broad-critic knobs.
+
+Where the paper states a value it is used and cited; elsewhere the standard value of
+public baselines (``REFERENCE.md`` §6) is used and named. Every field is validated in
+``__post_init__`` so a bad value fails before any training starts, with a
+:class:`ConfigError` that names the parameter and the accepted values.
+
+Reading of "three-layer feed-forward, 256 hidden nodes per layer": three weight
+layers, i.e. input -> 256 -> 256 -> output (``hidden=(256, 256)``), the standard
+DDPG/TD3/SAC network of Fujimoto et al. and Haarnoja et al.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A parameter has a value outside its accepted set. The message names both."""
+
+
+_POW2 = re.compile(r"^\s*2\s*\*\*\s*\(?\s*([+-]?\d{1,4})\s*\)?\s*$")
+_FLOAT = re.compile(r"^\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*$")
+
+
+def parse_float(name: str, value: Any, *, positive: bool = False) -> float:
+    """A finite float from a float, an int, a decimal string or a power of two ``"2**-N"``.
+
+    Strings are matched by regular expressions, never evaluated.
+    """
+    if isinstance(value, bool):
+        raise ConfigError(f"{name}: expected a number or '2**-N', got {value!r}")
+    if isinstance(value, (int, float)):
+        x = float(value)
+    elif isinstance(value, str) and (m := _POW2.match(value)):
+        x = 2.0 ** int(m.group(1))
+    elif isinstance(value, str) and _FLOAT.match(value):
+        x = float(value)
+    else:
+        raise ConfigError(f"{name}: expected a number or '2**-N', got {value!r}")
+    if not math.isfinite(x) or (positive and x <= 0):
+        need = "a finite number > 0" if positive else "a finite number"
+        raise ConfigError(f"{name}: expected {need}, got {value!r}")
+    return x
+
+
+def parse_lam(value: Any) -> float:
+    """Ridge regularisation: a finite float > 0, given as a number or ``"2**-N"``."""
+    return parse_float("lam", value, positive=True)
+
+
+def _check(cond: bool, name: str, accepted: str, value: Any) -> None:
+    if not cond:
+        raise ConfigError(f"{name}: expected {accepted}, got {value!r}")
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+@dataclass(frozen=True)
+class BCNConfig:
+    """Broad critic network (Section II-B, Fig. 1). Used when ``critic="bcn"``."""
+
+    feature_nodes: int = 10
+    """Feature-mapping nodes per window (paper: 10)."""
+    windows: int = 1
+    """Feature windows (paper's 10 feature nodes = 1 window of 10; original BLS uses 10)."""
+    enhancement_nodes: int = 500
+    """Enhancement nodes (paper: 500)."""
+    shrink: float = 0.8
+    """Shrinkage of the enhancement pre-activation (paper: 0.8)."""
+    lam: float = 2**-30
+    """Ridge regularisation lambda of Eq. (9) (paper: 2**-30)."""
+    feature_act: str = "tanh"
+    """Feature map theta of Eq. (3): 'tanh' or 'linear' (authors' BLS: linear)."""
+    enh_scale: str = "max"
+    """Enhancement scaling: 'max' (BLS: shrink / max|pre|) or 'std' (shrink / per-node std)."""
+    dropout: float = 0.0
+    """Dropout rate on enhancement nodes during the fit (Section III-C; paper: 0.2)."""
+    ensemble: int = 1
+    """BCNs per critic, Q = median of their outputs (Section III-C; paper: 5)."""
+    il: str = "none"
+    """Incremental learning: 'none', 'fixed' (add nodes at il_step) or 'validation'."""
+    il_step: int = 20_000
+    """Environment step at which 'fixed' IL adds nodes (unstated in the paper)."""
+    il_feature_nodes: int = 0
+    """Feature nodes added per IL event (Fig. 8 schemes: 5 or 10)."""
+    il_enhancement_nodes: int = 0
+    """Enhancement nodes added per IL event (Fig. 8 schemes: 100 or 300)."""
+    il_every: int = 1000
+    """'validation' IL: fits between checks of the held-out loss."""
+    il_max_events: int = 3
+    """'validation' IL: most node additions in one run."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lam", parse_lam(self.lam))
+        object.__setattr__(self, "shrink", parse_float("bcn.shrink", self.shrink, positive=True))
+        for name in ("feature_nodes", "windows", "enhancement_nodes", "il_feature_nodes",
+                     "il_enhancement_nodes", "il_step", "il_max_events"):
+            v = getattr(self, name)
+            _check(_is_int(v) and v >= 0, f"bcn.{name}", "an integer >= 0", v)
+        _check(self.feature_nodes >= 1 and self.windows >= 1, "bcn.feature_nodes/windows",
+               "integers >= 1", (self.feature_nodes, self.windows))
+        _check(_is_int(self.il_every) and self.il_every >= 1, "bcn.il_every", "an integer >= 1",
+               self.il_every)
+        _check(_is_int(self.ensemble) and self.ensemble >= 1, "bcn.ensemble", "an integer >= 1",
+               self.ensemble)
+        d = self.dropout
+        _check(isinstance(d, (int, float)) and not isinstance(d, bool) and 0 <= d < 1,
+               "bcn.dropout", "a rate in [0, 1)", d)
+        _check(self.feature_act in ("tanh", "linear"), "bcn.feature_act", "'tanh' or 'linear'",
+               self.feature_act)
+        _check(self.enh_scale in ("max", "std"), "bcn.enh_scale", "'max' or 'std'", self.enh_scale)
+        _check(self.il in ("none", "fixed", "validation"), "bcn.il",
+               "'none', 'fixed' or 'validation'", self.il)
+        if self.il != "none":
+            _check(self.il_feature_nodes + self.il_enhancement_nodes > 0, "bcn.il_*_nodes",
+                   "at least one node to add when il != 'none'",
+                   (self.il_feature_nodes, self.il_enhancement_nodes))
+
+
+CRITICS = ("mlp", "bcn")
+
+
+@dataclass(frozen=True)
+class Config:
+    """Fields shared by every algorithm. Use a subclass: DDPGConfig, TD3Config, SACConfig."""
+
+    algo: typing.ClassVar[str] = ""
+
+    env_id: str = "InvertedPendulum-v5"
+    """Gymnasium environment id (paper: MuJoCo tasks via Gym; we use the -v5 versions)."""
+    steps: int = 100_000
+    """Environment steps in the run (paper: 100,000)."""
+    seed: int = 0
+    """Seed of torch, numpy, the environment and its action space."""
+    critic: str = "mlp"
+    """'mlp' (the original algorithm) or 'bcn' (its BCDA variant)."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden widths of every DNN (paper: 'three-layer, 256 hidden nodes', read as 256-256)."""
+    batch_size: int = 256
+    """Minibatch size B of Algorithm 1 (unstated; standard 256)."""
+    gamma: float = 0.99
+    """Discount factor (unstated; standard 0.99)."""
+    tau: float = 0.005
+    """Target update rate of Eq. (14)-(15): rho = 1 - tau (paper's 'learning rate' 0.005)."""
+    actor_lr: float = 3e-4
+    """Adam learning rate of the actor (unstated; standard 3e-4)."""
+    critic_lr: float = 3e-4
+    """Adam learning rate of an MLP critic (unstated; standard 3e-4). Unused by the BCN."""
+    buffer_size: int = 1_000_000
+    """Replay capacity (unstated; standard 1e6, i.e. the whole 100k-step run)."""
+    learning_starts: int = 5_000
+    """Random-action warm-up T of Algorithm 1 (unstated; standard 1e3-25e3: 5e3)."""
+    eval_every: int = 500
+    """Steps between evaluations (paper: 500)."""
+    eval_episodes: int = 5
+    """Noise-free episodes per evaluation, run as one vectorised batch (unstated)."""
+    threads: int = 1
+    """torch.set_num_threads for the run."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+    bcn: BCNConfig = field(default_factory=BCNConfig)
+    """Broad critic settings (used when critic='bcn')."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.bcn, dict):
+            object.__setattr__(self, "bcn", BCNConfig(**self.bcn))
+        if isinstance(self.hidden, list):
+            object.__setattr__(self, "hidden", tuple(self.hidden))
+        _check(self.critic in CRITICS, "critic", "'mlp' or 'bcn'", self.critic)
+        _check(isinstance(self.env_id, str) and bool(self.env_id), "env_id",
+               "a Gymnasium id", self.env_id)
+        _check(_is_int(self.seed) and self.seed >= 0, "seed", "an integer >= 0", self.seed)
+        for name in ("batch_size", "buffer_size", "eval_every", "eval_episodes", "threads"):
+            v = getattr(self, name)
+            _check(_is_int(v) and v >= 1, name, "an integer >= 1", v)
+        _check(_is_int(self.learning_starts) and self.learning_starts >= 0, "learning_starts",
+               "an integer >= 0", self.learning_starts)
+        _check(_is_int(self.steps) and self.steps > 0, "steps", "an integer > 0", self.steps)
+        _check(self.steps > self.learning_starts, "steps",
+               f"more than learning_starts={self.learning_starts}", self.steps)
+        _check(self.steps >= self.batch_size, "steps", f"at least batch_size={self.batch_size}",
+               self.steps)
+        _check(len(self.hidden) >= 1 and all(_is_int(h) and h >= 1 for h in self.hidden),
+               "hidden", "positive integers, e.g. 256,256", self.hidden)
+        for name in ("gamma", "tau"):
+            v = parse_float(name, getattr(self, name))
+            _check(0 < v <= 1, name, "a number in (0, 1]", v)
+            object.__setattr__(self, name, v)
+        for name in ("actor_lr", "critic_lr"):
+            object.__setattr__(self, name, parse_float(name, getattr(self, name), positive=True))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field, nested BCN settings included, plus the algorithm name."""
+        d = dataclasses.asdict(self)
+        d["hidden"] = list(self.hidden)
+        return {"algo": self.algo, **d}
+
+
+@dataclass(frozen=True)
+class DDPGConfig(Config):
+    """DDPG (Lillicrap et al.) / BCDA-DDPG (Algorithm 1): TD3 with its three tricks off."""
+
+    algo: typing.ClassVar[str] = "ddpg"
+
+    exploration_noise: float = 0.1
+    """Gaussian action noise, in units of max action (standard 0.1)."""
+    policy_delay: int = 1
+    """Critic updates per actor and target update (DDPG: 1)."""
+    target_policy_noise: float = 0.0
+    """Target policy smoothing noise (DDPG: none)."""
+    target_noise_clip: float = 0.0
+    """Clip of the smoothing noise (DDPG: none)."""
+    n_critics: int = 1
+    """Number of critics; the target takes their minimum (DDPG: 1)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check(_is_int(self.policy_delay) and self.policy_delay >= 1, "policy_delay",
+               "an integer >= 1", self.policy_delay)
+        _check(self.n_critics in (1, 2), "n_critics", "1 or 2", self.n_critics)
+        for name in ("exploration_noise", "target_policy_noise", "target_noise_clip"):
+            v = parse_float(name, getattr(self, name))
+            _check(v >= 0, name, "a number >= 0", v)
+            object.__setattr__(self, name, v)
+
+
+@dataclass(frozen=True)
+class TD3Config(DDPGConfig):
+    """TD3 (Fujimoto et al.) / BCDA-TD3 (Section II-C, Eq. (16)): twin critics, delayed actor."""
+
+    algo: typing.ClassVar[str] = "td3"
+
+    policy_delay: int = 2
+    """Critic updates per actor and target update (TD3 paper: 2)."""
+    target_policy_noise: float = 0.2
+    """Target policy smoothing noise, in units of max action (TD3 paper: 0.2)."""
+    target_noise_clip: float = 0.5
+    """Clip of the smoothing noise, in units of max action (TD3 paper: 0.5)."""
+    n_critics: int = 2
+    """Twin critics (TD3 paper: 2)."""
+
+
+@dataclass(frozen=True)
+class SACConfig(Config):
+    """SAC (Haarnoja et al.) / BCDA-SAC (Section II-C, Eq. (17)-(18)): twin critics, auto alpha."""
+
+    algo: typing.ClassVar[str] = "sac"
+
+    alpha: float = 0.2
+    """Initial entropy coefficient (tuned automatically when autotune)."""
+    autotune: bool = True
+    """Tune alpha toward target_entropy (paper: 'dynamically adjusted')."""
+    alpha_lr: float = 3e-4
+    """Adam learning rate of log(alpha) (standard 3e-4)."""
+    target_entropy_scale: float = 1.0
+    """Target entropy = -scale * dim(A) (standard scale 1)."""
+    log_std_min: float = -5.0
+    """Lower bound of the policy log-std (CleanRL's -5)."""
+    log_std_max: float = 2.0
+    """Upper bound of the policy log-std (standard 2)."""
+    n_critics: int = 2
+    """Twin critics (SAC: 2)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "alpha", parse_float("alpha", self.alpha, positive=True))
+        object.__setattr__(self, "alpha_lr", parse_float("alpha_lr", self.alpha_lr, positive=True))
+        _check(self.n_critics == 2, "n_critics", "2 for SAC", self.n_critics)
+        _check(self.log_std_min < self.log_std_max, "log_std_min", "below log_std_max",
+               self.log_std_min)
+
+
+CONFIGS: dict[str, type[Config]] = {c.algo: c for c in (DDPGConfig, TD3Config, SACConfig)}
+
+
+def config_class(algo: str) -> type[Config]:
+    """The config dataclass of an algorithm name."""
+    if algo not in CONFIGS:
+        raise ConfigError(f"algo: expected one of {', '.join(CONFIGS)}, got {algo!r}")
+    return CONFIGS[algo]
+
+
+def _convert(name: str, text: str, typ: Any) -> Any:
+    """Convert a ``--set`` string to the type of the field it sets."""
+    if typ in (float, "float"):
+        return parse_float(name, text)
+    if typ in (bool, "bool"):
+        low = text.strip().lower()
+        if low in ("1", "true", "yes", "on"):
+            return True
+        if low in ("0", "false", "no", "off"):
+            return False
+        raise ConfigError(f"{name}: expected true or false, got {text!r}")
+    if typ in (int, "int"):
+        t = text.strip().replace("_", "")
+        if not re.fullmatch(r"[+-]?\d+", t):
+            raise ConfigError(f"{name}: expected an integer, got {text!r}")
+        return int(t)
+    if typ in (str, "str"):
+        return text
+    if typing.get_origin(typ) is tuple or typ == "tuple[int, ...]":
+        parts = [p for p in text.replace(" ", "").split(",") if p]
+        return tuple(_convert(name, p, int) for p in parts)
+    raise ConfigError(f"{name}: cannot be set from the command line")
+
+
+def with_overrides(config: Config, overrides: list[str] | dict[str, Any]) -> Config:
+    """A copy of ``config`` with ``key=value`` overrides; ``bcn.lam=2**-20`` sets a BCN field.
+
+    Values given as strings are converted to the field's type; unknown keys are refused.
+    """
+    items = (
+        list(overrides.items())
+        if isinstance(overrides, dict)
+        else [_split(o) for o in overrides]
+    )
+    top: dict[str, Any] = {}
+    bcn: dict[str, Any] = {}
+    for key, value in items:
+        target, cls, short = (bcn, BCNConfig, key[4:]) if key.startswith("bcn.") else (top, type(config), key)
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        if short not in fields or short == "bcn":
+            known = ", ".join(sorted(f for f in fields if f != "bcn"))
+            where = "bcn." if cls is BCNConfig else ""
+            raise ConfigError(f"--set {key}: unknown key; accepted: {where}{{{known}}}")
+        hints = typing.get_type_hints(cls)
+        target[short] = _convert(key, value, hints[short]) if isinstance(value, str) else value
+    if bcn:
+        top["bcn"] = dataclasses.replace(config.bcn, **bcn)
+    return dataclasses.replace(config, **top)
+
+
+def _split(item: str) -> tuple[str, str]:
+    if "=" not in item:
+        raise ConfigError(f"--set: expected key=value, got {item!r}")
+    key, value = item.split("=", 1)
+    return key.strip(), value
+
+
+def config_from_dict(d: dict[str, Any]) -> Config:
+    """Rebuild a config from :meth:`Config.to_dict` output (as stored in run.json)."""
+    d = dict(d)
+    cls = config_class(d.pop("algo"))
+    d["bcn"] = BCNConfig(**d.get("bcn", {}))
+    d["hidden"] = tuple(d.get("hidden", (256, 256)))
+    return cls(**d)

@@ -1,0 +1,170 @@
+"""One critic protocol, two critics: an MLP trained by Adam and a BCN solved by ridge regression.
+
+The algorithms only call :class:`Critic` methods; neither ever touches an optimizer or
+an output weight directly, so ``critic="mlp"`` and ``critic="bcn"`` are interchangeable.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Protocol
+
+import torch
+from torch import Tensor, nn
+
+from .bcn import BCN
+from .config import BCNConfig, Config
+
+
+class Critic(Protocol):
+    """``n`` Q-functions with targets: what DDPG (n=1), TD3 and SAC (n=2) need of a critic."""
+
+    n: int
+
+    def q(self, obs: Tensor, act: Tensor, heads: int | None = None) -> Tensor:
+        """Q-values (heads, B) of the first ``heads`` critics, differentiable in ``act``."""
+        ...
+
+    def q_target(self, obs: Tensor, act: Tensor) -> Tensor:
+        """Target-network Q-values (n, B), without gradient."""
+        ...
+
+    def fit(self, obs: Tensor, act: Tensor, target: Tensor, step: int) -> dict[str, float]:
+        """Move every critic toward ``target`` (B,) on this batch; ``step`` is the env step."""
+        ...
+
+    def soft_update(self, tau: float) -> None:
+        """Polyak-average the targets toward the online critics, Eq. (14)."""
+        ...
+
+
+def mlp(sizes: list[int]) -> nn.Sequential:
+    """Linear layers with ReLU between them (none after the last)."""
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        layers.append(nn.Linear(a, b))
+        if i < len(sizes) - 2:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+def polyak(target: nn.Module, online: nn.Module, tau: float) -> None:
+    """Eq. (15): ``theta_t <- (1 - tau) theta_t + tau theta`` for parameters and buffers."""
+    with torch.no_grad():
+        pairs = zip(list(target.parameters()) + list(target.buffers()),
+                    list(online.parameters()) + list(online.buffers()), strict=True)
+        for t, p in pairs:
+            t.lerp_(p, tau)
+
+
+class MLPCritic:
+    """``n`` MLP Q-networks ``Q(s, a)`` with target copies and one Adam optimizer."""
+
+    def __init__(self, obs_dim: int, act_dim: int, n: int, hidden: tuple[int, ...], lr: float):
+        self.n = n
+        self.qf = nn.ModuleList(mlp([obs_dim + act_dim, *hidden, 1]) for _ in range(n))
+        self.qf_target = copy.deepcopy(self.qf).requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.qf.parameters(), lr=lr)
+
+    def q(self, obs: Tensor, act: Tensor, heads: int | None = None) -> Tensor:
+        x = torch.cat([obs, act], dim=1)
+        return torch.stack([f(x).squeeze(-1) for f in self.qf[: heads or self.n]])
+
+    def q_target(self, obs: Tensor, act: Tensor) -> Tensor:
+        x = torch.cat([obs, act], dim=1)
+        with torch.no_grad():
+            return torch.stack([f(x).squeeze(-1) for f in self.qf_target])
+
+    def fit(self, obs: Tensor, act: Tensor, target: Tensor, step: int) -> dict[str, float]:
+        q = self.q(obs, act)
+        loss = ((q - target) ** 2).mean(dim=1).sum()  # one MSBE per critic, summed
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        return {"critic_loss": loss.item() / self.n}
+
+    def soft_update(self, tau: float) -> None:
+        polyak(self.qf_target, self.qf, tau)
+
+
+class BCNCritic:
+    """``n`` broad critics, each the median of an ensemble of ``K`` BCNs (Section III-C).
+
+    Every BCN has independent random features and is ridge-fitted to the same targets.
+    Incremental learning is triggered here: ``il="fixed"`` grows every BCN once, at the
+    first fit at or after ``il_step``; ``il="validation"`` tracks the held-out loss (each
+    fit's batch scored by the previous weights, normalised by the target variance) and,
+    every ``il_every`` fits, grows when its mean has not improved on the best so far, at
+    most ``il_max_events`` times.
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, n: int, cfg: BCNConfig):
+        self.n = n
+        self.cfg = cfg
+        gen = torch.Generator().manual_seed(int(torch.randint(0, 2**62, (1,))))
+        self.qf = nn.ModuleList(
+            nn.ModuleList(BCN(obs_dim + act_dim, cfg, gen) for _ in range(cfg.ensemble))
+            for _ in range(n))
+        self.il_events = 0
+        self._fits = 0
+        self._held_out: list[float] = []
+        self._best = float("inf")
+
+    def _q(self, obs: Tensor, act: Tensor, heads: int, target: bool) -> Tensor:
+        x = torch.cat([obs, act], dim=1)
+        out = []
+        for members in self.qf[:heads]:
+            qs = torch.stack([m(x, target) for m in members])
+            out.append(qs.median(dim=0).values if len(members) > 1 else qs[0])
+        return torch.stack(out)
+
+    def q(self, obs: Tensor, act: Tensor, heads: int | None = None) -> Tensor:
+        return self._q(obs, act, heads or self.n, target=False)
+
+    def q_target(self, obs: Tensor, act: Tensor) -> Tensor:
+        with torch.no_grad():
+            return self._q(obs, act, self.n, target=True)
+
+    def fit(self, obs: Tensor, act: Tensor, target: Tensor, step: int) -> dict[str, float]:
+        x = torch.cat([obs, act], dim=1)
+        held_out = [m.fit(x, target) for members in self.qf for m in members]
+        self._fits += 1
+        self._maybe_grow(step, sum(held_out) / len(held_out))
+        return {"critic_loss": held_out[0]}
+
+    def _maybe_grow(self, step: int, held_out: float) -> None:
+        cfg = self.cfg
+        if cfg.il == "fixed" and self.il_events == 0 and step >= cfg.il_step:
+            self.grow(cfg.il_feature_nodes, cfg.il_enhancement_nodes)
+        elif cfg.il == "validation":
+            self._held_out.append(held_out)
+            if self._fits % cfg.il_every == 0:
+                mean = sum(self._held_out) / len(self._held_out)
+                self._held_out.clear()
+                if mean >= self._best and self.il_events < cfg.il_max_events:
+                    self.grow(cfg.il_feature_nodes, cfg.il_enhancement_nodes)
+                self._best = min(self._best, mean)
+
+    def grow(self, feature_nodes: int, enhancement_nodes: int) -> None:
+        """Add nodes to every BCN with the exact block update of its last fit."""
+        for members in self.qf:
+            for m in members:
+                m.grow(feature_nodes, enhancement_nodes)
+        self.il_events += 1
+
+    def soft_update(self, tau: float) -> None:
+        for members in self.qf:
+            for m in members:
+                m.soft_update(tau)
+
+    @property
+    def nodes(self) -> int:
+        """Nodes L of each BCN."""
+        return self.qf[0][0].features.width
+
+
+def make_critic(config: Config, obs_dim: int, act_dim: int, n: int) -> Critic:
+    """The one factory of critics: an MLP or a BCN critic with ``n`` heads."""
+    if config.critic == "mlp":
+        return MLPCritic(obs_dim, act_dim, n, config.hidden, config.critic_lr)
+    return BCNCritic(obs_dim, act_dim, n, config.bcn)

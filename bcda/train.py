@@ -1,0 +1,214 @@
+"""The training loop of Algorithm 1, shared by every algorithm, and the result it writes.
+
+Per step: act (random during the warm-up, else the actor plus exploration noise), store
+the transition, and once past the warm-up update the agent on one minibatch. Every
+``eval_every`` steps the noise-free policy runs ``eval_episodes`` episodes at once on
+separately seeded envs. Thread CPU time is accumulated per phase: ``env`` (acting and
+stepping), ``critic``, ``actor``, ``target`` and ``eval``.
+
+A run whose targets, losses or weights become non-finite stops with status
+``diverged``, the step, and the curve so far.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import functools
+import io
+import json
+import math
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from .config import Config, SACConfig, config_from_dict
+from .envs import VectorEval, make_env
+from .sac import SAC
+from .td3 import TD3
+from .utils import PhaseTimer, ReplayBuffer, seed_everything
+
+SCHEMA = 1
+
+
+@dataclass
+class RunResult:
+    """One run: its evaluation curve, timing, status, full config and provenance."""
+
+    config: dict[str, Any]
+    steps: list[int] = field(default_factory=list)
+    returns: list[float] = field(default_factory=list)
+    returns_std: list[float] = field(default_factory=list)
+    status: str = "ok"
+    diverged_step: int | None = None
+    timing: dict[str, Any] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
+    schema: int = SCHEMA
+
+    @property
+    def final_return(self) -> float:
+        return self.returns[-1] if self.returns else float("nan")
+
+    def curve_csv(self) -> str:
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["step", "return", "return_std"])
+        for s, r, sd in zip(self.steps, self.returns, self.returns_std):
+            w.writerow([s, repr(r), repr(sd)])
+        return buf.getvalue()
+
+    def to_json(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        return {k: d[k] for k in ("schema", "status", "diverged_step", "config", "timing",
+                                  "provenance", "steps", "returns", "returns_std")}
+
+    def save(self, out: str | os.PathLike) -> Path:
+        """Write ``out/curve.csv`` and ``out/run.json``, each atomically (temp file + rename)."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write(out / "curve.csv", self.curve_csv())
+        atomic_write(out / "run.json", json.dumps(self.to_json(), indent=1, allow_nan=True))
+        return out
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "RunResult":
+        """Read a result from ``run.json`` (or the directory holding it)."""
+        p = Path(path)
+        d = json.loads((p / "run.json" if p.is_dir() else p).read_text())
+        return cls(**{f.name: d[f.name] for f in dataclasses.fields(cls) if f.name in d})
+
+
+def atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a reader sees the old file or the new, never half."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@functools.cache
+def provenance() -> dict[str, Any]:
+    """Code version, package versions and machine of this process."""
+    root = Path(__file__).resolve().parent.parent
+
+    def git(*args: str) -> str:
+        try:
+            return subprocess.run(["git", "-C", str(root), *args], capture_output=True,
+                                  text=True, timeout=10).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    versions = {}
+    for pkg in ("bcda", "torch", "numpy", "gymnasium", "mujoco"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    cpu = ""
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
+                   if line.startswith("model name"))
+    except (OSError, StopIteration):
+        cpu = platform.processor()
+    return {
+        "git_commit": git("rev-parse", "HEAD") or None,
+        "git_dirty": bool(git("status", "--porcelain", "--", "bcda")),
+        "python": platform.python_version(),
+        "versions": versions,
+        "machine": {"host": platform.node(), "cpu": cpu, "cores": os.cpu_count(),
+                    "platform": platform.platform()},
+    }
+
+
+def make_agent(config: Config, obs_dim: int, act_dim: int, low: np.ndarray, high: np.ndarray):
+    cls = SAC if isinstance(config, SACConfig) else TD3
+    return cls(config, obs_dim, act_dim, low, high)
+
+
+def _finite_params(agent) -> bool:
+    return all(bool(torch.isfinite(p).all()) for p in agent.actor.parameters())
+
+
+def train(config: Config, stop: Callable[[int, float], bool] | None = None) -> RunResult:
+    """Train one agent as configured and return its result (not saved).
+
+    ``stop(step, mean_return)`` is called after each evaluation; returning True ends the
+    run early (status ``stopped``), e.g. once a learning test has seen its threshold.
+    """
+    torch.set_num_threads(config.threads)
+    seed_everything(config.seed)
+    env = make_env(config.env_id)
+    evaluator = VectorEval(config.env_id, config.eval_episodes, seed=config.seed + 10_000)
+    obs_dim = env.observation_space.shape[0]
+    act_dim = env.action_space.shape[0]
+    low, high = env.action_space.low, env.action_space.high
+    agent = make_agent(config, obs_dim, act_dim, low, high)
+    buffer = ReplayBuffer(obs_dim, act_dim, min(config.buffer_size, config.steps), config.seed + 1)
+    env.action_space.seed(config.seed)
+    obs, _ = env.reset(seed=config.seed)
+
+    result = RunResult(config=config.to_dict(), provenance=provenance())
+    timer = PhaseTimer()
+    wall0, cpu0 = time.perf_counter(), time.thread_time()
+    bar = tqdm(total=config.steps, disable=not config.progress, mininterval=1.0,
+               desc=f"{config.algo}-{config.critic} {config.env_id} s{config.seed}")
+    for step in range(1, config.steps + 1):
+        with timer("env"):
+            if step <= config.learning_starts:
+                action = env.action_space.sample()
+            else:
+                action = agent.act(obs[None], explore=True)[0]
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            buffer.add(obs, action, reward, next_obs, terminated)
+            obs = env.reset()[0] if terminated or truncated else next_obs
+        if step > config.learning_starts and buffer.size >= config.batch_size:
+            info = agent.update(buffer.sample(config.batch_size), step, timer)
+            if not all(math.isfinite(v) for v in info.values()):
+                result.status, result.diverged_step = "diverged", step
+                break
+        if step % config.eval_every == 0:
+            with timer("eval"):
+                if not _finite_params(agent):
+                    result.status, result.diverged_step = "diverged", step
+                    break
+                rets = evaluator(lambda o: agent.act(o, explore=False))
+            result.steps.append(step)
+            result.returns.append(float(rets.mean()))
+            result.returns_std.append(float(rets.std()))
+            bar.set_postfix(ret=f"{rets.mean():.1f}", refresh=False)
+            if stop is not None and stop(step, result.returns[-1]):
+                result.status = "stopped"
+                break
+        if step % 100 == 0:
+            bar.update(100)
+    bar.close()
+    env.close()
+    evaluator.close()
+    result.timing = {
+        "phases": timer.summary(),
+        "cpu_s": time.thread_time() - cpu0,
+        "wall_s": time.perf_counter() - wall0,
+        "steps_done": step,
+    }
+    return result
+
+
+def rebuild_config(result: RunResult) -> Config:
+    """The config a stored result was produced with."""
+    return config_from_dict(result.config)

@@ -1,0 +1,76 @@
+"""Every algorithm x critic pair runs, is deterministic for a seed, and writes its result."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import bcda
+from bcda.config import CONFIGS
+
+PAIRS = [(a, c) for a in CONFIGS for c in ("mlp", "bcn")]
+SMOKE = dict(env_id="InvertedPendulum-v5", steps=300, learning_starts=100, batch_size=64,
+             eval_every=100, eval_episodes=2, hidden=(64, 64), progress=False)
+
+
+@pytest.mark.parametrize("algo,critic", PAIRS)
+def test_smoke_run_is_deterministic_for_a_seed(algo, critic):
+    cfg = CONFIGS[algo](critic=critic, **SMOKE)
+    a, b = bcda.train(cfg), bcda.train(cfg)
+    assert a.status == "ok" and a.steps == [100, 200, 300]
+    assert all(np.isfinite(a.returns))
+    assert a.returns == b.returns and a.returns_std == b.returns_std  # bitwise
+    phases = a.timing["phases"]
+    assert {"env", "critic", "actor", "target", "eval"} <= set(phases)
+    assert phases["critic"]["calls"] == 200
+
+
+def test_different_seeds_give_different_curves():
+    cfg = CONFIGS["ddpg"](critic="bcn", **SMOKE)
+    a = bcda.train(cfg)
+    b = bcda.train(CONFIGS["ddpg"](critic="bcn", seed=1, **SMOKE))
+    assert a.returns != b.returns
+
+
+def test_cli_writes_curve_and_run_json(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "bcda", "train", "--env", "INP", "--algo", "td3", "--critic",
+           "bcn", "--steps", "300", "--seed", "3", "--out", str(out), "--no-progress",
+           "--set", "learning_starts=100", "--set", "batch_size=64", "--set", "eval_every=100",
+           "--set", "eval_episodes=2", "--set", "bcn.lam=2**-20"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    run = json.loads((out / "run.json").read_text())
+    assert run["config"]["algo"] == "td3" and run["config"]["seed"] == 3
+    assert run["config"]["bcn"]["lam"] == 2**-20
+    assert run["status"] == "ok"
+    assert {"critic", "actor", "env", "eval", "target"} <= set(run["timing"]["phases"])
+    assert run["provenance"]["versions"]["torch"].startswith("2.13.0")
+    assert "cpu" in run["provenance"]["machine"]
+    lines = (out / "curve.csv").read_text().splitlines()
+    assert lines[0] == "step,return,return_std" and len(lines) == 4
+    assert bcda.RunResult.load(out).returns == run["returns"]
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--env", "NoSuchEnv-v0"], "env_id: unknown Gymnasium id"),
+    (["--env", "CartPole-v1"], "Discrete action space"),
+    (["--algo", "ppo"], "algo: expected one of ddpg, td3, sac"),
+    (["--critic", "gp"], "critic: expected 'mlp' or 'bcn'"),
+    (["--steps", "0"], "steps: expected an integer > 0"),
+    (["--steps", "1000"], "steps: expected more than learning_starts=5000"),
+    (["--seed", "1.5"], "seed: expected an integer"),
+    (["--set", "bcn.lam=__import__('os').system('id')"], "lam: expected a number or '2**-N'"),
+    (["--set", "bcn.lam=-1"], "lam: expected a finite number > 0"),
+    (["--set", "bcn.dropout=1"], "bcn.dropout: expected a rate in [0, 1)"),
+    (["--set", "bcn.ensemble=0"], "bcn.ensemble: expected an integer >= 1"),
+    (["--set", "bcn.enhancement_nodes=-5"], "bcn.enhancement_nodes: expected an integer >= 0"),
+    (["--set", "warp=9"], "--set warp: unknown key"),
+])
+def test_cli_bad_input_is_one_line_with_exit_code_2(tmp_path, args, msg):
+    cmd = [sys.executable, "-m", "bcda", "train", "--out", str(tmp_path / "x"), *args]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    assert p.returncode == 2
+    err = p.stderr.strip()
+    assert msg in err and len(err.splitlines()) == 1 and "Traceback" not in err

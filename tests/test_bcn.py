@@ -1,0 +1,193 @@
+"""The broad critic's mathematics: ridge solves, incremental learning, gradients, targets."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from bcda.bcn import BCN, ridge, ridge_add_columns, ridge_lstsq
+from bcda.config import BCNConfig
+from bcda.critics import BCNCritic
+
+F64 = torch.float64
+
+
+def _data(n, d, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    x = torch.randn(n, d, generator=g, dtype=F64)
+    y = torch.sin(x).sum(1) + 0.1 * torch.randn(n, generator=g, dtype=F64)
+    return x, y
+
+
+def _numpy_ridge(A, Y, lam):
+    A, Y = A.numpy(), Y.numpy().reshape(len(A), -1)
+    L = A.shape[1]
+    aug = np.vstack([A, math.sqrt(lam) * np.eye(L)])
+    rhs = np.vstack([Y, np.zeros((L, Y.shape[1]))])
+    return np.linalg.lstsq(aug, rhs, rcond=None)[0]
+
+
+@pytest.mark.parametrize("n,L", [(400, 60), (50, 300)])  # primal, dual
+def test_ridge_matches_numpy_lstsq(n, L):
+    g = torch.Generator().manual_seed(1)
+    A = torch.randn(n, L, generator=g, dtype=F64)
+    Y = torch.randn(n, 1, generator=g, dtype=F64)
+    W, state = ridge(A, Y, 1e-3)
+    assert state is not None and state.form == ("primal" if L <= n else "dual")
+    np.testing.assert_allclose(W.numpy(), _numpy_ridge(A, Y, 1e-3), rtol=1e-8, atol=1e-10)
+
+
+def test_primal_equals_dual():
+    g = torch.Generator().manual_seed(2)
+    for n, L in [(200, 80), (80, 200)]:
+        A = torch.randn(n, L, generator=g, dtype=F64)
+        Y = torch.randn(n, 1, generator=g, dtype=F64)
+        Wp, _ = ridge(A, Y, 0.01, form="primal")
+        Wd, _ = ridge(A, Y, 0.01, form="dual")
+        torch.testing.assert_close(Wp, Wd, rtol=1e-9, atol=1e-10)
+
+
+def test_tiny_lambda_on_collinear_bcn_features_is_finite_in_float64():
+    net = BCN(5, BCNConfig(lam=2**-40), torch.Generator().manual_seed(0))
+    x, y = _data(5000, 5)
+    net.fit(x, y)
+    assert net.weight.dtype == F64
+    assert torch.isfinite(net.weight).all()
+    A = net.features(x)
+    sv = torch.linalg.svdvals(A)
+    assert sv[0] / sv[-1] > 1e5  # badly conditioned, as REFERENCE §5 says
+    assert net.weight.norm() > 1e3  # ... which the tiny lambda lets into W
+    assert torch.isfinite(net(x)).all()
+
+
+def test_ridge_falls_back_to_svd_when_cholesky_fails():
+    A = torch.ones(20, 5, dtype=F64)  # rank 1, lam too small for float64 Cholesky
+    Y = torch.arange(20, dtype=F64)[:, None]
+    W, state = ridge(A, Y, 1e-300)
+    torch.testing.assert_close(W, ridge_lstsq(A, Y, 1e-300))
+    assert torch.isfinite(W).all()
+
+
+@pytest.mark.parametrize("n", [1000, 200])  # primal (L < n) and dual (L > n) forms
+@pytest.mark.parametrize("q,p", [(0, 40), (5, 30)])  # enhancement only; feature window + enh.
+def test_incremental_update_equals_full_refit(n, q, p):
+    cfg = BCNConfig(enhancement_nodes=300, lam=2**-10)
+    net = BCN(6, cfg, torch.Generator().manual_seed(3))
+    x, y = _data(n, 6)
+    net.fit(x, y)
+    form = net.state.form
+    net.grow(q, p)
+    assert net.features.width == 10 + 300 + q + p
+    assert net.state is not None and net.state.form == form
+    W_full, _ = ridge(net.features(x), y, cfg.lam)
+    torch.testing.assert_close(net.weight, W_full, rtol=1e-6, atol=1e-7)
+    assert net.target_weight.shape == net.weight.shape
+
+
+def test_block_update_chains_over_two_additions():
+    cfg = BCNConfig(enhancement_nodes=100, lam=2**-10)
+    net = BCN(4, cfg, torch.Generator().manual_seed(4))
+    x, y = _data(500, 4)
+    net.fit(x, y)
+    net.grow(0, 50)
+    net.grow(3, 20)
+    W_full, _ = ridge(net.features(x), y, cfg.lam)
+    torch.testing.assert_close(net.weight, W_full, rtol=1e-6, atol=1e-7)
+
+
+def test_block_update_helper_matches_refit_directly():
+    g = torch.Generator().manual_seed(5)
+    A = torch.randn(300, 40, generator=g, dtype=F64)
+    H = torch.randn(300, 7, generator=g, dtype=F64)
+    Y = torch.randn(300, 1, generator=g, dtype=F64)
+    for form in ("primal", "dual"):
+        _, st = ridge(A, Y, 0.1, form=form)
+        W, _ = ridge_add_columns(st, H)
+        W_ref, _ = ridge(torch.cat([A, H], 1), Y, 0.1)
+        torch.testing.assert_close(W, W_ref, rtol=1e-8, atol=1e-9)
+
+
+def test_actor_gradient_flows_through_the_bcn():
+    from bcda.td3 import Actor
+
+    actor = Actor(3, 2, (32, 32), np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+    critic = BCNCritic(3, 2, 1, BCNConfig(enhancement_nodes=50))
+    obs = torch.randn(256, 3)
+    act = torch.rand(256, 2) * 2 - 1
+    y = (obs.sum(1) - (act ** 2).sum(1))
+    critic.fit(obs, act, y, step=0)
+    loss = -critic.q(obs, actor(obs), heads=1)[0].mean()
+    loss.backward(inputs=list(actor.parameters()))
+    grads = [p.grad for p in actor.parameters()]
+    assert all(g is not None for g in grads)
+    assert sum(g.abs().sum() for g in grads) > 0
+
+
+def test_dq_da_matches_finite_differences():
+    net = BCN(4, BCNConfig(lam=2**-10), torch.Generator().manual_seed(6))
+    x, y = _data(800, 4)
+    net.fit(x, y)
+    x0 = x[:16].clone().requires_grad_(True)
+    grad = torch.autograd.grad((net.features(x0) @ net.weight).sum(), x0)[0]
+    eps = 1e-6
+    for j in range(4):
+        e = torch.zeros(4, dtype=F64)
+        e[j] = eps
+        fd = ((net.features(x[:16] + e) - net.features(x[:16] - e)) @ net.weight) / (2 * eps)
+        torch.testing.assert_close(grad[:, j], fd.squeeze(-1), rtol=1e-5, atol=1e-6)
+
+
+def test_online_and_target_share_features():
+    net = BCN(3, BCNConfig(enhancement_nodes=40), torch.Generator().manual_seed(7))
+    x, y = _data(300, 3)
+    net.fit(x, y)
+    assert not torch.equal(net(x), net(x, target=True))  # target still at its initial zeros
+    old_target = net.target_weight.clone()
+    net.soft_update(0.005)  # Eq. (14)
+    torch.testing.assert_close(net.target_weight, 0.995 * old_target + 0.005 * net.weight)
+    net.soft_update(1.0)
+    assert torch.equal(net(x), net(x, target=True))  # same W => same Q: same features
+    net.grow(2, 10)  # growing the features grows both weight vectors
+    assert net.target_weight.shape == net.weight.shape == (net.features.width, 1)
+    net.soft_update(1.0)
+    assert torch.equal(net(x), net(x, target=True))
+
+
+def test_ensemble_q_is_the_median_of_its_members():
+    critic = BCNCritic(3, 1, 2, BCNConfig(enhancement_nodes=30, ensemble=5))
+    obs, act = torch.randn(100, 3), torch.rand(100, 1)
+    critic.fit(obs, act, obs.sum(1) * act[:, 0], step=0)
+    x = torch.cat([obs, act], 1)
+    q = critic.q(obs, act)
+    for i in range(2):
+        members = torch.stack([m(x) for m in critic.qf[i]])
+        assert members.std(0).min() > 0  # independent random features
+        torch.testing.assert_close(q[i], members.median(0).values)
+        assert q.shape == (2, 100)
+
+
+def test_dropout_only_during_fit():
+    cfg = BCNConfig(enhancement_nodes=200, dropout=0.5)
+    net = BCN(3, cfg, torch.Generator().manual_seed(8))
+    x, y = _data(400, 3)
+    net.fit(x, y)
+    w = net.weight.squeeze()
+    enh = net.features.enhancement_mask
+    dropped = (w[enh] == 0).float().mean()
+    assert 0.3 < dropped < 0.7  # about half the enhancement nodes were off in the fit
+    assert (w[~enh] != 0).all()
+    q1, q2 = net(x), net(x)
+    assert torch.equal(q1, q2)  # evaluation is deterministic: no mask
+    torch.testing.assert_close(q1, (net.features(x) @ net.weight).squeeze(-1).float())
+
+
+def test_fixed_incremental_learning_grows_once_at_its_step():
+    cfg = BCNConfig(enhancement_nodes=50, il="fixed", il_step=3, il_feature_nodes=5,
+                    il_enhancement_nodes=20)
+    critic = BCNCritic(3, 1, 1, cfg)
+    obs, act = torch.randn(128, 3), torch.rand(128, 1)
+    for step in range(1, 6):
+        critic.fit(obs, act, obs.sum(1), step)
+        assert critic.nodes == (60 if step < 3 else 85)
+    assert critic.il_events == 1

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .config import CONFIGS, CRITICS, ConfigError, config_class, with_overrides
+from .config import CONFIGS, CRITICS, ConfigError, _split, config_class, with_overrides
 
 EPILOG = """\
 examples:
@@ -40,7 +40,38 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. batch_size=64 or bcn.lam=2**-20")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    r = sub.add_parser("reproduce", help="run the paper's experiments (resumable) into data/")
+    r.add_argument("--only", default="", help="comma-separated specs, e.g. fig3,fig6 (default all)")
+    r.add_argument("--workers", default="2", help="parallel runs, one thread each")
+    r.add_argument("--steps", default="100000", help="steps per run (paper: 100000)")
+    r.add_argument("--seeds", default="5", help="seeds per cell (paper: 5)")
+    r.add_argument("--data", default=None, type=Path, help="results directory (default: data/)")
+    r.add_argument("--backend", default="local", choices=("local", "ray"),
+                   help="local process pool, or an existing Ray cluster (--address)")
+    r.add_argument("--critic", default=None, choices=CRITICS, help="only runs with this critic")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a field in every run (changes the run keys)")
+    r.add_argument("--dry-run", action="store_true", help="print the plan and exit")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
+
+
+def _posint(name: str, text: str) -> int:
+    t = text.strip().replace("_", "")
+    if not t.isdigit() or int(t) < 1:
+        raise ConfigError(f"--{name}: expected an integer >= 1, got {text!r}")
+    return int(t)
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    data = args.data or Path(__file__).resolve().parent.parent / "data"
+    only = [s.strip() for s in args.only.split(",") if s.strip()] or None
+    return reproduce(only, _posint("workers", args.workers), _posint("steps", args.steps),
+                     _posint("seeds", args.seeds), data, args.backend, args.dry_run,
+                     args.critic, not args.no_progress, dict(_split(o) for o in args.set))
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -76,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "train":
             return cmd_train(args)
+        if args.command == "reproduce":
+            return cmd_reproduce(args)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

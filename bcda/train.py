@@ -39,6 +39,8 @@ from .td3 import TD3
 from .utils import PhaseTimer, ReplayBuffer, seed_everything
 
 SCHEMA = 1
+CODE_VERSION = 1
+"""Bumped whenever a change alters the numbers a config produces; part of every run key."""
 
 
 @dataclass
@@ -127,6 +129,7 @@ def provenance() -> dict[str, Any]:
     except (OSError, StopIteration):
         cpu = platform.processor()
     return {
+        "code_version": CODE_VERSION,
         "git_commit": git("rev-parse", "HEAD") or None,
         "git_dirty": bool(git("status", "--porcelain", "--", "bcda")),
         "python": platform.python_version(),

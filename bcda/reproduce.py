@@ -1,0 +1,282 @@
+"""Experiments as data: one TOML spec per figure, expanded into runs and executed resumably.
+
+A spec (``bcda/specs/figN.toml``) lists tasks and variants (algorithm, critic, ``set``
+overrides); the runner crosses them with seeds. Each run is keyed by a hash of its full
+config and :data:`CODE_VERSION`, so two specs that share a run compute it once, and a run
+whose file exists is skipped. Each result is one JSON file under ``data/runs/``, written
+atomically and carrying a checksum of its content.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import sys
+import time
+import tomllib
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Iterable
+
+from .config import Config, ConfigError, config_class, config_from_dict, with_overrides
+from .envs import TASKS
+from .train import CODE_VERSION, atomic_write
+
+SPEC_DIR = Path(__file__).parent / "specs"
+NON_SEMANTIC = ("progress", "threads")  # config fields that do not enter the run key
+ABBR = {v: k for k, v in TASKS.items()}
+
+
+@dataclass(frozen=True)
+class Variant:
+    label: str
+    algo: str
+    critic: str
+    set: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A figure or table: its tasks and variants (seeds and steps come from the protocol)."""
+
+    name: str
+    description: str
+    tasks: tuple[str, ...]
+    variants: tuple[Variant, ...]
+
+    def runs(self, steps: int = 100_000, seeds: int = 5,
+             overrides: dict[str, Any] | None = None) -> list["Run"]:
+        """The spec's runs; ``overrides`` (e.g. for quick checks) apply to every run."""
+        out = []
+        for task in self.tasks:
+            for v in self.variants:
+                for seed in range(seeds):
+                    base = config_class(v.algo)(env_id=TASKS.get(task, task), progress=False)
+                    cfg = with_overrides(base, {"critic": v.critic, "steps": steps,
+                                                "seed": seed, **(overrides or {}), **v.set})
+                    out.append(Run(self.name, v.label, cfg))
+        return out
+
+
+def spec_names() -> list[str]:
+    return sorted(p.stem for p in SPEC_DIR.glob("*.toml"))
+
+
+def load_spec(name: str) -> Spec:
+    """The spec of a figure, e.g. ``load_spec("fig6")``."""
+    path = SPEC_DIR / f"{name}.toml"
+    if not path.exists():
+        raise ConfigError(f"spec: unknown name {name!r}; accepted: {', '.join(spec_names())}")
+    d = tomllib.loads(path.read_text())
+    variants = tuple(Variant(v["label"], v["algo"], v["critic"], dict(v.get("set", {})))
+                     for v in d["variants"])
+    return Spec(name, d["description"], tuple(d["tasks"]), variants)
+
+
+def config_key(config: Config) -> str:
+    """Hash of everything that determines a run's numbers."""
+    d = {k: v for k, v in config.to_dict().items() if k not in NON_SEMANTIC}
+    d["code_version"] = CODE_VERSION
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Run:
+    """One (config, seed) cell of a spec."""
+
+    spec: str
+    label: str
+    config: Config
+
+    @property
+    def key(self) -> str:
+        return config_key(self.config)
+
+    @property
+    def name(self) -> str:
+        c = self.config
+        return f"{ABBR.get(c.env_id, c.env_id)}-{c.algo}-{c.critic}-s{c.seed}-{self.key}"
+
+    def path(self, data: Path) -> Path:
+        return Path(data) / "runs" / f"{self.name}.json"
+
+
+# ------------------------------------------------------------------ result files
+def checksum(payload: dict[str, Any]) -> str:
+    body = {k: v for k, v in payload.items() if k != "sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+def write_result(path: Path, result, key: str) -> None:
+
+    payload = {"key": key, "code_version": CODE_VERSION, **result.to_json()}
+    payload["sha256"] = checksum(payload)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, json.dumps(payload, separators=(",", ":"), allow_nan=True))
+
+
+def run_one(config_dict: dict[str, Any], path: str, key: str, log: str) -> dict[str, Any]:
+    """Train one run in a worker process and store it; returns a short summary."""
+    from .train import train
+
+    config = config_from_dict(config_dict)
+    with open(log, "w") as f:
+        def note(step: int, ret: float) -> bool:
+            f.write(f"step {step} return {ret:.3f}\n")
+            f.flush()
+            return False
+
+        f.write(f"start {time.strftime('%Y-%m-%d %H:%M:%S')} {json.dumps(config_dict)}\n")
+        result = train(config, stop=note)
+        write_result(Path(path), result, key)
+        f.write(f"done {result.status} cpu_s {result.timing['cpu_s']:.1f}\n")
+    return {"path": path, "status": result.status, "cpu_s": result.timing["cpu_s"]}
+
+
+# ------------------------------------------------------------------ planning
+# Thread-CPU seconds per environment step, measured here (one thread, batch 256); used
+# until data/ holds runs of the same kind.
+DEFAULT_STEP_COST = {"ddpg": 0.0085, "td3": 0.0095, "sac": 0.016}
+
+
+def step_cost(config: Config, data: Path) -> float:
+    """Estimated CPU seconds per step: median of finished runs of this algo/critic/env."""
+    pattern = f"{ABBR.get(config.env_id, config.env_id)}-{config.algo}-{config.critic}-*.json"
+    costs = []
+    for p in sorted((Path(data) / "runs").glob(pattern))[:10]:
+        try:
+            d = json.loads(p.read_text())
+            costs.append(d["timing"]["cpu_s"] / max(d["timing"]["steps_done"], 1))
+        except (OSError, ValueError, KeyError):
+            continue
+    if costs:
+        return sorted(costs)[len(costs) // 2]
+    return DEFAULT_STEP_COST[config.algo]
+
+
+def plan(names: Iterable[str], steps: int, seeds: int, critic: str | None = None,
+         overrides: dict[str, Any] | None = None) -> dict[str, list[Run]]:
+    """Runs of each spec (optionally only one critic kind), in spec order."""
+    out = {}
+    for name in names:
+        runs = load_spec(name).runs(steps, seeds, overrides)
+        out[name] = [r for r in runs if critic is None or r.config.critic == critic]
+    return out
+
+
+def unique_todo(planned: dict[str, list[Run]], data: Path) -> tuple[list[Run], int]:
+    """Distinct runs with no result yet, cheapest first; and the number of distinct runs."""
+    seen: dict[str, Run] = {}
+    for runs in planned.values():
+        for r in runs:
+            seen.setdefault(r.key, r)
+    todo = [r for r in seen.values() if not r.path(data).exists()]
+    todo.sort(key=lambda r: (step_cost(r.config, data) * r.config.steps, r.name))
+    return todo, len(seen)
+
+
+def check_data_dir(data: Path, need_mb: int = 50) -> None:
+    """Fail before any run starts if ``data`` is not writable or nearly full."""
+    try:
+        (data / "runs").mkdir(parents=True, exist_ok=True)
+        (data / "logs").mkdir(parents=True, exist_ok=True)
+        probe = data / "runs" / ".write-test"
+        probe.write_text("x")
+        probe.unlink()
+    except OSError as e:
+        raise ConfigError(f"--data: cannot write to {str(data)!r} ({e.strerror})") from None
+    free = shutil.disk_usage(data).free / 2**20
+    if free < need_mb:
+        raise ConfigError(f"--data: only {free:.0f} MB free on {str(data)!r}; need {need_mb} MB")
+
+
+def dry_run(planned: dict[str, list[Run]], data: Path) -> str:
+    lines = []
+    for name, runs in planned.items():
+        have = sum(r.path(data).exists() for r in runs)
+        hours = sum(step_cost(r.config, data) * r.config.steps for r in runs
+                    if not r.path(data).exists()) / 3600
+        lines.append(f"{name}: {len(runs)} runs, {have} in {data}, "
+                     f"~{hours:.1f} CPU h for the rest")
+        for r in runs:
+            mark = "done" if r.path(data).exists() else "todo"
+            lines.append(f"  [{mark}] {r.label:<45} {r.name}")
+    todo, total = unique_todo(planned, data)
+    hours = sum(step_cost(r.config, data) * r.config.steps for r in todo) / 3600
+    lines.append(f"distinct runs: {total}, ~{hours:.1f} CPU h left")
+    lines.append(f"to run: {len(todo)} of {total}")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------ execution
+def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) -> list[dict]:
+    """Run ``todo`` on a local process pool; Ctrl-C stops cleanly, keeping finished runs."""
+    from tqdm.auto import tqdm
+
+    done: list[dict] = []
+    if not todo:
+        return done
+    cost = {r.key: step_cost(r.config, data) * r.config.steps for r in todo}
+    left = sum(cost.values())
+    bar = tqdm(total=len(todo), disable=not progress, desc="runs", unit="run")
+    ctx = get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                               initializer=signal.signal, initargs=(signal.SIGINT, signal.SIG_IGN))
+    futures: dict[Future, Run] = {}
+    try:
+        for r in todo:
+            log = Path(data) / "logs" / f"{r.name}.log"
+            fut = pool.submit(run_one, r.config.to_dict(), str(r.path(data)), r.key, str(log))
+            futures[fut] = r
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                r = futures[fut]
+                summary = fut.result()
+                done.append(summary)
+                left -= cost[r.key]
+                bar.set_postfix_str(f"last {r.name} {summary['status']}, "
+                                    f"ETA ~{left / workers / 3600:.1f} h", refresh=False)
+                bar.update(1)
+    except KeyboardInterrupt:
+        bar.close()
+        for p in list(getattr(pool, "_processes", {}).values()):
+            p.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+        print(f"\ninterrupted: {len(done)} of {len(todo)} runs finished and kept; "
+              "rerun the same command to continue", file=sys.stderr)
+        raise
+    bar.close()
+    pool.shutdown()
+    return done
+
+
+def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data: Path,
+              backend: str = "local", dry: bool = False, critic: str | None = None,
+              progress: bool = True, overrides: dict[str, Any] | None = None) -> int:
+    names = only or spec_names()
+    for n in names:
+        load_spec(n)  # unknown names fail here, before anything runs
+    planned = plan(names, steps, seeds, critic, overrides)
+    if dry:
+        print(dry_run(planned, data))
+        return 0
+    check_data_dir(data)
+    todo, total = unique_todo(planned, data)
+    print(f"to run: {len(todo)} of {total} ({workers} workers, backend {backend})")
+    if backend == "ray":
+        from .ray_backend import execute_ray
+
+        results = execute_ray(todo, data)
+    else:
+        results = execute(todo, data, workers, progress)
+    bad = [r for r in results if r["status"] != "ok"]
+    print(f"finished {len(results)} runs; {len(bad)} not ok: "
+          + ", ".join(f"{Path(r['path']).name} {r['status']}" for r in bad))
+    return 0

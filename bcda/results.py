@@ -1,0 +1,181 @@
+"""Load stored runs into tidy pandas frames and compute the paper's statistics.
+
+Statistics (Section III-B, Tables I-III):
+
+* curves are smoothed by a moving average over 10 evaluations (trailing window, shorter at
+  the start), and drawn with a band of half a standard deviation across seeds;
+* **max average reward** (Table I): the maximum over evaluations of the seed-mean curve
+  (raw evaluations, not smoothed);
+* **training time** (Table II): the mean over seeds of a run's thread CPU seconds (wall
+  seconds are kept too);
+* **reward variance among seeds** (Table III): for each evaluation step in the second half
+  of training, the variance (ddof=1) across seeds of the evaluation return; averaged over
+  those steps. The paper does not define it; this is our definition.
+* bootstrap 95% confidence intervals resample seeds with replacement (the paper has none).
+
+Every file is checked (schema, checksum) on load; a broken file raises
+:class:`ResultsError` naming it. Runs that diverged stay in the frames with their status.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .reproduce import Run, checksum, load_spec
+from .train import CODE_VERSION, SCHEMA
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+VERSIONED = ("torch", "gymnasium", "mujoco")  # packages whose version may change the numbers
+
+
+class ResultsError(RuntimeError):
+    """Stored results are corrupt, incomplete or mixed; the message names the files."""
+
+
+def read_run(path: Path) -> dict[str, Any]:
+    """One result file, verified."""
+    try:
+        d = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as e:
+        raise ResultsError(f"{path}: unreadable or truncated result file ({e})") from None
+    missing = {"key", "sha256", "schema", "config", "steps", "returns", "status"} - set(d)
+    if missing:
+        raise ResultsError(f"{path}: not a result file (missing {', '.join(sorted(missing))})")
+    if d["schema"] != SCHEMA:
+        raise ResultsError(f"{path}: schema {d['schema']}, this code reads schema {SCHEMA}")
+    if checksum(d) != d["sha256"]:
+        raise ResultsError(f"{path}: checksum mismatch (file edited or corrupted)")
+    return d
+
+
+class SpecResults:
+    """The stored runs of one spec: curves, per-run facts and what is missing."""
+
+    def __init__(self, name: str, data: Path = DATA, steps: int = 100_000, seeds: int = 5,
+                 tasks: list[str] | None = None, overrides: dict[str, Any] | None = None):
+        self.spec = load_spec(name)
+        self.data = Path(data)
+        expected = [r for r in self.spec.runs(steps, seeds, overrides)
+                    if tasks is None or _abbr(r) in tasks or r.config.env_id in tasks]
+        self.expected: list[Run] = expected
+        self.missing: list[Run] = [r for r in expected if not r.path(self.data).exists()]
+        self.raw: dict[str, dict[str, Any]] = {
+            r.key: read_run(r.path(self.data)) for r in expected if r.path(self.data).exists()}
+        self._check_mix()
+
+    def _check_mix(self) -> None:
+        seen: dict[tuple[str, str], tuple[str, str]] = {}
+        for r in self.expected:
+            d = self.raw.get(r.key)
+            if d is None:
+                continue
+            if d["code_version"] != CODE_VERSION or d["key"] != r.key:
+                raise ResultsError(f"{r.path(self.data)}: key/code version do not match its name")
+            for pkg in VERSIONED:
+                v = d["provenance"]["versions"].get(pkg)
+                if (pkg, "") in seen and seen[(pkg, "")][0] != v:
+                    raise ResultsError(
+                        f"{self.spec.name}: mixed {pkg} versions: {seen[(pkg, '')][1]} has "
+                        f"{seen[(pkg, '')][0]}, {r.path(self.data).name} has {v}")
+                seen.setdefault((pkg, ""), (v, r.path(self.data).name))
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing
+
+    def require_complete(self) -> None:
+        """Raise, listing what is missing, unless every run of the spec is stored."""
+        if self.missing:
+            names = ", ".join(r.name for r in self.missing[:6])
+            more = f" and {len(self.missing) - 6} more" if len(self.missing) > 6 else ""
+            raise ResultsError(f"{self.spec.name}: {len(self.missing)} of {len(self.expected)} "
+                               f"runs missing in {self.data}: {names}{more}. Run "
+                               f"`python -m bcda reproduce --only {self.spec.name}`")
+
+    def runs(self) -> pd.DataFrame:
+        """One row per stored run: task, variant, seed, status, timing, final return."""
+        rows = []
+        for r in self.expected:
+            d = self.raw.get(r.key)
+            if d is None:
+                continue
+            t = d["timing"]
+            rows.append({
+                "task": _abbr(r), "variant": r.label, "seed": r.config.seed,
+                "status": d["status"], "diverged_step": d["diverged_step"],
+                "cpu_s": t["cpu_s"], "wall_s": t["wall_s"],
+                **{f"{p}_cpu_s": v["cpu_s"] for p, v in t["phases"].items()},
+                "final_return": d["returns"][-1] if d["returns"] else np.nan,
+                "commit": d["provenance"].get("git_commit"), "file": r.path(self.data).name,
+            })
+        return pd.DataFrame(rows)
+
+    def curves(self, window: int = 10) -> pd.DataFrame:
+        """Tidy curves: task, variant, seed, step, return, smoothed (moving average)."""
+        frames = []
+        for r in self.expected:
+            d = self.raw.get(r.key)
+            if d is None:
+                continue
+            f = pd.DataFrame({"step": d["steps"], "return": d["returns"]})
+            f["smoothed"] = moving_average(f["return"].to_numpy(), window)
+            f["task"], f["variant"], f["seed"], f["status"] = _abbr(r), r.label, r.config.seed, d["status"]
+            frames.append(f)
+        cols = ["task", "variant", "seed", "step", "return", "smoothed", "status"]
+        return pd.concat(frames, ignore_index=True)[cols] if frames else pd.DataFrame(columns=cols)
+
+
+def _abbr(r: Run) -> str:
+    from .reproduce import ABBR
+
+    return ABBR.get(r.config.env_id, r.config.env_id)
+
+
+# ------------------------------------------------------------------ statistics
+def moving_average(x: np.ndarray, window: int = 10) -> np.ndarray:
+    """Trailing moving average; the first points average what is there."""
+    c = np.cumsum(np.insert(np.asarray(x, dtype=float), 0, 0.0))
+    n = np.arange(1, len(x) + 1)
+    lo = np.maximum(n - window, 0)
+    return (c[n] - c[lo]) / (n - lo)
+
+
+def seed_matrix(curves: pd.DataFrame, column: str = "return") -> tuple[np.ndarray, np.ndarray]:
+    """(steps, array seeds x steps) for one task/variant; runs cut to the shortest curve."""
+    wide = curves.pivot_table(index="seed", columns="step", values=column)
+    wide = wide.dropna(axis=1)
+    return wide.columns.to_numpy(), wide.to_numpy()
+
+
+def band(curves: pd.DataFrame) -> pd.DataFrame:
+    """Seed mean of the smoothed curve with a half-standard-deviation band."""
+    steps, m = seed_matrix(curves, "smoothed")
+    mean, sd = m.mean(0), m.std(0, ddof=1) if len(m) > 1 else np.zeros(m.shape[1])
+    return pd.DataFrame({"step": steps, "mean": mean, "lo": mean - sd / 2, "hi": mean + sd / 2})
+
+
+def max_average_reward(m: np.ndarray) -> float:
+    """Table I: max over evaluations of the seed-mean curve (seeds x steps)."""
+    return float(np.max(m.mean(0)))
+
+
+def seed_variance(m: np.ndarray) -> float:
+    """Table III: mean over the second half of evaluations of the across-seed variance."""
+    half = m[:, m.shape[1] // 2:]
+    return float(np.mean(np.var(half, axis=0, ddof=1)))
+
+
+def bootstrap_ci(m: np.ndarray, stat: Callable[[np.ndarray], float], n: int = 2000,
+                 level: float = 0.95, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap CI of ``stat`` over seeds (rows of ``m``)."""
+    rng = np.random.default_rng(seed)
+    k = m.shape[0]
+    vals = [stat(m[rng.integers(0, k, k)]) for _ in range(n)]
+    a = (1 - level) / 2
+    return float(np.quantile(vals, a)), float(np.quantile(vals, 1 - a))

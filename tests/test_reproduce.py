@@ -1,0 +1,99 @@
+"""The runner: specs expand to keyed runs, shared runs are computed once, results resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from bcda import reproduce as rp
+from bcda.results import ResultsError, SpecResults, read_run
+
+QUICK = {"learning_starts": "100", "eval_every": "100", "eval_episodes": "2",
+         "batch_size": "64", "hidden": "32,32"}
+QUICK_ARGS = [a for k, v in QUICK.items() for a in ("--set", f"{k}={v}")]
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "bcda", *args], capture_output=True, text=True, **kw)
+
+
+def test_specs_expand_and_share_runs():
+    planned = rp.plan(rp.spec_names(), 100_000, 5)
+    assert len(planned["fig3"]) == 70 and len(planned["fig6"]) == 15 and len(planned["fig8"]) == 20
+    todo, total = rp.unique_todo(planned, Path("/nonexistent"))
+    # fig6 lam=2**-30 is fig3's INP BCDA-DDPG; fig7's plain arm is fig6's 2**-20; fig8
+    # scheme 1 is fig3's REA BCDA-DDPG: 155 planned cells, 140 distinct runs
+    assert sum(map(len, planned.values())) == 155 and total == 140 == len(todo)
+
+
+def test_run_key_depends_on_semantics_only():
+    a = rp.load_spec("fig6").runs(1000, 1, {"learning_starts": 100})
+    b = rp.load_spec("fig6").runs(1000, 1, {"learning_starts": 100, "progress": True})
+    assert [r.key for r in a] == [r.key for r in b]
+    c = rp.load_spec("fig6").runs(1000, 1, {"learning_starts": 200})
+    assert not {r.key for r in a} & {r.key for r in c}
+
+
+def test_dry_run_prints_the_plan():
+    p = _cli("reproduce", "--only", "fig6,fig7", "--dry-run", "--data", "/nonexistent")
+    assert p.returncode == 0
+    assert p.stdout.strip().splitlines()[-1] == "to run: 20 of 20"
+    assert "CPU h" in p.stdout
+
+
+def test_unwritable_data_dir_fails_before_any_run(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    if os.access(ro, os.W_OK):  # root ignores permissions: use a file in the way instead
+        ro = tmp_path / "file"
+        ro.write_text("")
+    p = _cli("reproduce", "--only", "fig6", "--data", str(ro), *QUICK_ARGS)
+    assert p.returncode == 2 and "--data: cannot write" in p.stderr
+
+
+def test_sweep_survives_sigkill_and_resumes_to_the_same_results(tmp_path):
+    args = ["reproduce", "--only", "fig6", "--steps", "300", "--seeds", "2", "--workers", "2",
+            "--no-progress", *QUICK_ARGS]
+    ref = tmp_path / "ref"
+    assert _cli(*args, "--data", str(ref)).returncode == 0
+    ref_files = sorted((ref / "runs").glob("*.json"))
+    assert len(ref_files) == 6
+
+    data = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "bcda", *args, "--data", str(data)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((data / "runs").glob("*.json"))) < 1:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)  # the runner and its workers, mid-sweep
+    proc.wait()
+    partial = list((data / "runs").glob("*.json"))
+    assert 1 <= len(partial) < 6
+    for f in partial:
+        read_run(f)  # every file left behind is whole
+    p = _cli(*args, "--data", str(data))
+    assert p.returncode == 0 and f"to run: {6 - len(partial)} of 6" in p.stdout
+    got = sorted((data / "runs").glob("*.json"))
+    assert [f.name for f in got] == [f.name for f in ref_files]
+    for a, b in zip(got, ref_files):
+        assert json.loads(a.read_text())["returns"] == json.loads(b.read_text())["returns"]
+
+    res = SpecResults("fig6", data, steps=300, seeds=2, overrides=QUICK)
+    assert res.complete and len(res.curves()) == 6 * 3
+    # a hand-edited file is detected, and the message names it
+    f = got[0]
+    d = json.loads(f.read_text())
+    d["returns"][0] += 1
+    f.write_text(json.dumps(d))
+    with pytest.raises(ResultsError, match=f.name):
+        SpecResults("fig6", data, steps=300, seeds=2, overrides=QUICK)
+    f.write_text(f.read_text()[:100])  # truncated
+    with pytest.raises(ResultsError, match="truncated"):
+        read_run(f)

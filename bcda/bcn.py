@@ -292,6 +292,8 @@ class BCN(nn.Module):
         self.register_buffer("weight", torch.zeros(L, 1, dtype=DTYPE))
         self.register_buffer("target_weight", torch.zeros(L, 1, dtype=DTYPE))
         self.state: RidgeState | None = None
+        self.gram: Tensor | None = None  # fit="accumulate": forgotten sums of A^T A, A^T y
+        self.rhs: Tensor | None = None
 
     def forward(self, x: Tensor, target: bool = False) -> Tensor:
         """Q for inputs ``x = [s, a]`` (N, d) as float32 (N,); Eq. (7)."""
@@ -313,11 +315,28 @@ class BCN(nn.Module):
                 enh = self.features.enhancement_mask
                 drop = enh & (torch.rand(A.shape[1], generator=self.gen, dtype=DTYPE) < p)
                 A = A * torch.where(enh, (~drop).to(DTYPE) / (1 - p), 1.0)
-            W, self.state = ridge(A, y, self.cfg.lam)
-            if self.state is not None:
-                self.state.x = x
+            if self.cfg.fit == "accumulate":
+                W = self._accumulate(A, y)
+                self.state = RidgeState(x, A, y, self.cfg.lam, "stats", torch.empty(0))
+            else:
+                W, self.state = ridge(A, y, self.cfg.lam)
+                if self.state is not None:
+                    self.state.x = x
             self.weight.copy_(W)
         return held_out
+
+    def _accumulate(self, A: Tensor, y: Tensor, reset: bool = False) -> Tensor:
+        """Ridge on exponentially forgotten statistics of every batch seen:
+        ``G <- f G + A^T A``, ``b <- f b + A^T y``, ``W = (G + lam I)^{-1} b``."""
+        f = 0.0 if reset or self.gram is None else self.cfg.forget
+        self.gram = A.T @ A if f == 0 else self.gram.mul_(f).add_(A.T @ A)
+        self.rhs = A.T @ y if f == 0 else self.rhs.mul_(f).add_(A.T @ y)
+        M = self.gram.clone()
+        M.diagonal().add_(self.cfg.lam)
+        chol, info = torch.linalg.cholesky_ex(M)
+        if int(info) == 0:
+            return torch.cholesky_solve(self.rhs, chol)
+        return torch.linalg.lstsq(M, self.rhs, driver="gelsd").solution
 
     def soft_update(self, tau: float) -> None:
         """Eq. (14): ``W_t <- (1 - tau) W_t + tau W``; the features are shared, not averaged."""
@@ -336,7 +355,12 @@ class BCN(nn.Module):
             x = self.state.x
         blocks = self.features.grow(feature_nodes, enhancement_nodes, self.gen, x)
         with torch.no_grad():
-            if self.state is not None and y is None:
+            if self.cfg.fit == "accumulate":  # restart the statistics from the last batch
+                st = self.state
+                xs, ys = (st.x, st.Y) if y is None and st is not None else (x, y)
+                W = self._accumulate(self.features(xs.to(DTYPE)), ys.to(DTYPE).reshape(-1, 1),
+                                     reset=True)
+            elif self.state is not None and y is None:
                 H = self.features.block_outputs(self.state.x, blocks)
                 W, self.state = ridge_add_columns(self.state, H)
                 if self.state is not None:

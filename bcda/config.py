@@ -77,6 +77,13 @@ class BCNConfig:
     """Shrinkage of the enhancement pre-activation (paper: 0.8)."""
     lam: float = 2**-30
     """Ridge regularisation lambda of Eq. (9) (paper: 2**-30)."""
+    fit: str = "batch"
+    """What each ridge fit sees: 'batch' (Algorithm 1: the minibatch alone) or 'accumulate'
+    (every minibatch so far, exponentially forgotten by ``forget``)."""
+    forget: float = 0.99
+    """fit='accumulate': weight of the past statistics per fit (memory ~ 1/(1-forget) batches)."""
+    policy_weights: str = "online"
+    """Which output weights the actor ascends: 'online' (Algorithm 1) or 'target'."""
     feature_act: str = "tanh"
     """Feature map theta of Eq. (3): 'tanh' or 'linear' (authors' BLS: linear)."""
     enh_scale: str = "max"
@@ -116,6 +123,11 @@ class BCNConfig:
                "bcn.dropout", "a rate in [0, 1)", d)
         _check(self.feature_act in ("tanh", "linear"), "bcn.feature_act", "'tanh' or 'linear'",
                self.feature_act)
+        _check(self.fit in ("batch", "accumulate"), "bcn.fit", "'batch' or 'accumulate'", self.fit)
+        _check(isinstance(self.forget, (int, float)) and 0 <= self.forget < 1, "bcn.forget",
+               "a number in [0, 1)", self.forget)
+        _check(self.policy_weights in ("online", "target"), "bcn.policy_weights",
+               "'online' or 'target'", self.policy_weights)
         _check(self.enh_scale in ("max", "std"), "bcn.enh_scale", "'max' or 'std'", self.enh_scale)
         _check(self.il in ("none", "fixed", "validation"), "bcn.il",
                "'none', 'fixed' or 'validation'", self.il)

@@ -119,7 +119,8 @@ class BCNCritic:
         return torch.stack(out)
 
     def q(self, obs: Tensor, act: Tensor, heads: int | None = None) -> Tensor:
-        return self._q(obs, act, heads or self.n, target=False)
+        # the actor may ascend the Polyak-averaged weights (bcn.policy_weights="target")
+        return self._q(obs, act, heads or self.n, target=self.cfg.policy_weights == "target")
 
     def q_target(self, obs: Tensor, act: Tensor) -> Tensor:
         with torch.no_grad():

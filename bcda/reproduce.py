@@ -81,6 +81,8 @@ def load_spec(name: str) -> Spec:
 def config_key(config: Config) -> str:
     """Hash of everything that determines a run's numbers."""
     d = {k: v for k, v in config.to_dict().items() if k not in NON_SEMANTIC}
+    if config.critic != "bcn":
+        del d["bcn"]  # the broad-critic settings cannot change an MLP run
     d["code_version"] = CODE_VERSION
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -126,8 +128,8 @@ def run_one(config_dict: dict[str, Any], path: str, key: str, log: str) -> dict[
 
     config = config_from_dict(config_dict)
     with open(log, "w") as f:
-        def note(step: int, ret: float) -> bool:
-            f.write(f"step {step} return {ret:.3f}\n")
+        def note(p) -> bool:
+            f.write(f"step {p.step} return {p.mean_return:.3f}\n")
             f.flush()
             return False
 

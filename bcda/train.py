@@ -148,11 +148,22 @@ def _finite_params(agent) -> bool:
     return all(bool(torch.isfinite(p).all()) for p in agent.actor.parameters())
 
 
-def train(config: Config, stop: Callable[[int, float], bool] | None = None) -> RunResult:
+@dataclass
+class Progress:
+    """What a callback sees after each evaluation."""
+
+    step: int
+    mean_return: float
+    agent: Any
+    buffer: ReplayBuffer
+
+
+def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> RunResult:
     """Train one agent as configured and return its result (not saved).
 
-    ``stop(step, mean_return)`` is called after each evaluation; returning True ends the
-    run early (status ``stopped``), e.g. once a learning test has seen its threshold.
+    ``stop(progress)`` is called after each evaluation; returning True ends the run early
+    (status ``stopped``), e.g. once a learning test has seen its threshold. It may also
+    log, or inspect the agent and its replay buffer (see :mod:`bcda.diagnostics`).
     """
     torch.set_num_threads(config.threads)
     seed_everything(config.seed)
@@ -195,7 +206,7 @@ def train(config: Config, stop: Callable[[int, float], bool] | None = None) -> R
             result.returns.append(float(rets.mean()))
             result.returns_std.append(float(rets.std()))
             bar.set_postfix(ret=f"{rets.mean():.1f}", refresh=False)
-            if stop is not None and stop(step, result.returns[-1]):
+            if stop is not None and stop(Progress(step, result.returns[-1], agent, buffer)):
                 result.status = "stopped"
                 break
         if step % 100 == 0:

@@ -15,7 +15,7 @@ THRESHOLD = 900.0
 def _reaches(algo: str, critic: str, seed: int, steps: int = 30_000) -> tuple[float, int]:
     cfg = CONFIGS[algo](env_id="InvertedPendulum-v5", critic=critic, seed=seed, steps=steps,
                         progress=False)
-    result = bcda.train(cfg, stop=lambda step, ret: ret >= THRESHOLD)
+    result = bcda.train(cfg, stop=lambda p: p.mean_return >= THRESHOLD)
     assert result.status in ("ok", "stopped"), result.status
     return max(result.returns), result.steps[-1]
 

@@ -1,0 +1,146 @@
+"""Diagnostics of a critic: does it fit Q, is its action-gradient sane, is its scale right?
+
+Used by the book's diagnostics page and by the broad-critic study (issue 3). All functions
+take a critic behind the :class:`~bcda.critics.Critic` protocol, so the MLP and the BCN are
+measured the same way on the same data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from .critics import BCNCritic, Critic
+from .envs import make_env
+from .utils import Batch, ReplayBuffer
+
+Policy = Callable[[Tensor], Tensor]
+
+
+@dataclass
+class MonteCarlo:
+    """States and actions of the noise-free policy with their discounted returns-to-go."""
+
+    obs: Tensor
+    act: Tensor
+    ret: Tensor
+
+
+def monte_carlo(policy: Policy, env_id: str, episodes: int, gamma: float, seed: int = 123
+                ) -> MonteCarlo:
+    """Roll out ``policy``; G_t = sum_k gamma^k r_{t+k} to the episode's end."""
+    env = make_env(env_id)
+    obs_l, act_l, ret_l = [], [], []
+    for ep in range(episodes):
+        o, _ = env.reset(seed=seed + ep)
+        obs, acts, rews = [], [], []
+        done = False
+        while not done:
+            with torch.no_grad():
+                a = policy(torch.as_tensor(o, dtype=torch.float32)[None])[0].numpy()
+            obs.append(o)
+            acts.append(a)
+            o, r, term, trunc, _ = env.step(a)
+            rews.append(r)
+            done = term or trunc
+        g, gs = 0.0, []
+        for r in reversed(rews):
+            g = r + gamma * g
+            gs.append(g)
+        obs_l += obs
+        act_l += acts
+        ret_l += gs[::-1]
+    env.close()
+    return MonteCarlo(torch.as_tensor(np.array(obs_l), dtype=torch.float32),
+                      torch.as_tensor(np.array(act_l), dtype=torch.float32),
+                      torch.as_tensor(np.array(ret_l), dtype=torch.float32))
+
+
+def td_targets(critic: Critic, batch: Batch, policy: Policy, gamma: float) -> Tensor:
+    """Eq. (2) corrected with the critic's own target network and a given target policy."""
+    with torch.no_grad():
+        next_q = critic.q_target(batch.next_obs, policy(batch.next_obs)).min(0).values
+        return batch.rew + gamma * (1 - batch.done) * next_q
+
+
+def action_gradient(critic: Critic, obs: Tensor, act: Tensor) -> Tensor:
+    """dQ_1/da at (obs, act), by autograd through the critic."""
+    a = act.clone().requires_grad_(True)
+    return torch.autograd.grad(critic.q(obs, a, heads=1)[0].sum(), a)[0]
+
+
+def finite_difference_gradient(critic: Critic, obs: Tensor, act: Tensor, eps: float = 1e-3
+                               ) -> Tensor:
+    """dQ_1/da by central differences, one action dimension at a time."""
+    cols = []
+    with torch.no_grad():
+        for j in range(act.shape[1]):
+            e = torch.zeros_like(act)
+            e[:, j] = eps
+            cols.append((critic.q(obs, act + e, 1)[0] - critic.q(obs, act - e, 1)[0]) / (2 * eps))
+    return torch.stack(cols, dim=1)
+
+
+def cosine(a: Tensor, b: Tensor) -> float:
+    """Mean cosine similarity of per-sample vectors (rows)."""
+    return float(torch.nn.functional.cosine_similarity(a, b, dim=1, eps=1e-12).mean())
+
+
+def report(critic: Critic, buffer: ReplayBuffer, policy: Policy, gamma: float,
+           mc: MonteCarlo | None = None, reference: Critic | None = None, n: int = 2048,
+           seed: int = 0) -> dict[str, float]:
+    """One row of diagnostics for ``critic`` on held-out replay samples.
+
+    * ``fit_nmse``: squared error of Q against its TD targets, over the target variance;
+    * ``grad_fd_rel``: relative error of the autograd dQ/da against finite differences;
+    * ``grad_cos_ref``: cosine of dQ/da with the ``reference`` critic's (e.g. the MLP);
+    * ``q_over_mc`` / ``q_mc_corr``: Q(s, pi(s)) against Monte-Carlo returns of pi;
+    * for a BCN: ``w_norm`` and ``cond_A`` (condition number of the node matrix).
+    """
+    rng = np.random.default_rng(seed)
+    idx = torch.from_numpy(rng.integers(0, buffer.size, n))
+    b = Batch(*(torch.from_numpy(a)[idx] for a in
+                (buffer.obs, buffer.act, buffer.rew, buffer.next_obs, buffer.done)))
+    y = td_targets(critic, b, policy, gamma)
+    with torch.no_grad():
+        q = critic.q(b.obs, b.act)[0]
+    out = {"fit_nmse": float(((q - y) ** 2).mean() / (y.var() + 1e-12)),
+           "q_mean": float(q.mean())}
+    with torch.no_grad():
+        pa = policy(b.obs)
+    g = action_gradient(critic, b.obs, pa)
+    fd = finite_difference_gradient(critic, b.obs, pa)
+    out["grad_fd_rel"] = float((g - fd).norm() / (fd.norm() + 1e-12))
+    out["grad_norm"] = float(g.norm(dim=1).mean())
+    if reference is not None:
+        out["grad_cos_ref"] = cosine(g, action_gradient(reference, b.obs, pa))
+    if mc is not None:
+        with torch.no_grad():
+            qmc = critic.q(mc.obs, mc.act, 1)[0]
+        out["q_over_mc"] = float(qmc.mean() / mc.ret.mean())
+        out["q_mc_corr"] = float(np.corrcoef(qmc.numpy(), mc.ret.numpy())[0, 1])
+    if isinstance(critic, BCNCritic):
+        net = critic.qf[0][0]
+        with torch.no_grad():
+            A = net.features(torch.cat([b.obs, b.act], 1))
+            sv = torch.linalg.svdvals(A)
+        out["w_norm"] = float(net.weight.norm())
+        out["cond_A"] = float(sv[0] / sv[-1])
+    return out
+
+
+def policy_evaluation(critic: Critic, buffer: ReplayBuffer, policy: Policy, gamma: float,
+                      tau: float, updates: int, batch_size: int, seed: int = 0,
+                      every: int = 0, probe: Callable[[int], None] | None = None) -> None:
+    """Fit ``critic`` to Q^pi of a fixed policy on a fixed buffer (no actor updates)."""
+    buffer.rng = np.random.default_rng(seed)
+    for i in range(1, updates + 1):
+        b = buffer.sample(batch_size)
+        critic.fit(b.obs, b.act, td_targets(critic, b, policy, gamma), step=i)
+        critic.soft_update(tau)
+        if probe is not None and every and i % every == 0:
+            probe(i)

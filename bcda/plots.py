@@ -1,0 +1,236 @@
+"""Figures and tables of the book's notebooks, drawn from :mod:`bcda.results` frames.
+
+* :func:`learning_curves`: the paper's panels (Section III-B): per line, the seed mean of
+  the moving-averaged curve with a band of half a standard deviation across seeds
+  (:func:`bcda.results.band`). Runs that did not finish ``ok`` (diverged) are drawn one by
+  one as dotted lines ending in a cross, counted in the legend and listed in text; the band
+  is computed over the ``ok`` runs. A panel with no stored run is named in text, not drawn.
+* :func:`cell_stats`, :func:`time_stats`: one statistic per (task, variant) cell, with the
+  statistics of :mod:`bcda.results` and the number of runs behind each value.
+* :func:`side_by_side`: ours next to the paper's numbers (``PAPER_TABLE*``), plus the
+  difference.
+* :func:`save_figure` (PNG and SVG) and :func:`save_table` (CSV) print where they wrote.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from .nbparams import shown
+from .results import band, bootstrap_ci, seed_matrix
+
+# ------------------------------------------------------------------ the paper's numbers
+# Table I: maximum average reward over 5 trials (caption says 10,000 steps, text 100,000).
+PAPER_TABLE1 = pd.DataFrame(
+    {"DDPG": [1000, 9359.95, -1.39, -31.27, 995.51, 3451.64, 928.105],
+     "BCDA-DDPG": [1000, 9359.97, -1.36, -27.43, 995.51, 3504.00, 928.10]},
+    index=pd.Index(["INP", "DIN", "REA", "PUS", "ANT", "HCH", "HUM"], name="task"))
+
+# Table II: average training time across 5 trials, seconds (TensorFlow on a Tesla T4 GPU).
+PAPER_TABLE2 = pd.DataFrame(
+    {"DDPG": [1324.22, 1309.80, 613.77, 700.51, 2433.38, 1519.29, 885.37],
+     "BCDA-DDPG": [429.12, 511.84, 256.98, 425.63, 1648.25, 985.32, 689.25],
+     "improvement %": [67.59, 60.92, 58.13, 39.24, 32.27, 35.15, 22.08]},
+    index=PAPER_TABLE1.index)
+
+# Table III: BCDA-DDPG on INP. "stated %" is the paper's column (signed: a decrease is
+# negative); "%" is recomputed from the paper's own variances (REFERENCE.md §2).
+_t3 = pd.DataFrame(
+    {"training time (s)": [485.52, 521.15, 435.25],
+     "variance": [12419.54, 6721.61, 19571.70],
+     "stated %": [np.nan, -18.12, 89.59]},
+    index=pd.Index(["lam=2**-30", "lam=2**-20", "lam=2**-40"], name="variant"))
+_t3["%"] = 100 * (_t3["variance"] / _t3.loc["lam=2**-30", "variance"] - 1)
+_t3.loc["lam=2**-30", "%"] = np.nan
+PAPER_TABLE3 = _t3
+
+# What public implementations reach at about 100k steps (REFERENCE.md §6: Tianshou, the TD3
+# paper's curves, Spinning Up; mostly Gym v1-v3), as context for the final returns.
+PUBLIC_100K = pd.DataFrame(
+    {"DDPG": ["900-1000", "8300 (some seeds fail)", "-4.6", "no public figure", "-290 to 50",
+              "4300-6300", "70-110"],
+     "TD3": ["1000", "7200-9300", "-4.6", "about -44", "580-1250", "5300-5800", "220-500"],
+     "SAC": ["1000", "9350", "-4.2", "no public figure", "800-1000", "5700-6500", "560-630"]},
+    index=PAPER_TABLE1.index)
+
+
+# ------------------------------------------------------------------ curves
+def lettered(keys: Sequence[str], text: Callable[[str], str] = str) -> dict[str, str]:
+    """Panel titles ``(a) ...``, ``(b) ...`` in the paper's order of ``keys``."""
+    return {k: f"({chr(ord('a') + i)}) {text(k)}" for i, k in enumerate(keys)}
+
+
+def _colors(lines: Sequence[str]) -> dict[str, str]:
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    return {k: cycle[i % len(cycle)] for i, k in enumerate(lines)}
+
+
+def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: str = "task",
+                    lines: Sequence[str] | None = None, titles: Mapping[str, str] | None = None,
+                    ncols: int = 3, suptitle: str | None = None,
+                    ylabel: str = "average return") -> Figure | None:
+    """One panel per ``panels`` value of ``panel_by``, one line per value of the other key.
+
+    ``curves`` is :meth:`bcda.results.SpecResults.curves`. Returns ``None`` (and says so)
+    when no panel has a stored run.
+    """
+    line_by = "variant" if panel_by == "task" else "task"
+    titles = dict(titles or {})
+    if lines is None:
+        lines = list(dict.fromkeys(curves[line_by])) if len(curves) else []
+    color = _colors(lines)
+    drawn = [k for k in panels if len(curves) and (curves[panel_by] == k).any()]
+    for k in panels:
+        if k not in drawn:
+            print(f"{titles.get(k, k)}: no stored runs; panel not drawn")
+    if not drawn:
+        print("no panel has a stored run: no figure")
+        return None
+    ncols = min(ncols, len(drawn))
+    nrows = -(-len(drawn) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 3.3 * nrows), squeeze=False)
+    for ax in axes.flat[len(drawn):]:
+        ax.remove()
+    for ax, k in zip(axes.flat, drawn):
+        panel = curves[curves[panel_by] == k]
+        for line in lines:
+            sub = panel[panel[line_by] == line]
+            if sub.empty:
+                print(f"{titles.get(k, k)}: no stored runs of {line}")
+                continue
+            _draw_line(ax, sub, line, color[line])
+        ax.set_title(titles.get(k, k), fontsize=10)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    if suptitle:
+        fig.suptitle(suptitle)
+    fig.tight_layout()
+    return fig
+
+
+def _draw_line(ax, sub: pd.DataFrame, line: str, color: str) -> None:
+    ok = sub[sub["status"] == "ok"]
+    bad = sub[sub["status"] != "ok"]
+    n_ok = ok["seed"].nunique()
+    counts = bad.groupby("status")["seed"].nunique()
+    label = (f"{line} ({n_ok} seeds" + (" in band" if len(counts) else "")
+             + "".join(f", {n} {s} ×" for s, n in counts.items()) + ")")
+    if n_ok:
+        b = band(ok)
+        ax.plot(b["step"], b["mean"], color=color, lw=1.6, label=label)
+        ax.fill_between(b["step"], b["lo"], b["hi"], color=color, alpha=0.25, lw=0)
+        label = None
+    for (seed, status), run in bad.groupby(["seed", "status"]):
+        ax.plot(run["step"], run["smoothed"], color=color, lw=0.9, ls=":", label=label)
+        ax.plot(run["step"].iloc[-1:], run["smoothed"].iloc[-1:], "x", color=color, ms=7)
+        print(f"{sub['task'].iloc[0]} {line} seed {seed}: {status} after step "
+              f"{int(run['step'].iloc[-1])}; drawn dotted, ending in ×; not in the band")
+        label = None
+
+
+# ------------------------------------------------------------------ per-cell statistics
+def final_smoothed(m: np.ndarray) -> float:
+    """Seed mean of the last point of the smoothed curve (the last 10 evaluations)."""
+    return float(m[:, -1].mean())
+
+
+def cell_stats(curves: pd.DataFrame, stat: Callable[[np.ndarray], float], *,
+               column: str = "return", n_boot: int = 2000, min_seeds: int = 1) -> pd.DataFrame:
+    """``stat`` of each (task, variant) seeds x steps matrix of ``ok`` runs, with a bootstrap CI.
+
+    Columns: task, variant, value, ci_lo, ci_hi, ok (runs behind the value), not_ok. A cell
+    with fewer than ``min_seeds`` ok runs (2 for a variance) gets NaN.
+    """
+    rows = []
+    if len(curves):
+        for (task, variant), sub in curves.groupby(["task", "variant"], sort=False):
+            ok = sub[sub["status"] == "ok"]
+            n_ok, n_bad = ok["seed"].nunique(), sub.loc[sub["status"] != "ok", "seed"].nunique()
+            value = lo = hi = np.nan
+            if n_ok >= max(min_seeds, 1):
+                _, m = seed_matrix(ok, column)
+                value = stat(m)
+                if n_ok >= 2 and n_boot:
+                    lo, hi = bootstrap_ci(m, stat, n=n_boot)
+            rows.append({"task": task, "variant": variant, "value": value, "ci_lo": lo,
+                         "ci_hi": hi, "ok": n_ok, "not_ok": n_bad})
+    return pd.DataFrame(rows, columns=["task", "variant", "value", "ci_lo", "ci_hi", "ok", "not_ok"])
+
+
+def wide(stats: pd.DataFrame, column: str, rows: Sequence[str], cols: Sequence[str],
+         rows_by: str = "task", cols_by: str = "variant") -> pd.DataFrame:
+    """One column of :func:`cell_stats` / :func:`time_stats` as a rows x cols table (NaN if absent)."""
+    w = (stats.pivot(index=rows_by, columns=cols_by, values=column) if len(stats)
+         else pd.DataFrame())
+    out = w.reindex(index=list(rows), columns=list(cols)).astype(float)
+    out.index.name, out.columns.name = rows_by, None
+    return out
+
+
+def time_stats(runs: pd.DataFrame, column: str = "cpu_s") -> pd.DataFrame:
+    """Mean and standard deviation over ``ok`` runs of a timing column, per (task, variant).
+
+    ``runs`` is :meth:`bcda.results.SpecResults.runs`; the mean is Table II's statistic.
+    Diverged runs stop early, so their time is left out (and counted in ``not_ok``).
+    """
+    cols = ["task", "variant", "mean", "sd", "ok", "not_ok"]
+    if not len(runs):
+        return pd.DataFrame(columns=cols)
+    g = runs.groupby(["task", "variant"], sort=False)
+    ok = runs[runs["status"] == "ok"].groupby(["task", "variant"], sort=False)[column]
+    out = pd.DataFrame({"mean": ok.mean(), "sd": ok.std(ddof=1), "ok": ok.size()})
+    out = out.reindex(g.size().index)
+    out["ok"] = out["ok"].fillna(0).astype(int)
+    out["not_ok"] = g.size() - out["ok"]
+    return out.reset_index()[cols]
+
+
+# ------------------------------------------------------------------ tables
+def side_by_side(ours: pd.DataFrame, paper: pd.DataFrame, columns: Sequence[str] | None = None,
+                 decimals: int | None = 2) -> pd.DataFrame:
+    """For each column: ours, the paper's and ``ours - paper``, side by side.
+
+    Rows are the paper's index (rows we lack are NaN, extra rows of ours are kept).
+    """
+    columns = list(columns if columns is not None else paper.columns)
+    index = list(paper.index) + [i for i in ours.index if i not in paper.index]
+    ours, paper = ours.reindex(index), paper.reindex(index)
+    out = pd.DataFrame(index=pd.Index(index, name=paper.index.name or ours.index.name))
+    for c in columns:
+        a = pd.to_numeric(ours[c], errors="coerce") if c in ours else pd.Series(np.nan, index)
+        b = pd.to_numeric(paper[c], errors="coerce") if c in paper else pd.Series(np.nan, index)
+        out[f"{c} (ours)"], out[f"{c} (paper)"], out[f"{c} (ours - paper)"] = a, b, a - b
+    return out.round(decimals) if decimals is not None else out
+
+
+# ------------------------------------------------------------------ output files
+def save_figure(fig: Figure | None, outdir: str | Path, stem: str) -> list[Path]:
+    """Write ``stem.png`` and ``stem.svg`` into ``outdir``; print where. ``None`` writes nothing."""
+    if fig is None:
+        print(f"{stem}: no figure to save")
+        return []
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{stem}.png", out / f"{stem}.svg"]
+    fig.savefig(paths[0], dpi=150, bbox_inches="tight")
+    fig.savefig(paths[1], bbox_inches="tight")
+    print(f"saved {shown(paths[0])} and {paths[1].name}")
+    return paths
+
+
+def save_table(df: pd.DataFrame, outdir: str | Path, stem: str) -> Path:
+    """Write ``stem.csv`` into ``outdir``; print where."""
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{stem}.csv"
+    df.to_csv(path)
+    print(f"saved {shown(path)}")
+    return path

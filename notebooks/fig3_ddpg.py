@@ -1,0 +1,103 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Fig. 3: DDPG against BCDA-DDPG on seven tasks
+#
+# **The paper's claim** (Section III-B). "In all control tasks, the BCDA-DDPG algorithm
+# exhibits a significantly steeper learning curve during the initial timesteps compared
+# to the DDPG algorithm". Neither method reaches the optimal reward on ANT, HCH and HUM
+# within $10^5$ steps. Fig. 3 (a)-(g) shows INP, DIN, REA, PUS, ANT, HCH and HUM.
+#
+# **What we compute.** The spec `bcda/specs/fig3.toml`: DDPG with an MLP critic and
+# BCDA-DDPG with the base BCN (10 feature nodes, 500 enhancement nodes,
+# $\lambda = 2^{-30}$) on the Gymnasium `-v5` tasks, 5 seeds, 100,000 steps, evaluated
+# every 500 steps without action noise. Each line is the seed mean of the moving average
+# over 10 evaluations; the band is half a standard deviation across seeds, as in the
+# paper. The same runs feed [Table I](table1_max_reward.ipynb) and
+# [Table II](table2_training_time.ipynb).
+#
+# A DDPG baseline far below what public implementations reach at 100k steps would be a
+# bug, not a result, so the last table puts our final returns next to those figures
+# (Tianshou benchmark, the TD3 paper, Spinning Up).
+
+# %% tags=["parameters"]
+tasks = None  # paper abbreviations to show, e.g. ["INP", "REA"]; None: all seven
+seeds = 5  # seeds per cell (paper: 5)
+steps = 100_000  # environment steps per run (paper: 100,000)
+data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
+out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/fig3_ddpg
+run_missing = False  # True: train the missing runs first with the runner (CPU hours)
+allow_partial = True  # True: show what is stored and list missing runs; False: raise if any is missing
+overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for quick checks
+workers = 2  # parallel training processes when run_missing is True
+window = 10  # moving-average window in evaluations (paper: 10)
+
+# %%
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from myst_nb import glue
+
+from bcda import nbparams, plots
+from bcda.envs import TASKS
+
+p = nbparams.params("fig3", "fig3_ddpg", tasks=tasks, seeds=seeds, steps=steps,
+                    data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
+                    allow_partial=allow_partial, overrides=overrides, workers=workers)
+sel = nbparams.load(p, window=window)
+
+# %% [markdown]
+# ## Learning curves
+
+# %%
+titles = plots.lettered(p.spec.tasks, lambda t: f"{t} ({TASKS[t]})")
+fig = plots.learning_curves(sel.curves, p.tasks, titles=titles, ncols=4,
+                            suptitle="Fig. 3 reproduced: DDPG vs BCDA-DDPG")
+plots.save_figure(fig, p.out, "fig3_curves")
+plt.show()
+
+# %% [markdown]
+# ## Final returns against public DDPG
+#
+# The final smoothed return is the seed mean of the last point of the moving-averaged
+# curve, that is, of the last 10 evaluations. The public figures are for DDPG at about
+# 100k steps, mostly on Gym v1-v3.
+
+# %%
+final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed", n_boot=0)
+wide = final.pivot(index="task", columns="variant", values="value") if len(final) else pd.DataFrame()
+table = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
+for v in (v.label for v in p.spec.variants):
+    table[f"{v} final (ours)"] = wide[v].round(2) if v in wide else np.nan
+table["DDPG at ~100k (public)"] = plots.PUBLIC_100K.loc[list(p.tasks), "DDPG"]
+runs = final.groupby("task")[["ok", "not_ok"]].sum() if len(final) else pd.DataFrame()
+table["runs ok"] = runs["ok"] if len(runs) else 0
+table["runs not ok"] = runs["not_ok"] if len(runs) else 0
+table[["runs ok", "runs not ok"]] = table[["runs ok", "runs not ok"]].fillna(0).astype(int)
+plots.save_table(table, p.out, "fig3_final_returns")
+table
+
+# %%
+for t in p.spec.tasks:
+    for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):
+        val = wide.loc[t, v] if t in wide.index and v in wide else np.nan
+        glue(f"fig3_final_{tag}_{t}", float(val), display=False)
+glue("fig3_runs_stored", len(sel.expected) - len(sel.missing), display=False)
+glue("fig3_runs_expected", len(sel.expected), display=False)

@@ -1,0 +1,136 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Fig. 6 and Table III: the ridge parameter $\lambda$
+#
+# **The paper's claim** (Section III-C). On InvertedPendulum (INP), BCDA-DDPG with the
+# stronger regularisation $\lambda = 2^{-20}$ "reduces post-convergence reward variance
+# by 18.12 % compared to the baseline ($\lambda = 2^{-30}$)", at a slight cost in
+# learning speed, while the weaker $\lambda = 2^{-40}$ "induces instability". Fig. 6
+# has one panel per $\lambda$; Table III gives the training time and the "variance of
+# the reward among 5 seeds".
+#
+# **What we compute.** The spec `bcda/specs/fig6.toml`: BCDA-DDPG on
+# `InvertedPendulum-v5`, three values of $\lambda$, 5 seeds, 100,000 steps. The curves
+# are the seed mean of the moving average (10 evaluations) with a band of half a
+# standard deviation. The paper does not define its variance. We take
+# `bcda.results.seed_variance`: over the second half of training, the across-seed
+# variance of the evaluation return, averaged over evaluations. Training time is the mean
+# over seeds of a run's thread CPU seconds. The paper's times come from TensorFlow on a
+# GPU, so only their ratios compare.
+#
+# The paper's percentage column does not follow from its own numbers. Its variances
+# give a 45.9 % decrease for $2^{-20}$ (it states 18.12 %) and a 57.6 % increase for
+# $2^{-40}$ (it states 89.59 %). The table shows both columns.
+
+# %% tags=["parameters"]
+tasks = None  # paper abbreviations to show; None: all tasks of the spec (fig6: INP only)
+seeds = 5  # seeds per cell (paper: 5)
+steps = 100_000  # environment steps per run (paper: 100,000)
+data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
+out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/fig6_lambda
+run_missing = False  # True: train the missing runs first with the runner (CPU hours)
+allow_partial = True  # True: show what is stored and list missing runs; False: raise if any is missing
+overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for quick checks
+workers = 2  # parallel training processes when run_missing is True
+lam = [2**-40, 2**-30, 2**-20]  # ridge lambdas to show: a float, "2**-N", or a list (spec values only)
+window = 10  # moving-average window in evaluations (paper: 10)
+n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
+
+# %%
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from myst_nb import glue
+
+from bcda import nbparams, plots
+from bcda.results import seed_variance
+
+p = nbparams.params("fig6", "fig6_lambda", tasks=tasks, seeds=seeds, steps=steps,
+                    data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
+                    allow_partial=allow_partial, overrides=overrides, workers=workers)
+variants = nbparams.lam_variants(p.spec, lam)
+n_boot = nbparams.integer("n_boot", n_boot, 0)
+sel = nbparams.load(p, variants, window=window)
+
+
+def lam_title(label):
+    return "$\\lambda = 2^{" + label.split("**")[1] + "}$"
+
+
+# %% [markdown]
+# ## Learning curves
+#
+# As in the paper: one panel per $\lambda$ (a) $2^{-40}$, (b) $2^{-30}$, (c) $2^{-20}$;
+# then all of them on one axis.
+
+# %%
+titles = plots.lettered([v.label for v in p.spec.variants], lam_title)
+fig = plots.learning_curves(sel.curves, variants, panel_by="variant", titles=titles,
+                            suptitle="Fig. 6 reproduced: BCDA-DDPG on INP")
+plots.save_figure(fig, p.out, "fig6_panels")
+plt.show()
+
+# %%
+fig = plots.learning_curves(sel.curves, p.tasks, lines=variants,
+                            titles={"INP": "INP: all selected $\\lambda$"})
+plots.save_figure(fig, p.out, "fig6_overlay")
+plt.show()
+
+# %% [markdown]
+# ## Table III
+#
+# Ours next to the paper's numbers. `%` is the change of the variance relative to
+# $\lambda = 2^{-30}$ (negative: a decrease). The paper's `stated %` is its own column,
+# and `% (paper)` is recomputed from its variances. `ok` counts the runs behind each
+# value. Diverged runs are left out of the values and counted in `not_ok`.
+
+# %%
+base = "lam=2**-30"
+var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
+cpu = plots.time_stats(sel.runs).set_index("variant")
+ours = pd.DataFrame(index=pd.Index(variants, name="variant"))
+ours["training time (s)"] = cpu["mean"]
+ours["variance"] = var["value"]
+ours["%"] = (100 * (ours["variance"] / ours.loc[base, "variance"] - 1)
+             if base in ours.index else np.nan)
+if base in ours.index:
+    ours.loc[base, "%"] = np.nan
+else:
+    print(f"{base} is not selected: no % column of ours")
+paper = plots.PAPER_TABLE3.loc[[v for v in plots.PAPER_TABLE3.index if v in variants]]
+table3 = plots.side_by_side(ours, paper, ["training time (s)", "variance", "%"])
+table3["stated % (paper)"] = paper["stated %"]
+table3["variance 95% CI (ours)"] = [
+    f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.1f}]" if v in var.index else ""
+    for v in table3.index]
+table3["ok"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in table3.index]
+table3["not_ok"] = [int(cpu.loc[v, "not_ok"]) if v in cpu.index else 0 for v in table3.index]
+plots.save_table(table3, p.out, "table3")
+table3
+
+# %%
+for label in (v.label for v in p.spec.variants):
+    tag = label.replace("lam=2**-", "lam2m")
+    glue(f"fig6_var_{tag}", float(ours["variance"].get(label, np.nan)), display=False)
+    glue(f"fig6_cpu_s_{tag}", float(ours["training time (s)"].get(label, np.nan)), display=False)
+    glue(f"fig6_pct_{tag}", float(ours["%"].get(label, np.nan)), display=False)
+glue("fig6_runs_stored", len(sel.expected) - len(sel.missing), display=False)
+glue("fig6_runs_expected", len(sel.expected), display=False)

@@ -1,0 +1,108 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Table I: maximum average reward
+#
+# **The paper's claim** (Section III-B, Table I). "BCDA-DDPG offers a higher maximum
+# average reward on several control tasks". Table I gives, for DDPG and BCDA-DDPG on
+# the seven tasks, the "maximum average reward over 5 trials". Its caption says 10,000
+# timesteps; the text says 100,000.
+#
+# **What we compute.** The runs of [Fig. 3](fig3_ddpg.ipynb) (spec
+# `bcda/specs/fig3.toml`). The statistic is `bcda.results.max_average_reward`: the
+# maximum over evaluations of the seed-mean curve of raw evaluation returns (not
+# smoothed). The paper does not define it further. The 95 % interval is a percentile
+# bootstrap over seeds (`bcda.results.bootstrap_ci`); the paper gives none.
+#
+# Two entries in the paper are suspect. ANT 995.51 for both methods is about the healthy
+# bonus of an Ant that stands still for 1000 steps, so neither method learned to walk.
+# HUM 928.1 for DDPG at 100k steps is about ten times what public DDPG reaches (70-110).
+
+# %% tags=["parameters"]
+tasks = None  # paper abbreviations to show, e.g. ["INP", "REA"]; None: all seven
+seeds = 5  # seeds per cell (paper: 5)
+steps = 100_000  # environment steps per run (paper: 100,000)
+data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
+out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/table1_max_reward
+run_missing = False  # True: train the missing runs first with the runner (CPU hours)
+allow_partial = True  # True: show what is stored and list missing runs; False: raise if any is missing
+overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for quick checks
+workers = 2  # parallel training processes when run_missing is True
+n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
+
+# %%
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import numpy as np
+import pandas as pd
+from myst_nb import glue
+
+from bcda import nbparams, plots
+from bcda.results import max_average_reward
+
+p = nbparams.params("fig3", "table1_max_reward", tasks=tasks, seeds=seeds, steps=steps,
+                    data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
+                    allow_partial=allow_partial, overrides=overrides, workers=workers)
+n_boot = nbparams.integer("n_boot", n_boot, 0)
+sel = nbparams.load(p)
+
+# %% [markdown]
+# ## Ours against the paper
+#
+# `ok` counts the seeds behind each of our values. A run that diverged is left out of
+# the value and counted in `not_ok`.
+
+# %%
+stats = plots.cell_stats(sel.curves, max_average_reward, n_boot=n_boot)
+variants = [v.label for v in p.spec.variants]
+ours, lo, hi, ok, not_ok = (plots.wide(stats, c, p.tasks, variants)
+                            for c in ("value", "ci_lo", "ci_hi", "ok", "not_ok"))
+table1 = plots.side_by_side(ours, plots.PAPER_TABLE1.loc[list(p.tasks)], variants)
+for v in variants:
+    table1[f"{v} 95% CI (ours)"] = [f"[{a:.2f}, {b:.2f}]" if np.isfinite(a) else ""
+                                    for a, b in zip(lo[v], hi[v])]
+    table1[f"{v} ok"] = ok[v].fillna(0).astype(int)
+    table1[f"{v} not_ok"] = not_ok[v].fillna(0).astype(int)
+plots.save_table(table1, p.out, "table1")
+table1
+
+# %% [markdown]
+# ## Which method is higher
+#
+# The paper's claim is a ranking, so this table keeps only the difference BCDA-DDPG
+# minus DDPG, in the paper and in ours, and whether our two 95 % intervals overlap. If
+# they overlap, five seeds do not separate the methods.
+
+# %%
+sign = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
+paper1 = plots.PAPER_TABLE1.loc[list(p.tasks)]
+sign["BCDA - DDPG (paper)"] = paper1["BCDA-DDPG"] - paper1["DDPG"]
+sign["BCDA - DDPG (ours)"] = (ours["BCDA-DDPG"] - ours["DDPG"]).round(2)
+sign["95% CIs overlap (ours)"] = [
+    "" if not np.isfinite(np.r_[lo.loc[t], hi.loc[t]]).all() else
+    ("yes" if lo.loc[t].max() <= hi.loc[t].min() else "no") for t in p.tasks]
+plots.save_table(sign, p.out, "table1_sign")
+sign
+
+# %%
+for t in p.spec.tasks:
+    for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):
+        val = ours.loc[t, v] if t in ours.index else np.nan
+        glue(f"table1_{tag}_{t}", float(val), display=False)
+glue("table1_runs_stored", len(sel.expected) - len(sel.missing), display=False)
+glue("table1_runs_expected", len(sel.expected), display=False)

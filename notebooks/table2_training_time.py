@@ -1,0 +1,119 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Table II: training time
+#
+# **The paper's claim** (Section III-B, Table II). "BCDA-based algorithm demonstrates a
+# significant reduction in training time compared to the original DDPG algorithm". The
+# reduction ranges from 22 % (HUM) to 68 % (INP) of the average training time across
+# five trials. The paper measured TensorFlow on an NVIDIA Tesla T4 GPU.
+#
+# **What we compute.** The runs of [Fig. 3](fig3_ddpg.ipynb). Training time is the mean
+# over seeds of a run's thread CPU seconds (`cpu_s`), one thread per run, so two runs
+# on one machine do not slow each other's clock. Wall seconds (`wall_s`) are stored
+# too. Our seconds and the paper's come from different hardware and frameworks, so only
+# the relative improvement compares. The improvement is $100\,(1 - t_\text{BCDA} /
+# t_\text{DDPG})$ %, the paper's column. The second table splits the time into
+# the phases the runner times: acting and stepping the environment (`env`), the critic
+# fit (`critic`), the actor step (`actor`), the target update (`target`) and the
+# evaluations (`eval`). The BCN changes only the critic phase and the actor's
+# backward pass through the critic.
+
+# %% tags=["parameters"]
+tasks = None  # paper abbreviations to show, e.g. ["INP", "REA"]; None: all seven
+seeds = 5  # seeds per cell (paper: 5)
+steps = 100_000  # environment steps per run (paper: 100,000)
+data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
+out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/table2_training_time
+run_missing = False  # True: train the missing runs first with the runner (CPU hours)
+allow_partial = True  # True: show what is stored and list missing runs; False: raise if any is missing
+overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for quick checks
+workers = 2  # parallel training processes when run_missing is True
+time_column = "cpu_s"  # "cpu_s" (thread CPU seconds) or "wall_s" (wall-clock seconds)
+
+# %%
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from myst_nb import glue
+
+from bcda import nbparams, plots
+
+p = nbparams.params("fig3", "table2_training_time", tasks=tasks, seeds=seeds, steps=steps,
+                    data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
+                    allow_partial=allow_partial, overrides=overrides, workers=workers)
+time_column = nbparams.choice("time_column", time_column, ("cpu_s", "wall_s"))
+sel = nbparams.load(p)
+
+# %% [markdown]
+# ## Ours against the paper
+#
+# Seconds per run. `ok` counts the runs behind each mean. A diverged run stops early, so
+# its time is left out and counted in `not_ok`.
+
+# %%
+variants = [v.label for v in p.spec.variants]
+t = plots.time_stats(sel.runs, time_column)
+ours, sd, ok, not_ok = (plots.wide(t, c, p.tasks, variants) for c in ("mean", "sd", "ok", "not_ok"))
+ours["improvement %"] = 100 * (1 - ours["BCDA-DDPG"] / ours["DDPG"])
+table2 = plots.side_by_side(ours, plots.PAPER_TABLE2.loc[list(p.tasks)],
+                            ["DDPG", "BCDA-DDPG", "improvement %"])
+table2 = table2.rename(columns=lambda c: c.replace("DDPG (", "DDPG s ("))
+for v in variants:
+    table2[f"{v} s sd (ours)"] = sd[v].round(2)
+    table2[f"{v} ok"] = ok[v].fillna(0).astype(int)
+    table2[f"{v} not_ok"] = not_ok[v].fillna(0).astype(int)
+plots.save_table(table2, p.out, "table2")
+table2
+
+# %% [markdown]
+# ## Where the time goes
+#
+# Mean thread CPU seconds per phase, over the `ok` runs of each cell.
+
+# %%
+phases = [c for c in sel.runs.columns if c.endswith("_cpu_s") and c != "cpu_s"] if len(sel.runs) else []
+rows = []
+for ph in phases:
+    s = plots.time_stats(sel.runs, ph)
+    s["phase"] = ph.removesuffix("_cpu_s")
+    rows.append(s)
+if rows:
+    by_phase = (pd.concat(rows).pivot_table(index=["task", "variant"], columns="phase",
+                                            values="mean", sort=False).round(1))
+    plots.save_table(by_phase, p.out, "table2_phases")
+    ax = by_phase.plot.barh(stacked=True, figsize=(7, 0.35 * len(by_phase) + 1.2))
+    ax.set_xlabel("thread CPU seconds per run (mean over ok seeds)")
+    ax.invert_yaxis()
+    fig = ax.figure
+    fig.tight_layout()
+    plots.save_figure(fig, p.out, "table2_phases")
+else:
+    by_phase = None
+    print("no stored run: no phase breakdown")
+plt.show()
+
+# %%
+for task in p.spec.tasks:
+    for col, tag in (("DDPG", "ddpg_s"), ("BCDA-DDPG", "bcda_s"), ("improvement %", "improvement")):
+        val = ours.loc[task, col] if task in ours.index else np.nan
+        glue(f"table2_{tag}_{task}", float(val), display=False)
+glue("table2_runs_stored", len(sel.expected) - len(sel.missing), display=False)
+glue("table2_runs_expected", len(sel.expected), display=False)

@@ -20,6 +20,9 @@ exclude_patterns:
   - bcda
   - bcda/**
   - "**/.ipynb_checkpoints"
+  - .pytest_cache
+  - "**/.pytest_cache/**"
+  - notebooks/*.py
 
 execute:
   # Notebooks are committed executed; the book renders their outputs as they are.

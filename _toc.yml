@@ -1,6 +1,22 @@
 # Table of contents (Jupyter Book 1.x, sphinx-external-toc).
 format: jb-book
 root: book/intro
-chapters:
-  - file: book/method
-  - file: book/status
+parts:
+  - caption: The method
+    chapters:
+      - file: book/method
+      - file: book/errata
+  - caption: The paper's results, reproduced
+    chapters:
+      - file: notebooks/fig3_ddpg
+      - file: notebooks/table1_max_reward
+      - file: notebooks/table2_training_time
+      - file: notebooks/fig4_td3
+      - file: notebooks/fig5_sac
+      - file: notebooks/fig6_lambda
+      - file: notebooks/fig7_ensemble_dropout
+      - file: notebooks/fig8_incremental
+  - caption: Running it
+    chapters:
+      - file: book/reproduce
+      - file: book/status

@@ -54,6 +54,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a field in every run (changes the run keys)")
     r.add_argument("--dry-run", action="store_true", help="print the plan and exit")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    b = sub.add_parser("bench", help="per-update thread CPU cost, MLP vs BCN, interleaved")
+    b.add_argument("--task", default="HCH", choices=("INP", "HCH", "HUM"),
+                   help="observation/action sizes to use")
+    b.add_argument("--batch-size", default="256", help="minibatch size")
+    b.add_argument("--reps", default="100", help="timed updates per variant")
+    b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="config override for every variant, e.g. bcn.fit=accumulate")
     return p
 
 
@@ -72,6 +80,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return reproduce(only, _posint("workers", args.workers), _posint("steps", args.steps),
                      _posint("seeds", args.seeds), data, args.backend, args.dry_run,
                      args.critic, not args.no_progress, dict(_split(o) for o in args.set))
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import bench_updates, ratios
+
+    frame = bench_updates(args.task, batch_size=_posint("batch-size", args.batch_size),
+                          reps=_posint("reps", args.reps), overrides=args.set)
+    print(ratios(frame).to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+    return 0
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -109,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_train(args)
         if args.command == "reproduce":
             return cmd_reproduce(args)
+        if args.command == "bench":
+            return cmd_bench(args)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -66,6 +66,12 @@ def lettered(keys: Sequence[str], text: Callable[[str], str] = str) -> dict[str,
     return {k: f"({chr(ord('a') + i)}) {text(k)}" for i, k in enumerate(keys)}
 
 
+def _plain(title: str) -> str:
+    """A panel title without its mathtext, for printed notes."""
+    return (title.replace("$", "").replace("\\lambda", "λ").replace("{", "")
+            .replace("}", ""))
+
+
 def _colors(lines: Sequence[str]) -> dict[str, str]:
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     return {k: cycle[i % len(cycle)] for i, k in enumerate(lines)}
@@ -88,7 +94,7 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
     drawn = [k for k in panels if len(curves) and (curves[panel_by] == k).any()]
     for k in panels:
         if k not in drawn:
-            print(f"{titles.get(k, k)}: no stored runs; panel not drawn")
+            print(f"{_plain(titles.get(k, k))}: no stored runs; panel not drawn")
     if not drawn:
         print("no panel has a stored run: no figure")
         return None
@@ -102,7 +108,7 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
         for line in lines:
             sub = panel[panel[line_by] == line]
             if sub.empty:
-                print(f"{titles.get(k, k)}: no stored runs of {line}")
+                print(f"{_plain(titles.get(k, k))}: no stored runs of {line}")
                 continue
             _draw_line(ax, sub, line, color[line])
         ax.set_title(titles.get(k, k), fontsize=10)
@@ -121,7 +127,7 @@ def _draw_line(ax, sub: pd.DataFrame, line: str, color: str) -> None:
     bad = sub[sub["status"] != "ok"]
     n_ok = ok["seed"].nunique()
     counts = bad.groupby("status")["seed"].nunique()
-    label = (f"{line} ({n_ok} seeds" + (" in band" if len(counts) else "")
+    label = (f"{line} ({n_ok} seed{'s' * (n_ok != 1)}" + (" in band" if len(counts) else "")
              + "".join(f", {n} {s} ×" for s, n in counts.items()) + ")")
     if n_ok:
         b = band(ok)
@@ -131,8 +137,9 @@ def _draw_line(ax, sub: pd.DataFrame, line: str, color: str) -> None:
     for (seed, status), run in bad.groupby(["seed", "status"]):
         ax.plot(run["step"], run["smoothed"], color=color, lw=0.9, ls=":", label=label)
         ax.plot(run["step"].iloc[-1:], run["smoothed"].iloc[-1:], "x", color=color, ms=7)
-        print(f"{sub['task'].iloc[0]} {line} seed {seed}: {status} after step "
-              f"{int(run['step'].iloc[-1])}; drawn dotted, ending in ×; not in the band")
+        print(f"{run['task'].iloc[0]} {run['variant'].iloc[0]} seed {seed}: {status}, its "
+              f"curve ends at step {int(run['step'].iloc[-1])}; drawn dotted, ending in ×, "
+              "and left out of the band")
         label = None
 
 

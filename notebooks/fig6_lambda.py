@@ -119,7 +119,8 @@ paper = plots.PAPER_TABLE3.loc[[v for v in plots.PAPER_TABLE3.index if v in vari
 table3 = plots.side_by_side(ours, paper, ["training time (s)", "variance", "%"])
 table3["stated % (paper)"] = paper["stated %"]
 table3["variance 95% CI (ours)"] = [
-    f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.1f}]" if v in var.index else ""
+    f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.1f}]"
+    if v in var.index and np.isfinite(var.loc[v, "ci_lo"]) else ""
     for v in table3.index]
 table3["ok"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in table3.index]
 table3["not_ok"] = [int(cpu.loc[v, "not_ok"]) if v in cpu.index else 0 for v in table3.index]

@@ -191,3 +191,24 @@ def test_fixed_incremental_learning_grows_once_at_its_step():
         critic.fit(obs, act, obs.sum(1), step)
         assert critic.nodes == (60 if step < 3 else 85)
     assert critic.il_events == 1
+
+
+def test_accumulated_fit_is_ridge_on_the_forgotten_stack_of_batches():
+    cfg = BCNConfig(enhancement_nodes=60, lam=1e-3, fit="accumulate", forget=0.9)
+    net = BCN(4, cfg, torch.Generator().manual_seed(9))
+    batches = [_data(100, 4, seed=s) for s in range(3)]
+    for x, y in batches:
+        net.fit(x, y)
+    w = [0.81, 0.9, 1.0]  # forget**age of each batch
+    A = torch.cat([math.sqrt(wi) * net.features(x) for wi, (x, _) in zip(w, batches)])
+    Y = torch.cat([math.sqrt(wi) * y for wi, (_, y) in zip(w, batches)])
+    torch.testing.assert_close(net.weight, ridge(A, Y, 1e-3)[0], rtol=1e-7, atol=1e-8)
+
+
+def test_policy_can_read_the_target_weights():
+    critic = BCNCritic(3, 1, 1, BCNConfig(enhancement_nodes=30, policy_weights="target"))
+    obs, act = torch.randn(64, 3), torch.rand(64, 1)
+    critic.fit(obs, act, obs.sum(1), step=0)
+    torch.testing.assert_close(critic.q(obs, act), critic.q_target(obs, act))  # both W_t
+    critic.soft_update(0.5)
+    torch.testing.assert_close(critic.q(obs, act), critic.q_target(obs, act))

@@ -1,0 +1,103 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Fig. 5: SAC against BCDA-SAC
+#
+# **The paper's claim** (Section III-B). The learning curves of BCDA-SAC and SAC on
+# HalfCheetah (HCH) and Humanoid (HUM) "validate that the BCDA framework improves both
+# efficiency and accuracy even under advanced actor-critic algorithms like SAC and TD3".
+#
+# **What we compute.** The spec `bcda/specs/fig5.toml`: SAC with twin MLP critics
+# against BCDA-SAC with twin BCNs fitted to the entropy-augmented target of Eq. (17)-(18),
+# with alpha tuned automatically toward $-\dim(A)$ (`HalfCheetah-v5`, `Humanoid-v5`), 5 seeds,
+# 100,000 steps. The panels are drawn as in Fig. 3. The table puts the final smoothed
+# returns (the last 10 evaluations) next to what public SAC reaches at about 100k steps
+# (Tianshou, Spinning Up), with the across-seed variance of the second half of training
+# (`bcda.results.seed_variance`).
+
+# %% tags=["parameters"]
+tasks = None  # paper abbreviations to show: HCH, HUM; None: both
+seeds = 5  # seeds per cell (paper: 5)
+steps = 100_000  # environment steps per run (paper: 100,000)
+data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
+out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/fig5_sac
+run_missing = False  # True: train the missing runs first with the runner (CPU hours)
+allow_partial = True  # True: show what is stored and list missing runs; False: raise if any is missing
+overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for quick checks
+workers = 2  # parallel training processes when run_missing is True
+window = 10  # moving-average window in evaluations (paper: 10)
+
+# %%
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from myst_nb import glue
+
+from bcda import nbparams, plots
+from bcda.envs import TASKS
+from bcda.results import seed_variance
+
+SPEC, NOTEBOOK, ALGO = "fig5", "fig5_sac", "SAC"
+p = nbparams.params(SPEC, NOTEBOOK, tasks=tasks, seeds=seeds, steps=steps,
+                    data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
+                    allow_partial=allow_partial, overrides=overrides, workers=workers)
+sel = nbparams.load(p, window=window)
+variants = [v.label for v in p.spec.variants]
+
+# %% [markdown]
+# ## Learning curves
+
+# %%
+titles = plots.lettered(p.spec.tasks, lambda t: f"{t} ({TASKS[t]})")
+fig = plots.learning_curves(sel.curves, p.tasks, titles=titles, ncols=2,
+                            suptitle=f"Fig. 5 reproduced: {ALGO} vs BCDA-{ALGO}")
+plots.save_figure(fig, p.out, f"{SPEC}_curves")
+plt.show()
+
+# %% [markdown]
+# ## Final returns and seed variance
+#
+# `ok` counts the seeds behind each value. A diverged run is left out and counted in
+# `not_ok`.
+
+# %%
+final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed", n_boot=0)
+var = plots.cell_stats(sel.curves, seed_variance, n_boot=0, min_seeds=2)
+table = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
+for v in variants:
+    table[f"{v} final (ours)"] = plots.wide(final, "value", p.tasks, variants)[v].round(1)
+table[f"{ALGO} at ~100k (public)"] = plots.PUBLIC_100K.loc[list(p.tasks), ALGO]
+for v in variants:
+    table[f"{v} seed variance (ours)"] = plots.wide(var, "value", p.tasks, variants)[v].round(1)
+for v in variants:
+    table[f"{v} ok"] = plots.wide(final, "ok", p.tasks, variants)[v].fillna(0).astype(int)
+    table[f"{v} not_ok"] = plots.wide(final, "not_ok", p.tasks, variants)[v].fillna(0).astype(int)
+plots.save_table(table, p.out, f"{SPEC}_final_returns")
+table
+
+# %%
+for t in p.spec.tasks:
+    for v, tag in zip(variants, ("mlp", "bcda")):
+        got = table.loc[t, f"{v} final (ours)"] if t in table.index else np.nan
+        glue(f"{SPEC}_final_{tag}_{t}", float(got), display=False)
+        got = table.loc[t, f"{v} seed variance (ours)"] if t in table.index else np.nan
+        glue(f"{SPEC}_var_{tag}_{t}", float(got), display=False)
+glue(f"{SPEC}_runs_stored", len(sel.expected) - len(sel.missing), display=False)
+glue(f"{SPEC}_runs_expected", len(sel.expected), display=False)

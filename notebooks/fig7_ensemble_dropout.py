@@ -1,0 +1,122 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Fig. 7: ensemble of BCNs with dropout
+#
+# **The paper's claim** (Section III-C). On InvertedPendulum (INP), with
+# $\lambda = 2^{-20}$, "an ensemble of 5 architecturally similar BCNs" whose Q-value is
+# the median of their outputs, plus dropout (rate 0.2) on the enhancement nodes,
+# "achieve the lowest variance in long-term INP trials". Fig. 7(b) "shows a clear
+# reduction of variation in the average reward after the point of convergence". The
+# paper gives no number for this reduction.
+#
+# **What we compute.** The spec `bcda/specs/fig7.toml`: BCDA-DDPG on
+# `InvertedPendulum-v5` with $\lambda = 2^{-20}$, (a) alone (the same runs as Fig. 6's
+# $2^{-20}$ arm) and (b) with `bcn.ensemble = 5` and `bcn.dropout = 0.2`, 5 seeds,
+# 100,000 steps. The reduction of variation is measured by `bcda.results.seed_variance`:
+# the across-seed variance of the evaluation return over the second half of training.
+# Its 95 % interval is a bootstrap over seeds, which shows whether five seeds can
+# separate the two at all.
+
+# %% tags=["parameters"]
+tasks = None  # paper abbreviations to show; None: all tasks of the spec (fig7: INP only)
+seeds = 5  # seeds per cell (paper: 5)
+steps = 100_000  # environment steps per run (paper: 100,000)
+data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
+out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/fig7_ensemble_dropout
+run_missing = False  # True: train the missing runs first with the runner (CPU hours)
+allow_partial = True  # True: show what is stored and list missing runs; False: raise if any is missing
+overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for quick checks
+workers = 2  # parallel training processes when run_missing is True
+window = 10  # moving-average window in evaluations (paper: 10)
+n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
+
+# %%
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from myst_nb import glue
+
+from bcda import nbparams, plots
+from bcda.results import max_average_reward, seed_variance
+
+p = nbparams.params("fig7", "fig7_ensemble_dropout", tasks=tasks, seeds=seeds, steps=steps,
+                    data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
+                    allow_partial=allow_partial, overrides=overrides, workers=workers)
+n_boot = nbparams.integer("n_boot", n_boot, 0)
+sel = nbparams.load(p, window=window)
+variants = [v.label for v in p.spec.variants]
+plain, ensemble = variants
+
+# %% [markdown]
+# ## Learning curves
+#
+# As in the paper, (a) $\lambda = 2^{-20}$ alone and (b) with the ensemble and dropout;
+# then both on one axis.
+
+# %%
+titles = plots.lettered(variants, lambda v: "$\\lambda = 2^{-20}$" if v == plain else
+                        "$\\lambda = 2^{-20}$, ensemble of 5 BCNs, dropout 0.2")
+fig = plots.learning_curves(sel.curves, variants, panel_by="variant", titles=titles, ncols=2,
+                            suptitle="Fig. 7 reproduced: BCDA-DDPG on INP")
+plots.save_figure(fig, p.out, "fig7_panels")
+plt.show()
+
+# %%
+fig = plots.learning_curves(sel.curves, p.tasks, lines=variants,
+                            titles={"INP": "INP: plain against ensemble + dropout"})
+plots.save_figure(fig, p.out, "fig7_overlay")
+plt.show()
+
+# %% [markdown]
+# ## Variance after convergence
+#
+# `ratio` is the ensemble's value divided by the plain BCN's; below 1 supports the
+# paper's claim. `ok` and `not_ok` count runs as in the other tables. The paper has no
+# numbers for Fig. 7, so there is no paper column.
+
+# %%
+var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
+mar = plots.cell_stats(sel.curves, max_average_reward, n_boot=0).set_index("variant")
+cpu = plots.time_stats(sel.runs).set_index("variant")
+table = pd.DataFrame(index=pd.Index(variants, name="variant"))
+table["seed variance, 2nd half"] = var["value"].round(2)
+table["variance 95% CI"] = [f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.1f}]"
+                            if v in var.index and np.isfinite(var.loc[v, "ci_lo"]) else ""
+                            for v in variants]
+table["max average reward"] = mar["value"].round(2)
+table["training time (s)"] = cpu["mean"].round(1)
+table["ok"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in variants]
+table["not_ok"] = [int(cpu.loc[v, "not_ok"]) if v in cpu.index else 0 for v in variants]
+table = table.astype(object)
+table.loc["ratio (ensemble / plain)"] = [
+    table.loc[ensemble, c] / table.loc[plain, c] if c not in ("variance 95% CI", "ok", "not_ok")
+    else "" for c in table.columns]
+plots.save_table(table, p.out, "fig7_variance")
+table
+
+# %%
+for v, tag in ((plain, "plain"), (ensemble, "ensemble")):
+    glue(f"fig7_var_{tag}", float(var["value"].get(v, np.nan)), display=False)
+    glue(f"fig7_cpu_s_{tag}", float(cpu["mean"].get(v, np.nan)), display=False)
+glue("fig7_var_ratio", float(var["value"].get(ensemble, np.nan) / var["value"].get(plain, np.nan)),
+     display=False)
+glue("fig7_runs_stored", len(sel.expected) - len(sel.missing), display=False)
+glue("fig7_runs_expected", len(sel.expected), display=False)

@@ -1,0 +1,121 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Fig. 8: incremental learning on Reacher
+#
+# **The paper's claim** (Section III-D). On Reacher (REA), BCDA-DDPG with incremental
+# learning (IL) Scheme-3 (+5 feature nodes, +300 enhancement nodes) "achieves the highest
+# average reward". Scheme-1 (the base BCN, no IL) underfits, Scheme-2 (+5, +100)
+# converges more slowly, and Scheme-4 (+10, +300) "increases variance and destabilizes
+# training".
+#
+# **What we compute.** The spec `bcda/specs/fig8.toml`: BCDA-DDPG on `Reacher-v5`, the
+# four schemes, 5 seeds, 100,000 steps. The paper does not say when IL adds its nodes;
+# the specs add them once, at `bcn.il_step` (20,000 steps by default), and refit the
+# output weights exactly (`bcda.bcn.ridge_add_columns`). The table gives, per scheme, the maximum
+# average reward (`bcda.results.max_average_reward`), the final smoothed return (last
+# 10 evaluations) and the across-seed variance over the second half of training
+# (`bcda.results.seed_variance`). Each comes with a 95 % bootstrap interval over seeds,
+# so one can see whether five seeds rank the schemes at all.
+
+# %% tags=["parameters"]
+tasks = None  # paper abbreviations to show; None: all tasks of the spec (fig8: REA only)
+seeds = 5  # seeds per cell (paper: 5)
+steps = 100_000  # environment steps per run (paper: 100,000)
+data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
+out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/fig8_incremental
+run_missing = False  # True: train the missing runs first with the runner (CPU hours)
+allow_partial = True  # True: show what is stored and list missing runs; False: raise if any is missing
+overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for quick checks
+workers = 2  # parallel training processes when run_missing is True
+scheme = [1, 2, 3, 4]  # IL schemes to show: an integer 1-4 or a list of them
+window = 10  # moving-average window in evaluations (paper: 10)
+n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
+
+# %%
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from myst_nb import glue
+
+from bcda import nbparams, plots
+from bcda.results import max_average_reward, seed_variance
+
+p = nbparams.params("fig8", "fig8_incremental", tasks=tasks, seeds=seeds, steps=steps,
+                    data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
+                    allow_partial=allow_partial, overrides=overrides, workers=workers)
+variants = nbparams.scheme_variants(p.spec, scheme)
+n_boot = nbparams.integer("n_boot", n_boot, 0)
+sel = nbparams.load(p, variants, window=window)
+
+# %% [markdown]
+# ## Learning curves
+#
+# One axis, one line per scheme, as in the paper.
+
+# %%
+fig = plots.learning_curves(sel.curves, p.tasks, lines=variants,
+                            titles={"REA": "REA (Reacher-v5): IL schemes"},
+                            suptitle="Fig. 8 reproduced: BCDA-DDPG on REA")
+plots.save_figure(fig, p.out, "fig8_curves")
+plt.show()
+
+# %% [markdown]
+# ## Schemes compared
+#
+# `ok` counts the seeds behind each value. A diverged run is left out and counted in
+# `not_ok`.
+
+# %%
+stats = {
+    "max average reward": plots.cell_stats(sel.curves, max_average_reward, n_boot=n_boot),
+    "final smoothed return": plots.cell_stats(sel.curves, plots.final_smoothed,
+                                              column="smoothed", n_boot=n_boot),
+    "seed variance, 2nd half": plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot,
+                                                min_seeds=2),
+}
+table = pd.DataFrame(index=pd.Index(variants, name="variant"))
+for name, s in stats.items():
+    s = s.set_index("variant")
+    table[name] = s["value"].round(2)
+    table[f"{name} 95% CI"] = [f"[{s.loc[v, 'ci_lo']:.2f}, {s.loc[v, 'ci_hi']:.2f}]"
+                               if v in s.index and np.isfinite(s.loc[v, "ci_lo"]) else ""
+                               for v in variants]
+cpu = plots.time_stats(sel.runs).set_index("variant")
+table["training time (s)"] = cpu["mean"].round(1)
+table["ok"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in variants]
+table["not_ok"] = [int(cpu.loc[v, "not_ok"]) if v in cpu.index else 0 for v in variants]
+plots.save_table(table, p.out, "fig8_schemes")
+best = table["max average reward"].dropna()
+if len(best):
+    print(f"highest max average reward: {best.idxmax()} (paper: Scheme-3)")
+else:
+    print("no stored run: no ranking (paper: Scheme-3 highest)")
+table
+
+# %%
+for n in (1, 2, 3, 4):
+    label = next(v.label for v in p.spec.variants if v.label.startswith(f"Scheme-{n} "))
+    for name, tag in (("max average reward", "max"), ("final smoothed return", "final"),
+                      ("seed variance, 2nd half", "var")):
+        glue(f"fig8_{tag}_s{n}", float(table[name].get(label, np.nan)), display=False)
+glue("fig8_best_scheme", int(best.idxmax().split()[0][-1]) if len(best) else 0, display=False)
+glue("fig8_runs_stored", len(sel.expected) - len(sel.missing), display=False)
+glue("fig8_runs_expected", len(sel.expected), display=False)

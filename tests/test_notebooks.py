@@ -1,0 +1,188 @@
+"""The book's notebooks: paired files in sync, parameters validated, papermill end to end."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot  # noqa: E402
+
+import jupytext
+import nbformat
+import numpy as np
+import pandas as pd
+import papermill
+import pytest
+
+from bcda import nbparams, plots
+from bcda import reproduce as rp
+from bcda.config import ConfigError
+
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = ["fig3_ddpg", "table1_max_reward", "table2_training_time", "fig4_td3", "fig5_sac",
+             "fig6_lambda", "fig7_ensemble_dropout", "fig8_incremental"]
+SHARED = {"tasks", "seeds", "steps", "data_dir", "out_dir", "run_missing", "allow_partial",
+          "overrides"}
+QUICK = {"learning_starts": "100", "eval_every": "100", "eval_episodes": "2",
+         "batch_size": "64", "hidden": "32,32"}
+
+
+def _cells(nb, kind):
+    return [(c.source.strip(), sorted(c.metadata.get("tags", []))) for c in nb.cells
+            if c.cell_type == kind]
+
+
+# ------------------------------------------------------------------ pairs and parameters
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_notebook_and_its_py_pair_have_the_same_cells(name):
+    ipynb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+    py = jupytext.read(ROOT / "notebooks" / f"{name}.py")
+    assert ipynb.metadata["jupytext"]["formats"] == "ipynb,py:percent"
+    assert _cells(ipynb, "code") == _cells(py, "code"), (
+        f"{name}.ipynb and {name}.py differ: run `jupytext --sync notebooks/{name}.ipynb`")
+    assert _cells(ipynb, "markdown") == _cells(py, "markdown")
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_parameters_cell_is_tagged_commented_and_readable_by_papermill(name):
+    path = ROOT / "notebooks" / f"{name}.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    tagged = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    assert len(tagged) == 1
+    lines = [ln for ln in tagged[0].source.splitlines() if ln.strip()]
+    assert all("  # " in ln for ln in lines), "every parameter needs a comment"
+    found = papermill.inspect_notebook(str(path))  # fails to see a line with '=' in its comment
+    assert SHARED <= set(found), SHARED - set(found)
+    assert all(found[k]["help"] for k in found)
+    plotting = [c.source for c in nb.cells if c.cell_type == "code" and "save_figure(" in c.source]
+    assert all(s.strip().endswith("plt.show()") for s in plotting)
+
+
+# ------------------------------------------------------------------ validators
+@pytest.mark.parametrize("value,expected", [
+    (2**-20, [2**-20]), ("2**-20", [2**-20]), (" 2 ** -30 ", [2**-30]), ("1e-6", [1e-6]),
+    (3, [3.0]), ([2**-20, "2**-30"], [2**-20, 2**-30]), ("[2**-20, 2**-30]", [2**-20, 2**-30]),
+    ("2**-20,2**-40", [2**-20, 2**-40]), (["2**-20", "2**-20"], [2**-20])])
+def test_lam_list_accepts_numbers_powers_of_two_and_lists(value, expected):
+    assert nbparams.lam_list(value) == expected
+
+
+@pytest.mark.parametrize("bad", ["__import__('os').system('id')", "nan", "-1", "0", "inf", "",
+                                 "[]", "[2**-20, nan]", "2**-20; 1", float("nan"), -1.0, None,
+                                 True, [[2**-20]], {"lam": 1}, "[__import__('os')]"])
+def test_lam_list_rejects_naming_lam(bad):
+    with pytest.raises(ConfigError, match="^lam: "):
+        nbparams.lam_list(bad)
+
+
+def test_lam_outside_the_spec_is_refused_with_the_values_it_has():
+    spec = rp.load_spec("fig6")
+    assert nbparams.lam_variants(spec, "2**-20") == ["lam=2**-20"]
+    assert nbparams.lam_variants(spec, [2**-20, 2**-40]) == ["lam=2**-40", "lam=2**-20"]
+    with pytest.raises(ConfigError, match=r"^lam: 2\*\*-25 is not in spec fig6"):
+        nbparams.lam_variants(spec, "2**-25")
+
+
+def test_other_validators():
+    fig3, fig8 = rp.load_spec("fig3"), rp.load_spec("fig8")
+    assert nbparams.task_list(None, fig3) == list(fig3.tasks)
+    assert nbparams.task_list("[HUM, 'inp']", fig3) == ["INP", "HUM"]
+    assert nbparams.task_list("Reacher-v5", fig3) == ["REA"]
+    assert nbparams.scheme_list("[3, 1]") == [3, 1] and nbparams.scheme_list(2) == [2]
+    assert len(nbparams.scheme_variants(fig8, [1, 3])) == 2
+    assert nbparams.seeds_count("5") == 5 and nbparams.steps_count("100_000") == 100_000
+    assert nbparams.boolean("run_missing", "False") is False
+    assert nbparams.overrides_dict('{"hidden": "32,32"}') == {"hidden": "32,32"}
+    for call, name in [(lambda: nbparams.task_list("HCH", rp.load_spec("fig6")), "tasks"),
+                       (lambda: nbparams.scheme_list(5), "scheme"),
+                       (lambda: nbparams.scheme_list("1; 2"), "scheme"),
+                       (lambda: nbparams.seeds_count(0), "seeds"),
+                       (lambda: nbparams.seeds_count(True), "seeds"),
+                       (lambda: nbparams.steps_count("1e5"), "steps"),
+                       (lambda: nbparams.boolean("allow_partial", "maybe"), "allow_partial"),
+                       (lambda: nbparams.overrides_dict("hidden=32"), "overrides")]:
+        with pytest.raises(ConfigError, match=f"^{name}: "):
+            call()
+
+
+# ------------------------------------------------------------------ plots
+def _curve(task, variant, seed, n, status="ok"):
+    steps = np.arange(1, n + 1) * 100
+    ret = np.linspace(0, 10, n) + seed
+    return pd.DataFrame({"task": task, "variant": variant, "seed": seed, "step": steps,
+                         "return": ret, "smoothed": ret, "status": status})
+
+
+def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
+    curves = pd.concat([_curve("INP", "A", 0, 10), _curve("INP", "A", 1, 10),
+                        _curve("INP", "A", 2, 4, "diverged"), _curve("INP", "B", 0, 10)])
+    fig = plots.learning_curves(curves, ["INP", "REA"], titles={"REA": "(b) REA"})
+    out = capsys.readouterr().out
+    assert "(b) REA: no stored runs; panel not drawn" in out
+    assert "INP A seed 2: diverged, its curve ends at step 400" in out
+    (ax,) = fig.axes
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["A (2 seeds in band, 1 diverged ×)", "B (1 seed)"]
+    stats = plots.cell_stats(curves, lambda m: float(m.max()), n_boot=0)
+    assert stats.set_index("variant").loc["A", ["ok", "not_ok"]].tolist() == [2, 1]
+    assert plots.learning_curves(curves, ["REA"]) is None
+    matplotlib.pyplot.close(fig)
+
+
+def test_side_by_side_puts_ours_next_to_the_paper():
+    ours = pd.DataFrame({"DDPG": [999.0]}, index=pd.Index(["INP"], name="task"))
+    t = plots.side_by_side(ours, plots.PAPER_TABLE1.loc[["INP", "DIN"]], ["DDPG"])
+    assert list(t.columns) == ["DDPG (ours)", "DDPG (paper)", "DDPG (ours - paper)"]
+    assert t.loc["INP"].tolist() == [999.0, 1000.0, -1.0] and np.isnan(t.loc["DIN", "DDPG (ours)"])
+    assert plots.PAPER_TABLE3.loc["lam=2**-20", "%"] == pytest.approx(-45.88, abs=0.01)
+    assert plots.PAPER_TABLE3.loc["lam=2**-40", "%"] == pytest.approx(57.59, abs=0.01)
+
+
+# ------------------------------------------------------------------ papermill end to end
+def _papermill(out_nb, *args, cwd):
+    return subprocess.run([sys.executable, "-m", "papermill", "--no-progress-bar",
+                           str(ROOT / "notebooks" / "fig6_lambda.ipynb"), str(out_nb), *args],
+                          capture_output=True, text=True, cwd=cwd, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def fake_data(tmp_path_factory):
+    """The lam=2**-20 runs of fig6, trained by the runner with quick settings."""
+    data = tmp_path_factory.mktemp("data")
+    planned = rp.plan(["fig6"], 300, 2, overrides=QUICK)
+    todo, _ = rp.unique_todo({"fig6": [r for r in planned["fig6"] if r.label == "lam=2**-20"]},
+                             data)
+    rp.check_data_dir(data)
+    assert len(rp.execute(todo, data, workers=2, progress=False)) == 2
+    return data
+
+
+def test_papermill_runs_fig6_with_a_lam_string_and_writes_figures_and_tables(fake_data, tmp_path):
+    out = tmp_path / "art"
+    p = _papermill(tmp_path / "out.ipynb", "-p", "lam", "2**-20", "-p", "data_dir", str(fake_data),
+                   "-p", "out_dir", str(out), "-p", "steps", "300", "-p", "seeds", "2",
+                   "-p", "allow_partial", "False", "-y", json.dumps({"overrides": QUICK}),
+                   cwd=tmp_path)
+    assert p.returncode == 0, p.stderr[-3000:]
+    files = {f.name for f in out.iterdir()}
+    assert {"fig6_panels.png", "fig6_panels.svg", "fig6_overlay.png", "table3.csv"} <= files
+    t3 = pd.read_csv(out / "table3.csv", index_col=0)
+    assert list(t3.index) == ["lam=2**-20"] and np.isfinite(t3.loc["lam=2**-20", "variance (ours)"])
+    assert t3.loc["lam=2**-20", "ok"] == 2
+    text = (tmp_path / "out.ipynb").read_text()
+    assert "2 of 2 selected runs stored" in text and "MISSING" not in text
+
+
+def test_papermill_without_allow_partial_fails_listing_missing_runs(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    p = _papermill(tmp_path / "out.ipynb", "-p", "data_dir", str(empty), "-p", "out_dir",
+                   str(tmp_path / "art"), "-p", "allow_partial", "False", cwd=tmp_path)
+    assert p.returncode != 0
+    msg = p.stderr
+    assert "ResultsError" in msg and "15 of 15 selected runs missing" in msg
+    names = [r.name for r in rp.load_spec("fig6").runs(100_000, 5)]
+    assert all(n in msg for n in names)

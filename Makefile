@@ -16,10 +16,10 @@ $(VENV)/.installed: environment.txt pyproject.toml
 venv: $(VENV)/.installed
 
 test: $(VENV)/.installed
-	$(VENV)/bin/python -m pytest -n 2 --dist loadfile -q $(PYTEST_ARGS) tests
+	$(VENV)/bin/python -m pytest -n 2 --dist load -q $(PYTEST_ARGS) tests
 
 test-fast: $(VENV)/.installed
-	$(VENV)/bin/python -m pytest -n 2 --dist loadfile -q -m "not slow" $(PYTEST_ARGS) tests
+	$(VENV)/bin/python -m pytest -n 2 --dist load -q -m "not slow" $(PYTEST_ARGS) tests
 
 book: $(VENV)/.installed
 	$(VENV)/bin/jupyter-book build . --all -W --keep-going

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import re
 import sys
 from pathlib import Path
 
@@ -13,6 +15,7 @@ examples:
   python -m bcda train --env InvertedPendulum-v5 --algo ddpg --critic bcn --steps 20000 \\
       --seed 0 --out runs/inp-bcn --set bcn.lam=2**-20
   python -m bcda train --env HalfCheetah-v5 --algo td3 --critic mlp --out runs/hch-td3
+  python -m bcda rerun runs/hch-td3/run.json   # train it again, compare bitwise
 
 --set takes any config field (see bcda.config), BCN fields as bcn.NAME;
 lam-like values accept a number or a power of two written 2**-N.
@@ -41,6 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a config field, e.g. batch_size=64 or bcn.lam=2**-20")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    rr = sub.add_parser("rerun", help="train a stored result again and compare it bitwise")
+    rr.add_argument("file", type=Path,
+                    help="a data/runs/*.json result, or a run.json (or its directory) from train")
+    rr.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     r = sub.add_parser("reproduce", help="run the paper's experiments (resumable) into data/")
     r.add_argument("--only", default="", help="comma-separated specs, e.g. fig3,fig6 (default all)")
     r.add_argument("--workers", default="2", help="parallel runs, one thread each")
@@ -67,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _posint(name: str, text: str) -> int:
     t = text.strip().replace("_", "")
-    if not t.isdigit() or int(t) < 1:
+    if not re.fullmatch(r"[0-9]+", t) or int(t) < 1:
         raise ConfigError(f"--{name}: expected an integer >= 1, got {text!r}")
     return int(t)
 
@@ -92,7 +100,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .envs import TASKS, check_env
+    from .envs import TASKS
     from .train import train
 
     cls = config_class(args.algo)
@@ -100,13 +108,58 @@ def cmd_train(args: argparse.Namespace) -> int:
     base = cls(env_id=env_id, progress=not args.no_progress)
     config = with_overrides(base, [f"critic={args.critic}", f"steps={args.steps}",
                                    f"seed={args.seed}", *args.set])
-    check_env(config.env_id)
+    _check_env(config.env_id)
     _check_writable(args.out)
     result = train(config)
     out = result.save(args.out)
     print(f"{result.status}: final return {result.final_return:.2f}, "
           f"{result.timing['cpu_s']:.1f} s CPU -> {out}/run.json")
     return 0
+
+
+def cmd_rerun(args: argparse.Namespace) -> int:
+    """Exit 0 when the rerun is bitwise identical to the stored result, else 1."""
+    from .config import config_from_dict
+    from .results import ResultsError, compare_runs, provenance_diff, read_result
+    from .train import train
+
+    try:
+        stored = read_result(args.file)
+    except ResultsError as e:
+        raise ConfigError(str(e)) from None
+    try:
+        config = config_from_dict(stored["config"])
+    except (ConfigError, TypeError, KeyError, ValueError) as e:
+        raise ConfigError(f"{args.file}: stored config not usable here ({e})") from None
+    config = dataclasses.replace(config, progress=not args.no_progress)
+    _check_env(config.env_id)
+    print(f"rerunning {args.file}: {config.algo}-{config.critic} {config.env_id} "
+          f"seed {config.seed}, {config.steps} steps", flush=True)
+    new = train(config).to_json()
+    diff = compare_runs(stored, new)
+    if not diff:
+        print(f"identical: {len(new['steps'])} evaluations (steps, returns, returns_std) and "
+              f"status {new['status']!r} match bitwise")
+        return 0
+    print("differs from the stored result:\n  " + "\n  ".join(diff))
+    prov = provenance_diff(stored.get("provenance", {}), new["provenance"])
+    if prov:
+        print("provenance, likely explanations:\n  " + "\n  ".join(prov))
+    else:
+        print("provenance is the same (code, package versions, CPU): not explained by it")
+    return 1
+
+
+def _check_env(env_id: str) -> None:
+    import gymnasium as gym
+
+    from .envs import check_env
+
+    try:
+        check_env(env_id)
+    except (ImportError, gym.error.Error) as e:  # registered, but not makeable here
+        raise ConfigError(f"env_id: {env_id!r} cannot be made here "
+                          f"({(str(e).splitlines() or [''])[0][:200]})") from None
 
 
 def _check_writable(out: Path) -> None:
@@ -124,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "train":
             return cmd_train(args)
+        if args.command == "rerun":
+            return cmd_rerun(args)
         if args.command == "reproduce":
             return cmd_reproduce(args)
         if args.command == "bench":

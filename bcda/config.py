@@ -63,13 +63,32 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
+PAPER_LITERAL: dict[str, Any] = {
+    "fit": "batch", "windows": 1, "enh_scale": "max", "policy_weights": "online"}
+"""Algorithm 1 read literally: a ridge fit on each minibatch alone, one window of 10
+feature nodes, BLS's max-scaled enhancement nodes, the actor on the online BCN."""
+
+BCN_RULES: dict[str, dict[str, Any]] = {
+    "paper-literal": PAPER_LITERAL,
+    "default": {"fit": "accumulate", "windows": 10, "enh_scale": "std", "policy_weights": "online"},
+    "custom": {},
+}
+"""Named training rules of the broad critic; ``bcn.rule=NAME`` selects one (issue 3)."""
+
+
 @dataclass(frozen=True)
 class BCNConfig:
-    """Broad critic network (Section II-B, Fig. 1). Used when ``critic="bcn"``."""
+    """Broad critic network (Section II-B, Fig. 1). Used when ``critic="bcn"``.
 
+    The defaults are the rule ``"default"`` of :data:`BCN_RULES`; ``rule="paper-literal"``
+    is Algorithm 1 as written (see the book's method and diagnostics pages).
+    """
+
+    rule: str = "default"
+    """Training rule these fields implement: 'default', 'paper-literal' or 'custom' (any)."""
     feature_nodes: int = 10
     """Feature-mapping nodes per window (paper: 10)."""
-    windows: int = 1
+    windows: int = 10
     """Feature windows (paper's 10 feature nodes = 1 window of 10; original BLS uses 10)."""
     enhancement_nodes: int = 500
     """Enhancement nodes (paper: 500)."""
@@ -77,16 +96,18 @@ class BCNConfig:
     """Shrinkage of the enhancement pre-activation (paper: 0.8)."""
     lam: float = 2**-30
     """Ridge regularisation lambda of Eq. (9) (paper: 2**-30)."""
-    fit: str = "batch"
+    fit: str = "accumulate"
     """What each ridge fit sees: 'batch' (Algorithm 1: the minibatch alone) or 'accumulate'
     (every minibatch so far, exponentially forgotten by ``forget``)."""
     forget: float = 0.99
     """fit='accumulate': weight of the past statistics per fit (memory ~ 1/(1-forget) batches)."""
     policy_weights: str = "online"
     """Which output weights the actor ascends: 'online' (Algorithm 1) or 'target'."""
+    precision: str = "float32"
+    """Dtype of the node outputs in forward passes: 'float32' or 'float64' (ridge: float64)."""
     feature_act: str = "tanh"
     """Feature map theta of Eq. (3): 'tanh' or 'linear' (authors' BLS: linear)."""
-    enh_scale: str = "max"
+    enh_scale: str = "std"
     """Enhancement scaling: 'max' (BLS: shrink / max|pre|) or 'std' (shrink / per-node std)."""
     dropout: float = 0.0
     """Dropout rate on enhancement nodes during the fit (Section III-C; paper: 0.2)."""
@@ -123,6 +144,12 @@ class BCNConfig:
                "bcn.dropout", "a rate in [0, 1)", d)
         _check(self.feature_act in ("tanh", "linear"), "bcn.feature_act", "'tanh' or 'linear'",
                self.feature_act)
+        _check(self.rule in BCN_RULES, "bcn.rule", f"one of {', '.join(BCN_RULES)}", self.rule)
+        for name, value in BCN_RULES[self.rule].items():
+            _check(getattr(self, name) == value, f"bcn.{name}",
+                   f"{value!r} under bcn.rule={self.rule!r}", getattr(self, name))
+        _check(self.precision in ("float32", "float64"), "bcn.precision",
+               "'float32' or 'float64'", self.precision)
         _check(self.fit in ("batch", "accumulate"), "bcn.fit", "'batch' or 'accumulate'", self.fit)
         _check(isinstance(self.forget, (int, float)) and 0 <= self.forget < 1, "bcn.forget",
                "a number in [0, 1)", self.forget)
@@ -345,6 +372,14 @@ def with_overrides(config: Config, overrides: list[str] | dict[str, Any]) -> Con
             raise ConfigError(f"--set {key}: unknown key; accepted: {where}{{{known}}}")
         hints = typing.get_type_hints(cls)
         target[short] = _convert(key, value, hints[short]) if isinstance(value, str) else value
+    rule_fields = set(PAPER_LITERAL)
+    if "rule" not in bcn and rule_fields & set(bcn):
+        rule = BCN_RULES[config.bcn.rule]
+        if any(rule.get(k, v) != v for k, v in bcn.items() if k in rule_fields):
+            bcn["rule"] = "custom"  # a hand-set rule field leaves the named rule
+    if "rule" in bcn:  # a named rule sets its fields unless they are given too
+        _check(bcn["rule"] in BCN_RULES, "bcn.rule", f"one of {', '.join(BCN_RULES)}", bcn["rule"])
+        bcn = {**BCN_RULES[bcn["rule"]], **bcn}
     if bcn:
         top["bcn"] = dataclasses.replace(config.bcn, **bcn)
     return dataclasses.replace(config, **top)

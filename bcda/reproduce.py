@@ -9,6 +9,7 @@ atomically and carrying a checksum of its content.
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import json
 import os
@@ -23,8 +24,10 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Iterable
 
+import gymnasium as gym
+
 from .config import Config, ConfigError, config_class, config_from_dict, with_overrides
-from .envs import TASKS
+from .envs import TASKS, check_env
 from .train import CODE_VERSION, atomic_write
 
 SPEC_DIR = Path(__file__).parent / "specs"
@@ -38,6 +41,7 @@ class Variant:
     algo: str
     critic: str
     set: dict[str, Any]
+    tasks: tuple[str, ...] | None = None  # None: every task of the spec
 
 
 @dataclass(frozen=True)
@@ -55,6 +59,8 @@ class Spec:
         out = []
         for task in self.tasks:
             for v in self.variants:
+                if v.tasks is not None and task not in v.tasks:
+                    continue
                 for seed in range(seeds):
                     base = config_class(v.algo)(env_id=TASKS.get(task, task), progress=False)
                     cfg = with_overrides(base, {"critic": v.critic, "steps": steps,
@@ -73,7 +79,8 @@ def load_spec(name: str) -> Spec:
     if not path.exists():
         raise ConfigError(f"spec: unknown name {name!r}; accepted: {', '.join(spec_names())}")
     d = tomllib.loads(path.read_text())
-    variants = tuple(Variant(v["label"], v["algo"], v["critic"], dict(v.get("set", {})))
+    variants = tuple(Variant(v["label"], v["algo"], v["critic"], dict(v.get("set", {})),
+                             tuple(v["tasks"]) if "tasks" in v else None)
                      for v in d["variants"])
     return Spec(name, d["description"], tuple(d["tasks"]), variants)
 
@@ -217,7 +224,10 @@ def dry_run(planned: dict[str, list[Run]], data: Path) -> str:
 
 # ------------------------------------------------------------------ execution
 def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) -> list[dict]:
-    """Run ``todo`` on a local process pool; Ctrl-C stops cleanly, keeping finished runs."""
+    """Run ``todo`` on a local process pool; Ctrl-C stops cleanly, keeping finished runs.
+
+    A run that raises is reported with status ``failed (...)``; the others go on.
+    """
     from tqdm.auto import tqdm
 
     done: list[dict] = []
@@ -226,37 +236,77 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
     cost = {r.key: step_cost(r.config, data) * r.config.steps for r in todo}
     left = sum(cost.values())
     bar = tqdm(total=len(todo), disable=not progress, desc="runs", unit="run")
-    ctx = get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                               initializer=signal.signal, initargs=(signal.SIGINT, signal.SIG_IGN))
     futures: dict[Future, Run] = {}
+    # Workers are spawned with SIGINT ignored, so a Ctrl-C sent to the whole process group
+    # reaches only this process, even while a worker is still importing.
+    sigint = signal.getsignal(signal.SIGINT) or signal.SIG_DFL  # None: set outside Python
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                                   initializer=_init_worker)
         for r in todo:
             log = Path(data) / "logs" / f"{r.name}.log"
             fut = pool.submit(run_one, r.config.to_dict(), str(r.path(data)), r.key, str(log))
             futures[fut] = r
+        signal.signal(signal.SIGINT, sigint)
         pending = set(futures)
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
                 r = futures[fut]
-                summary = fut.result()
+                try:
+                    summary = fut.result()
+                except Exception as e:  # one broken run (or worker) must not sink the sweep
+                    why = (str(e).splitlines() or [""])[0]
+                    summary = {"path": str(r.path(data)), "cpu_s": 0.0,
+                               "status": f"failed ({type(e).__name__}: {why})"}
                 done.append(summary)
                 left -= cost[r.key]
                 bar.set_postfix_str(f"last {r.name} {summary['status']}, "
                                     f"ETA ~{left / workers / 3600:.1f} h", refresh=False)
                 bar.update(1)
     except KeyboardInterrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut this short
         bar.close()
-        for p in list(getattr(pool, "_processes", {}).values()):
-            p.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
-        print(f"\ninterrupted: {len(done)} of {len(todo)} runs finished and kept; "
-              "rerun the same command to continue", file=sys.stderr)
+        _stop(pool)
+        for r in todo:  # temp files of writes cut short; whole results stay
+            pattern = glob.escape(f".{r.path(data).name}.") + "*.tmp"
+            for tmp in r.path(data).parent.glob(pattern):
+                tmp.unlink(missing_ok=True)
+        kept = [r.name for r in todo if r.path(data).exists()]
+        print(f"\ninterrupted: {len(kept)} of {len(todo)} runs finished and kept in "
+              f"{Path(data) / 'runs'}" + "".join(f"\n  {n}" for n in kept)
+              + "\nrerun the same command to continue", file=sys.stderr)
         raise
+    finally:
+        signal.signal(signal.SIGINT, sigint)
     bar.close()
     pool.shutdown()
     return done
+
+
+def _init_worker() -> None:
+    import threading
+
+    from tqdm.auto import tqdm
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # tqdm's default lock is a multiprocessing semaphore; a worker stopped by Ctrl-C could not
+    # release it, and the resource tracker would warn about it at exit
+    tqdm.set_lock(threading.RLock())
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Stop every worker now (SIGTERM, then SIGKILL) and reap it."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(5)
+        if p.is_alive():
+            p.kill()
+            p.join()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data: Path,
@@ -269,16 +319,25 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
     if dry:
         print(dry_run(planned, data))
         return 0
+    if backend == "ray":
+        try:
+            from .ray_backend import execute_ray
+        except ImportError as e:
+            raise ConfigError(f"--backend ray: not available ({e})") from None
     check_data_dir(data)
+    for env_id in sorted({r.config.env_id for runs in planned.values() for r in runs}):
+        try:  # e.g. a --set env_id=... typo fails here, not in every worker
+            check_env(env_id)
+        except (ImportError, gym.error.Error) as e:  # registered, but not makeable here
+            raise ConfigError(f"env_id: {env_id!r} cannot be made here "
+                              f"({(str(e).splitlines() or [''])[0][:200]})") from None
     todo, total = unique_todo(planned, data)
     print(f"to run: {len(todo)} of {total} ({workers} workers, backend {backend})")
     if backend == "ray":
-        from .ray_backend import execute_ray
-
         results = execute_ray(todo, data)
     else:
         results = execute(todo, data, workers, progress)
     bad = [r for r in results if r["status"] != "ok"]
     print(f"finished {len(results)} runs; {len(bad)} not ok: "
           + ", ".join(f"{Path(r['path']).name} {r['status']}" for r in bad))
-    return 0
+    return 1 if any(r["status"].startswith("failed") for r in results) else 0

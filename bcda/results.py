@@ -20,6 +20,7 @@ Every file is checked (schema, checksum) on load; a broken file raises
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,8 @@ def read_run(path: Path) -> dict[str, Any]:
         d = json.loads(Path(path).read_text())
     except (OSError, ValueError) as e:
         raise ResultsError(f"{path}: unreadable or truncated result file ({e})") from None
+    if not isinstance(d, dict):
+        raise ResultsError(f"{path}: not a result file (JSON {type(d).__name__}, not an object)")
     missing = {"key", "sha256", "schema", "config", "steps", "returns", "status"} - set(d)
     if missing:
         raise ResultsError(f"{path}: not a result file (missing {', '.join(sorted(missing))})")
@@ -52,6 +55,93 @@ def read_run(path: Path) -> dict[str, Any]:
     if checksum(d) != d["sha256"]:
         raise ResultsError(f"{path}: checksum mismatch (file edited or corrupted)")
     return d
+
+
+def read_result(path: Path) -> dict[str, Any]:
+    """A stored result of either kind: a runner file (``data/runs/*.json``, verified by
+    :func:`read_run`) or the ``run.json`` of ``train --out`` (no checksum; a directory
+    holding it may be given). The curve's shape and types are checked too."""
+    p = Path(path)
+    p = p / "run.json" if p.is_dir() else p
+    try:
+        d = json.loads(p.read_text())
+    except (OSError, ValueError) as e:
+        raise ResultsError(f"{p}: unreadable or truncated result file ({e})") from None
+    if isinstance(d, dict) and ("sha256" in d or "key" in d):
+        d = read_run(p)
+    if not isinstance(d, dict):
+        raise ResultsError(f"{p}: not a result file (JSON {type(d).__name__}, not an object)")
+    missing = {"schema", "config", "steps", "returns", "returns_std", "status"} - set(d)
+    if missing:
+        raise ResultsError(f"{p}: not a result file (missing {', '.join(sorted(missing))})")
+    if d["schema"] != SCHEMA:
+        raise ResultsError(f"{p}: schema {d['schema']}, this code reads schema {SCHEMA}")
+    curve = (d["steps"], d["returns"], d["returns_std"])
+    number = (int, float)
+    if (not all(isinstance(c, list) for c in curve) or len({len(c) for c in curve}) != 1
+            or not all(type(s) is int for s in d["steps"])
+            or not all(isinstance(x, number) and not isinstance(x, bool)
+                       for x in d["returns"] + d["returns_std"])):
+        raise ResultsError(f"{p}: malformed curve (steps, returns, returns_std must be "
+                           "equally long lists of numbers)")
+    if not isinstance(d["config"], dict) or not isinstance(d["status"], str):
+        raise ResultsError(f"{p}: malformed config or status")
+    return d
+
+
+def _same(a: float, b: float) -> bool:
+    """Bitwise equality of two floats as stored (NaN equals NaN; 0.0 differs from -0.0)."""
+    a, b = float(a), float(b)
+    if math.isnan(a) or math.isnan(b):
+        return math.isnan(a) and math.isnan(b)
+    return a == b and math.copysign(1, a) == math.copysign(1, b)
+
+
+def compare_runs(stored: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """How ``new`` differs from ``stored`` (both as in run.json): the first evaluation whose
+    step, return or return std differs, and the status. Empty when bitwise identical."""
+    out = []
+    a = list(zip(stored["steps"], stored["returns"], stored["returns_std"]))
+    b = list(zip(new["steps"], new["returns"], new["returns_std"]))
+    for i, (x, y) in enumerate(zip(a, b)):
+        if x[0] != y[0] or not (_same(x[1], y[1]) and _same(x[2], y[2])):
+            out.append(f"first mismatch at evaluation {i + 1} of {len(a)}: stored step {x[0]} "
+                       f"return {x[1]!r} (std {x[2]!r}), new step {y[0]} return {y[1]!r} "
+                       f"(std {y[2]!r})")
+            break
+    else:
+        if len(a) != len(b):
+            i = min(len(a), len(b))
+            extra = (a if len(a) > len(b) else b)[i]
+            out.append(f"first mismatch at evaluation {i + 1}: stored has {len(a)} "
+                       f"evaluations, new has {len(b)} "
+                       f"({'stored' if len(a) > len(b) else 'new'} step {extra[0]} "
+                       f"return {extra[1]!r})")
+    status = [(r["status"], r.get("diverged_step")) for r in (stored, new)]
+    if status[0] != status[1]:
+        out.append("status: " + ", ".join(
+            f"{who} {s!r}" + (f" at step {at}" if at is not None else "")
+            for who, (s, at) in zip(("stored", "new"), status)))
+    return out
+
+
+def provenance_diff(stored: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """Provenance fields that differ (code, package versions, machine): likely causes of a
+    mismatch. ``git_dirty`` is listed when either side had uncommitted changes."""
+    def facts(p: dict[str, Any]) -> dict[str, Any]:
+        p = p or {}
+        return {"code_version": p.get("code_version"), "git commit": p.get("git_commit"),
+                **{v: (p.get("versions") or {}).get(v)
+                   for v in ("torch", "numpy", "gymnasium", "mujoco")},
+                "python": p.get("python"), "cpu": (p.get("machine") or {}).get("cpu")}
+
+    a, b = facts(stored), facts(new)
+    out = [f"{k}: stored {a[k]!r}, now {b[k]!r}" for k in a if a[k] != b[k]]
+    dirty = [who for who, p in (("stored", stored), ("now", new)) if (p or {}).get("git_dirty")]
+    if dirty:
+        out.append(f"uncommitted changes in bcda/ ({' and '.join(dirty)}): the commit "
+                   "does not pin the code")
+    return out
 
 
 class SpecResults:

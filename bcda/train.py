@@ -148,6 +148,17 @@ def _finite_params(agent) -> bool:
     return all(bool(torch.isfinite(p).all()) for p in agent.actor.parameters())
 
 
+def _numerical_failure(agent, batch, error: Exception) -> bool:
+    """Whether ``error``, raised by an update, comes from non-finite numbers (e.g. a LAPACK
+    solve fed NaN); anything else is a bug and is re-raised."""
+    if isinstance(error, torch.linalg.LinAlgError):
+        return True
+    nets = [m for obj in (agent, agent.critic) for m in vars(obj).values()
+            if isinstance(m, torch.nn.Module)]
+    tensors = [*batch, *(t for m in nets for t in (*m.parameters(), *m.buffers()))]
+    return not all(bool(torch.isfinite(t).all()) for t in tensors)
+
+
 @dataclass
 class Progress:
     """What a callback sees after each evaluation."""
@@ -192,7 +203,13 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> Run
             buffer.add(obs, action, reward, next_obs, terminated)
             obs = env.reset()[0] if terminated or truncated else next_obs
         if step > config.learning_starts and buffer.size >= config.batch_size:
-            info = agent.update(buffer.sample(config.batch_size), step, timer)
+            batch = buffer.sample(config.batch_size)
+            try:
+                info = agent.update(batch, step, timer)
+            except (RuntimeError, ValueError) as e:
+                if not _numerical_failure(agent, batch, e):
+                    raise
+                info = {"update": math.nan}
             if not all(math.isfinite(v) for v in info.values()):
                 result.status, result.diverged_step = "diverged", step
                 break
@@ -202,6 +219,9 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> Run
                     result.status, result.diverged_step = "diverged", step
                     break
                 rets = evaluator(lambda o: agent.act(o, explore=False))
+            if not np.isfinite(rets).all():
+                result.status, result.diverged_step = "diverged", step
+                break
             result.steps.append(step)
             result.returns.append(float(rets.mean()))
             result.returns_std.append(float(rets.std()))

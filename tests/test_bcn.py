@@ -13,6 +13,15 @@ from bcda.critics import BCNCritic
 F64 = torch.float64
 
 
+def cfg64(**kw):
+    """The float64 reference path, for exact comparisons; a batch ridge unless told."""
+    return BCNConfig(**{"precision": "float64", "rule": "custom", "fit": "batch", "windows": 1,
+                        **kw})
+
+
+LITERAL = dict(rule="paper-literal", fit="batch", windows=1, enh_scale="max")
+
+
 def _data(n, d, seed=0):
     g = torch.Generator().manual_seed(seed)
     x = torch.randn(n, d, generator=g, dtype=F64)
@@ -49,7 +58,7 @@ def test_primal_equals_dual():
 
 
 def test_tiny_lambda_on_collinear_bcn_features_is_finite_in_float64():
-    net = BCN(5, BCNConfig(lam=2**-40), torch.Generator().manual_seed(0))
+    net = BCN(5, cfg64(lam=2**-40, **LITERAL), torch.Generator().manual_seed(0))
     x, y = _data(5000, 5)
     net.fit(x, y)
     assert net.weight.dtype == F64
@@ -72,7 +81,7 @@ def test_ridge_falls_back_to_svd_when_cholesky_fails():
 @pytest.mark.parametrize("n", [1000, 200])  # primal (L < n) and dual (L > n) forms
 @pytest.mark.parametrize("q,p", [(0, 40), (5, 30)])  # enhancement only; feature window + enh.
 def test_incremental_update_equals_full_refit(n, q, p):
-    cfg = BCNConfig(enhancement_nodes=300, lam=2**-10)
+    cfg = cfg64(enhancement_nodes=300, lam=2**-10)
     net = BCN(6, cfg, torch.Generator().manual_seed(3))
     x, y = _data(n, 6)
     net.fit(x, y)
@@ -86,7 +95,7 @@ def test_incremental_update_equals_full_refit(n, q, p):
 
 
 def test_block_update_chains_over_two_additions():
-    cfg = BCNConfig(enhancement_nodes=100, lam=2**-10)
+    cfg = cfg64(enhancement_nodes=100, lam=2**-10)
     net = BCN(4, cfg, torch.Generator().manual_seed(4))
     x, y = _data(500, 4)
     net.fit(x, y)
@@ -112,7 +121,7 @@ def test_actor_gradient_flows_through_the_bcn():
     from bcda.td3 import Actor
 
     actor = Actor(3, 2, (32, 32), np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
-    critic = BCNCritic(3, 2, 1, BCNConfig(enhancement_nodes=50))
+    critic = BCNCritic(3, 2, 1, cfg64(enhancement_nodes=50))
     obs = torch.randn(256, 3)
     act = torch.rand(256, 2) * 2 - 1
     y = (obs.sum(1) - (act ** 2).sum(1))
@@ -125,7 +134,7 @@ def test_actor_gradient_flows_through_the_bcn():
 
 
 def test_dq_da_matches_finite_differences():
-    net = BCN(4, BCNConfig(lam=2**-10), torch.Generator().manual_seed(6))
+    net = BCN(4, cfg64(lam=2**-10), torch.Generator().manual_seed(6))
     x, y = _data(800, 4)
     net.fit(x, y)
     x0 = x[:16].clone().requires_grad_(True)
@@ -139,7 +148,7 @@ def test_dq_da_matches_finite_differences():
 
 
 def test_online_and_target_share_features():
-    net = BCN(3, BCNConfig(enhancement_nodes=40), torch.Generator().manual_seed(7))
+    net = BCN(3, cfg64(enhancement_nodes=40), torch.Generator().manual_seed(7))
     x, y = _data(300, 3)
     net.fit(x, y)
     assert not torch.equal(net(x), net(x, target=True))  # target still at its initial zeros
@@ -155,9 +164,10 @@ def test_online_and_target_share_features():
 
 
 def test_ensemble_q_is_the_median_of_its_members():
-    critic = BCNCritic(3, 1, 2, BCNConfig(enhancement_nodes=30, ensemble=5))
+    critic = BCNCritic(3, 1, 2, cfg64(enhancement_nodes=30, ensemble=5))
     obs, act = torch.randn(100, 3), torch.rand(100, 1)
     critic.fit(obs, act, obs.sum(1) * act[:, 0], step=0)
+    obs, act = torch.randn(100, 3), torch.rand(100, 1)  # off the fitted points
     x = torch.cat([obs, act], 1)
     q = critic.q(obs, act)
     for i in range(2):
@@ -168,7 +178,7 @@ def test_ensemble_q_is_the_median_of_its_members():
 
 
 def test_dropout_only_during_fit():
-    cfg = BCNConfig(enhancement_nodes=200, dropout=0.5)
+    cfg = cfg64(enhancement_nodes=200, dropout=0.5)
     net = BCN(3, cfg, torch.Generator().manual_seed(8))
     x, y = _data(400, 3)
     net.fit(x, y)
@@ -183,7 +193,7 @@ def test_dropout_only_during_fit():
 
 
 def test_fixed_incremental_learning_grows_once_at_its_step():
-    cfg = BCNConfig(enhancement_nodes=50, il="fixed", il_step=3, il_feature_nodes=5,
+    cfg = cfg64(fit="accumulate", enhancement_nodes=50, il="fixed", il_step=3, il_feature_nodes=5,
                     il_enhancement_nodes=20)
     critic = BCNCritic(3, 1, 1, cfg)
     obs, act = torch.randn(128, 3), torch.rand(128, 1)
@@ -194,7 +204,7 @@ def test_fixed_incremental_learning_grows_once_at_its_step():
 
 
 def test_accumulated_fit_is_ridge_on_the_forgotten_stack_of_batches():
-    cfg = BCNConfig(enhancement_nodes=60, lam=1e-3, fit="accumulate", forget=0.9)
+    cfg = cfg64(enhancement_nodes=60, lam=1e-3, fit="accumulate", forget=0.9)
     net = BCN(4, cfg, torch.Generator().manual_seed(9))
     batches = [_data(100, 4, seed=s) for s in range(3)]
     for x, y in batches:
@@ -206,9 +216,26 @@ def test_accumulated_fit_is_ridge_on_the_forgotten_stack_of_batches():
 
 
 def test_policy_can_read_the_target_weights():
-    critic = BCNCritic(3, 1, 1, BCNConfig(enhancement_nodes=30, policy_weights="target"))
+    critic = BCNCritic(3, 1, 1, cfg64(enhancement_nodes=30, policy_weights="target"))
     obs, act = torch.randn(64, 3), torch.rand(64, 1)
     critic.fit(obs, act, obs.sum(1), step=0)
     torch.testing.assert_close(critic.q(obs, act), critic.q_target(obs, act))  # both W_t
     critic.soft_update(0.5)
     torch.testing.assert_close(critic.q(obs, act), critic.q_target(obs, act))
+
+
+def test_float32_fast_path_matches_the_float64_reference():
+    x, y = _data(600, 6)
+    nets = {p: BCN(6, BCNConfig(precision=p, lam=2**-20), torch.Generator().manual_seed(10))
+            for p in ("float32", "float64")}
+    for net in nets.values():
+        net.fit(x, y)
+    q = {p: net(x) for p, net in nets.items()}
+    torch.testing.assert_close(q["float32"], q["float64"], rtol=1e-3, atol=1e-3)
+    grads = {}
+    for p, net in nets.items():
+        xa = x[:64].float().clone().requires_grad_(True)
+        grads[p] = torch.autograd.grad(net(xa).sum(), xa)[0]
+    rel = (grads["float32"] - grads["float64"]).norm() / grads["float64"].norm()
+    assert rel < 1e-3
+    assert nets["float32"].weight.dtype == F64  # the solve stays float64

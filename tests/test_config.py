@@ -81,3 +81,17 @@ def test_bad_overrides_are_refused(item, match):
 def test_config_round_trips_through_its_dict():
     c = with_overrides(SACConfig(env_id="HalfCheetah-v5", critic="bcn"), ["bcn.ensemble=3"])
     assert config_from_dict(c.to_dict()) == c
+
+
+def test_named_bcn_rules_set_their_fields_and_refuse_contradictions():
+    lit = with_overrides(DDPGConfig(critic="bcn"), ["bcn.rule=paper-literal"]).bcn
+    assert (lit.fit, lit.windows, lit.enh_scale, lit.policy_weights) == ("batch", 1, "max", "online")
+    assert (lit.feature_nodes, lit.enhancement_nodes, lit.lam) == (10, 500, 2**-30)
+    assert BCNConfig().rule == "default" and BCNConfig().fit == "accumulate"
+    with pytest.raises(ConfigError, match="bcn.fit: expected 'batch' under bcn.rule='paper-literal'"):
+        with_overrides(DDPGConfig(), ["bcn.rule=paper-literal", "bcn.fit=accumulate"])
+    with pytest.raises(ConfigError, match="bcn.rule: expected one of"):
+        with_overrides(DDPGConfig(), ["bcn.rule=best"])
+    # hand-setting a rule field leaves the named rule, and says so
+    assert with_overrides(DDPGConfig(), ["bcn.fit=batch"]).bcn.rule == "custom"
+    assert with_overrides(DDPGConfig(), ["bcn.lam=2**-20"]).bcn.rule == "default"

@@ -24,11 +24,12 @@ def _cli(*args, **kw):
 
 def test_specs_expand_and_share_runs():
     planned = rp.plan(rp.spec_names(), 100_000, 5)
-    assert len(planned["fig3"]) == 70 and len(planned["fig6"]) == 15 and len(planned["fig8"]) == 20
+    # fig3: 7 tasks x {DDPG, BCDA-DDPG} + paper-literal BCDA-DDPG on INP and REA, 5 seeds
+    assert len(planned["fig3"]) == 80 and len(planned["fig6"]) == 15 and len(planned["fig8"]) == 20
     todo, total = rp.unique_todo(planned, Path("/nonexistent"))
     # fig6 lam=2**-30 is fig3's INP BCDA-DDPG; fig7's plain arm is fig6's 2**-20; fig8
-    # scheme 1 is fig3's REA BCDA-DDPG: 155 planned cells, 140 distinct runs
-    assert sum(map(len, planned.values())) == 155 and total == 140 == len(todo)
+    # scheme 1 is fig3's REA BCDA-DDPG: 165 planned cells, 150 distinct runs
+    assert sum(map(len, planned.values())) == 165 and total == 150 == len(todo)
 
 
 def test_run_key_depends_on_semantics_only():
@@ -37,6 +38,15 @@ def test_run_key_depends_on_semantics_only():
     assert [r.key for r in a] == [r.key for r in b]
     c = rp.load_spec("fig6").runs(1000, 1, {"learning_starts": 200})
     assert not {r.key for r in a} & {r.key for r in c}
+
+
+def test_mlp_run_keys_ignore_broad_critic_settings():
+    from bcda.config import DDPGConfig, with_overrides
+
+    mlp = DDPGConfig(critic="mlp")
+    assert rp.config_key(mlp) == rp.config_key(with_overrides(mlp, ["bcn.lam=2**-20"]))
+    bcn = DDPGConfig(critic="bcn")
+    assert rp.config_key(bcn) != rp.config_key(with_overrides(bcn, ["bcn.lam=2**-20"]))
 
 
 def test_dry_run_prints_the_plan():

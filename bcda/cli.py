@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import re
 import sys
+import warnings
 from pathlib import Path
 
 from .config import CONFIGS, CRITICS, ConfigError, _split, config_class, with_overrides
@@ -151,15 +152,11 @@ def cmd_rerun(args: argparse.Namespace) -> int:
 
 
 def _check_env(env_id: str) -> None:
-    import gymnasium as gym
-
     from .envs import check_env
 
-    try:
+    with warnings.catch_warnings():  # e.g. "-v2 is out of date": the run warns again
+        warnings.simplefilter("ignore")
         check_env(env_id)
-    except (ImportError, gym.error.Error) as e:  # registered, but not makeable here
-        raise ConfigError(f"env_id: {env_id!r} cannot be made here "
-                          f"({(str(e).splitlines() or [''])[0][:200]})") from None
 
 
 def _check_writable(out: Path) -> None:

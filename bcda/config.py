@@ -38,7 +38,10 @@ def parse_float(name: str, value: Any, *, positive: bool = False) -> float:
     if isinstance(value, (int, float)):
         x = float(value)
     elif isinstance(value, str) and (m := _POW2.match(value)):
-        x = 2.0 ** int(m.group(1))
+        try:
+            x = 2.0 ** int(m.group(1))
+        except OverflowError:
+            x = math.inf
     elif isinstance(value, str) and _FLOAT.match(value):
         x = float(value)
     else:
@@ -216,7 +219,8 @@ class Config:
         _check(self.critic in CRITICS, "critic", "'mlp' or 'bcn'", self.critic)
         _check(isinstance(self.env_id, str) and bool(self.env_id), "env_id",
                "a Gymnasium id", self.env_id)
-        _check(_is_int(self.seed) and self.seed >= 0, "seed", "an integer >= 0", self.seed)
+        _check(_is_int(self.seed) and 0 <= self.seed < 2**32, "seed", "an integer in [0, 2**32)",
+               self.seed)
         for name in ("batch_size", "buffer_size", "eval_every", "eval_episodes", "threads"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 1, name, "an integer >= 1", v)

@@ -144,3 +144,58 @@ def policy_evaluation(critic: Critic, buffer: ReplayBuffer, policy: Policy, gamm
         critic.soft_update(tau)
         if probe is not None and every and i % every == 0:
             probe(i)
+
+
+def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, updates: int = 12_000,
+          every: int = 3_000, seed: int = 0, rules: tuple[str, ...] = ("paper-literal", "default"),
+          progress: bool = True) -> dict:
+    """The broad-critic study behind the book's diagnostics page.
+
+    1. Train MLP-DDPG to ``snapshot_step`` and keep its actor, critic and replay buffer.
+    2. With that actor fixed, fit fresh critics (an MLP and one BCN per rule) to Q^pi on
+       the fixed buffer for ``updates`` steps, reporting :func:`report` every ``every``
+       steps against Monte-Carlo returns of the actor and the jointly trained MLP critic.
+    Returns a JSON-able dict; per-update thread CPU milliseconds included.
+    """
+    import time
+
+    from .config import DDPGConfig, with_overrides
+    from .critics import make_critic
+    from .train import train
+
+    kept: dict = {}
+
+    def keep(p) -> bool:
+        kept.update(agent=p.agent, buffer=p.buffer)
+        return p.step >= snapshot_step
+
+    cfg = DDPGConfig(env_id=env_id, critic="mlp", seed=seed, steps=snapshot_step,
+                     progress=progress)
+    run = train(cfg, stop=keep)
+    agent, buffer = kept["agent"], kept["buffer"]
+    policy = agent.actor
+    mc = monte_carlo(policy, env_id, 5, cfg.gamma)
+    out = {"env_id": env_id, "snapshot_step": snapshot_step, "updates": updates, "seed": seed,
+           "snapshot_return": run.returns[-1], "mc_mean_return": float(mc.ret.mean()),
+           "reference": report(agent.critic, buffer, policy, cfg.gamma, mc), "critics": {}}
+    obs_dim, act_dim = buffer.obs.shape[1], buffer.act.shape[1]
+    variants = {"mlp": DDPGConfig(critic="mlp")}
+    for rule in rules:
+        variants[f"bcn:{rule}"] = with_overrides(DDPGConfig(critic="bcn"), [f"bcn.rule={rule}"])
+    for name, vcfg in variants.items():
+        torch.manual_seed(seed)
+        critic = make_critic(vcfg, obs_dim, act_dim, 1)
+        rows: list[dict] = []
+        probe_s = [0.0]
+
+        def probe(i: int) -> None:
+            t = time.thread_time()
+            rows.append({"update": i, **report(critic, buffer, policy, cfg.gamma, mc, agent.critic)})
+            probe_s[0] += time.thread_time() - t
+
+        t0 = time.thread_time()
+        policy_evaluation(critic, buffer, policy, cfg.gamma, cfg.tau, updates, cfg.batch_size,
+                          seed, every, probe)
+        out["critics"][name] = {"rows": rows, "config": vcfg.bcn.__dict__ if vcfg.critic == "bcn" else {},
+                                "update_ms": 1000 * (time.thread_time() - t0 - probe_s[0]) / updates}
+    return out

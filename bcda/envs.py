@@ -26,7 +26,11 @@ def make_env(env_id: str) -> gym.Env:
     if env_id not in gym.registry:
         mujoco = ", ".join(TASKS.values())
         raise ConfigError(f"env_id: unknown Gymnasium id {env_id!r}; e.g. {mujoco}")
-    env = gym.make(env_id, disable_env_checker=True)
+    try:
+        env = gym.make(env_id, disable_env_checker=True)
+    except (ImportError, gym.error.Error) as e:
+        first = (str(e).splitlines() or [""])[0][:200]
+        raise ConfigError(f"env_id: {env_id!r} cannot be made here ({first})") from None
     if not isinstance(env.action_space, gym.spaces.Box):
         env.close()
         raise ConfigError(f"env_id: {env_id!r} has a {type(env.action_space).__name__} action "

@@ -12,19 +12,18 @@ from __future__ import annotations
 import glob
 import hashlib
 import json
-import os
 import shutil
 import signal
 import sys
 import time
 import tomllib
+import warnings
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Iterable
 
-import gymnasium as gym
 
 from .config import Config, ConfigError, config_class, config_from_dict, with_overrides
 from .envs import TASKS, check_env
@@ -326,11 +325,9 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
             raise ConfigError(f"--backend ray: not available ({e})") from None
     check_data_dir(data)
     for env_id in sorted({r.config.env_id for runs in planned.values() for r in runs}):
-        try:  # e.g. a --set env_id=... typo fails here, not in every worker
+        with warnings.catch_warnings():  # e.g. a --set env_id=... typo fails here, once
+            warnings.simplefilter("ignore")
             check_env(env_id)
-        except (ImportError, gym.error.Error) as e:  # registered, but not makeable here
-            raise ConfigError(f"env_id: {env_id!r} cannot be made here "
-                              f"({(str(e).splitlines() or [''])[0][:200]})") from None
     todo, total = unique_todo(planned, data)
     print(f"to run: {len(todo)} of {total} ({workers} workers, backend {backend})")
     if backend == "ray":

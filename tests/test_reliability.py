@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -118,6 +117,7 @@ def test_rerun_of_a_bad_file_is_one_line_with_exit_code_2(tmp_path, capsys, cont
 
 
 # ------------------------------------------------------------------ Ctrl-C during a sweep
+@pytest.mark.slow  # two sweeps of three processes each: ~60 s CPU, over 30 s even on idle cores
 def test_sigint_stops_the_sweep_cleanly_and_the_same_command_resumes(tmp_path):
     data = tmp_path / "data"
     args = [sys.executable, "-m", "bcda", "reproduce", "--only", "fig6", "--steps", "300",
@@ -150,6 +150,14 @@ def test_sigint_stops_the_sweep_cleanly_and_the_same_command_resumes(tmp_path):
     p = subprocess.run(args, capture_output=True, text=True)
     assert p.returncode == 0 and f"to run: {6 - len(files)} of 6" in p.stdout
     assert len(list((data / "runs").glob("*.json"))) == 6
+
+
+def test_a_run_that_raises_is_reported_and_does_not_sink_the_sweep(tmp_path):
+    bad = rp.Run("fig6", "bad", DDPGConfig(**{**TINY, "env_id": "NoSuchEnv-v0"}))
+    (tmp_path / "logs").mkdir()
+    [summary] = rp.execute([bad], tmp_path, workers=1, progress=False)
+    assert summary["status"].startswith("failed (ConfigError: env_id: unknown Gymnasium id")
+    assert not bad.path(tmp_path).exists()
 
 
 # ------------------------------------------------------------------ full disk, bad --data
@@ -221,8 +229,9 @@ def test_an_update_error_with_finite_numbers_is_a_bug_and_raises(monkeypatch):
         bcda.train(DDPGConfig(**TINY))
 
 
-def test_tiny_bcn_run_with_lam_2_pow_minus_40_ends_ok_or_diverged():
-    cfg = DDPGConfig(critic="bcn", bcn=BCNConfig(lam=2**-40), **TINY)
+@pytest.mark.parametrize("rule", ["default", "paper-literal"])
+def test_tiny_bcn_run_with_lam_2_pow_minus_40_ends_ok_or_diverged(rule):
+    cfg = with_overrides(DDPGConfig(critic="bcn", **TINY), [f"bcn.rule={rule}", "bcn.lam=2**-40"])
     r = bcda.train(cfg)
     assert r.status in ("ok", "diverged")
     assert all(np.isfinite(r.returns)) and len(r.steps) == len(r.returns)
@@ -257,7 +266,7 @@ BCN_FIELDS = sorted(f"bcn.{f}" for f in BCNConfig.__dataclass_fields__)
 NUMBERISH = st.one_of(
     st.integers(-10**6, 10**12).map(str),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
-    st.integers(-1023, 1023).map(lambda n: f"2**{n}"),  # 2**1024 and up: see the xfail below
+    st.integers(-1100, 1100).map(lambda n: f"2**{n}"),
     st.from_regex(r"[ +-]?[0-9_.,eE()-]{1,12}", fullmatch=True),
 )
 TEXT = st.one_of(st.text(max_size=40), NUMBERISH, st.sampled_from(
@@ -338,15 +347,11 @@ def test_more_bad_input_is_one_line_with_exit_code_2(tmp_path, capsys, args, msg
     assert not (tmp_path / "d" / "runs").exists() or not list((tmp_path / "d" / "runs").iterdir())
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="config.py: parse_float computes 2.0 ** N for N >= 1024 unguarded")
 def test_huge_power_of_two_is_a_config_error():
     with pytest.raises(ConfigError, match="^lam: expected a finite number > 0"):
         parse_lam("2**1024")
 
 
-@pytest.mark.xfail(strict=True, raises=pytest.fail.Exception,
-                   reason="config.py: seed is not bounded; np.random.seed needs < 2**32")
 def test_seed_beyond_numpys_range_is_a_config_error():
     with pytest.raises(ConfigError, match="^seed:"):
         DDPGConfig(seed=2**32)

@@ -64,6 +64,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--dry-run", action="store_true", help="print the plan and exit")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    d = sub.add_parser("diagnose", help="the broad-critic diagnostics study (book page)")
+    d.add_argument("--out", type=Path, default=None,
+                   help="JSON file (default: data/diagnostics/inp_policy_evaluation.json)")
+    d.add_argument("--updates", default="12000", help="policy-evaluation updates per critic")
+    d.add_argument("--snapshot-step", default="20000", help="MLP-DDPG steps before the snapshot")
+    d.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     b = sub.add_parser("bench", help="per-update thread CPU cost, MLP vs BCN, interleaved")
     b.add_argument("--task", default="HCH", choices=("INP", "HCH", "HUM"),
                    help="observation/action sizes to use")
@@ -89,6 +96,24 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return reproduce(only, _posint("workers", args.workers), _posint("steps", args.steps),
                      _posint("seeds", args.seeds), data, args.backend, args.dry_run,
                      args.critic, not args.no_progress, dict(_split(o) for o in args.set))
+
+
+def cmd_diagnose(args: argparse.Namespace) -> int:
+    import json
+
+    from .diagnostics import study
+    from .train import atomic_write, provenance
+
+    out = args.out or (Path(__file__).resolve().parent.parent / "data" / "diagnostics"
+                       / "inp_policy_evaluation.json")
+    updates = _posint("updates", args.updates)
+    _check_writable(out.parent)
+    result = study(snapshot_step=_posint("snapshot-step", args.snapshot_step), updates=updates,
+                   every=max(updates // 4, 1), progress=not args.no_progress)
+    result["provenance"] = provenance()
+    atomic_write(out, json.dumps(result, indent=1))
+    print(f"wrote {out}")
+    return 0
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -178,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_rerun(args)
         if args.command == "reproduce":
             return cmd_reproduce(args)
+        if args.command == "diagnose":
+            return cmd_diagnose(args)
         if args.command == "bench":
             return cmd_bench(args)
     except ConfigError as e:

@@ -181,7 +181,9 @@ def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, upda
     obs_dim, act_dim = buffer.obs.shape[1], buffer.act.shape[1]
     variants = {"mlp": DDPGConfig(critic="mlp")}
     for rule in rules:
-        variants[f"bcn:{rule}"] = with_overrides(DDPGConfig(critic="bcn"), [f"bcn.rule={rule}"])
+        # float64 nodes: the finite-difference check then measures the model, not rounding
+        variants[f"bcn:{rule}"] = with_overrides(DDPGConfig(critic="bcn"),
+                                                 [f"bcn.rule={rule}", "bcn.precision=float64"])
     for name, vcfg in variants.items():
         torch.manual_seed(seed)
         critic = make_critic(vcfg, obs_dim, act_dim, 1)

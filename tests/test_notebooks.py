@@ -26,6 +26,7 @@ NOTEBOOKS = ["fig3_ddpg", "table1_max_reward", "table2_training_time", "fig4_td3
              "fig6_lambda", "fig7_ensemble_dropout", "fig8_incremental"]
 SHARED = {"tasks", "seeds", "steps", "data_dir", "out_dir", "run_missing", "allow_partial",
           "overrides"}
+DIAGNOSTICS = "bcn_diagnostics"  # reads data/diagnostics/, not the runner's runs
 QUICK = {"learning_starts": "100", "eval_every": "100", "eval_episodes": "2",
          "batch_size": "64", "hidden": "32,32"}
 
@@ -36,7 +37,7 @@ def _cells(nb, kind):
 
 
 # ------------------------------------------------------------------ pairs and parameters
-@pytest.mark.parametrize("name", NOTEBOOKS)
+@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS])
 def test_notebook_and_its_py_pair_have_the_same_cells(name):
     ipynb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
     py = jupytext.read(ROOT / "notebooks" / f"{name}.py")
@@ -59,6 +60,18 @@ def test_parameters_cell_is_tagged_commented_and_readable_by_papermill(name):
     assert all(found[k]["help"] for k in found)
     plotting = [c.source for c in nb.cells if c.cell_type == "code" and "save_figure(" in c.source]
     assert all(s.strip().endswith("plt.show()") for s in plotting)
+
+
+def test_diagnostics_parameters_cell_is_tagged_commented_and_readable_by_papermill():
+    path = ROOT / "notebooks" / f"{DIAGNOSTICS}.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    tagged = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    assert len(tagged) == 1
+    assert all("  # " in ln for ln in tagged[0].source.splitlines() if ln.strip())
+    found = papermill.inspect_notebook(str(path))
+    assert {"data_dir", "out_dir"} <= set(found) and all(found[k]["help"] for k in found)
+    plotting = [c.source for c in nb.cells if c.cell_type == "code" and "save_figure(" in c.source]
+    assert plotting and all(s.strip().endswith("plt.show()") for s in plotting)
 
 
 # ------------------------------------------------------------------ validators
@@ -186,3 +199,65 @@ def test_papermill_without_allow_partial_fails_listing_missing_runs(tmp_path):
     assert "ResultsError" in msg and "15 of 15 selected runs missing" in msg
     names = [r.name for r in rp.load_spec("fig6").runs(100_000, 5)]
     assert all(n in msg for n in names)
+
+
+def _diagnostics_data(root):
+    """A policy-evaluation file with the schema of ``python -m bcda diagnose`` and two trials."""
+    rng = np.random.default_rng(0)
+
+    def rep(bcn, ref=True):
+        r = {k: float(rng.uniform(0.1, 2)) for k in
+             ("fit_nmse", "q_mean", "grad_fd_rel", "grad_norm", "q_over_mc", "q_mc_corr")}
+        if ref:
+            r["grad_cos_ref"] = float(rng.uniform(-1, 1))
+        if bcn:
+            r.update(w_norm=float(rng.uniform(10, 1e5)), cond_A=float(rng.uniform(1e3, 1e8)))
+        return r
+
+    bcn_cfg = {"windows": 1, "feature_nodes": 10, "enhancement_nodes": 500, "lam": 2**-30,
+               "fit": "batch", "forget": 0.99}
+    critics = {name: {"rows": [{"update": u, **rep(name != "mlp")} for u in (10, 20)],
+                      "config": cfg, "update_ms": float(ms)}
+               for name, cfg, ms in [("mlp", {}, 5.0), ("bcn:paper-literal", bcn_cfg, 4.0),
+                                     ("bcn:default", {**bcn_cfg, "windows": 10,
+                                                      "fit": "accumulate"}, 15.0)]}
+    pe = {"env_id": "InvertedPendulum-v5", "snapshot_step": 500, "updates": 20, "seed": 0,
+          "snapshot_return": 9.0, "mc_mean_return": 5.0, "reference": rep(False, False),
+          "critics": critics, "provenance": {"code_version": 1, "git_commit": "0" * 40}}
+    trial = {"max": 1000.0, "steps": 30000, "critic_ms": 18.0, "actor_ms": 6.0, "code": "x",
+             "curve": [10, 1000]}
+    trials = {"what": "synthetic trials", "trials": [
+        {**trial, "variant": "paper-literal", "seed": 0, "first900": 12000, "critic_ms": 6.0},
+        {**trial, "variant": "default", "seed": 0, "first900": 7000},
+        {**trial, "variant": "default", "seed": 1, "first900": None, "max": 228.0}]}
+    d = root / "diagnostics"
+    d.mkdir(parents=True)
+    (d / "inp_policy_evaluation.json").write_text(json.dumps(pe))
+    (d / "inp_rule_trials.json").write_text(json.dumps(trials))
+    return root
+
+
+def test_papermill_runs_the_diagnostics_notebook_and_says_what_writes_a_missing_file(tmp_path):
+    nb = ROOT / "notebooks" / f"{DIAGNOSTICS}.ipynb"
+    data, out = _diagnostics_data(tmp_path / "data"), tmp_path / "art"
+
+    def run(data_dir, out_nb):
+        return subprocess.run([sys.executable, "-m", "papermill", "--no-progress-bar", str(nb),
+                               str(out_nb), "-p", "data_dir", str(data_dir), "-p", "out_dir",
+                               str(out)], capture_output=True, text=True, cwd=tmp_path,
+                              timeout=120)
+
+    p = run(data, tmp_path / "out.ipynb")
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert {"diagnostics_last.csv", "diagnostics_policy_evaluation.png",
+            "diagnostics_policy_evaluation.svg", "rule_trials.csv"} <= {f.name for f in out.iterdir()}
+    last = pd.read_csv(out / "diagnostics_last.csv", index_col=0)
+    assert list(last.index) == ["mlp", "bcn:paper-literal", "bcn:default", "reference (joint MLP)"]
+    assert last.loc["bcn:default", "update_ms"] == 15.0 and np.isnan(last.loc["mlp", "w_norm"])
+    text = (tmp_path / "out.ipynb").read_text()
+    assert "**NOT met yet**" in text and "seed 1 did **not** reach 900" in text
+    assert "3.0x the MLP critic" in text
+    (data / "diagnostics" / "inp_policy_evaluation.json").unlink()
+    p = run(data, tmp_path / "missing.ipynb")
+    assert p.returncode != 0
+    assert "FileNotFoundError" in p.stderr and "python -m bcda diagnose" in p.stderr

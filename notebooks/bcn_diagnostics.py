@@ -1,0 +1,275 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Diagnostics: why the literal broad critic struggles
+#
+# **The question.** Algorithm 1 of the paper fits the broad critic (BCN) by ridge
+# regression on each sampled minibatch. Read literally (`bcn.rule=paper-literal`, see
+# [the training rule](../book/method.md)), each fit sees only that minibatch of 256
+# samples. This page measures what that does to the critic, and what the `default` rule
+# (ridge on all minibatches so far, exponentially forgotten) changes.
+#
+# **What we compute.** Two stored studies, both on InvertedPendulum-v5 (INP):
+#
+# 1. *Policy evaluation* (`python -m bcda diagnose`, `bcda.diagnostics.study`). MLP-DDPG
+#    is trained to a snapshot; its actor and replay buffer are then frozen. Fresh critics
+#    (an MLP, a literal BCN, a default BCN) are fitted to $Q^\pi$ of that fixed actor on
+#    that fixed buffer, with no actor updates, and scored every few thousand updates by
+#    `bcda.diagnostics.report`. This separates "can the critic fit $Q$?" from "does
+#    the actor-critic loop learn?".
+# 2. *Rule trials*: short end-to-end BCDA-DDPG runs of several training rules, one seed
+#    each, stopped early once a target was met.
+
+# %% tags=["parameters"]
+data_dir = None  # results directory with a diagnostics/ folder; None: bcda.results.DATA
+out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/bcn_diagnostics
+within_steps = 30_000  # step budget of the learning criterion for the rule trials
+criterion_seeds = [0, 1]  # seeds that must all reach the target with the default rule
+
+# %%
+import json
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from IPython.display import Markdown
+from myst_nb import glue
+
+from bcda import nbparams, plots
+
+data = nbparams.data_path(data_dir) / "diagnostics"
+out = nbparams.out_path(out_dir, "bcn_diagnostics")
+within_steps = nbparams.integer("within_steps", within_steps)
+target = 900  # fixed: the trials file stores the first step with a return >= 900
+criterion_seeds = [nbparams.integer("criterion_seeds", s, 0) for s in criterion_seeds]
+PE_FILE, TRIALS_FILE = "inp_policy_evaluation.json", "inp_rule_trials.json"
+MAKERS = {PE_FILE: "python -m bcda diagnose",
+          TRIALS_FILE: "the exploratory rule trials (stored with the repository)"}
+
+
+def read_json(name):
+    path = data / name
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist: it is written by {MAKERS[name]}"
+                                + (f" (about an hour of CPU; `{MAKERS[name]} --help`)"
+                                   if name == PE_FILE else ""))
+    return json.loads(path.read_text())
+
+
+pe = read_json(PE_FILE)
+trials = read_json(TRIALS_FILE)
+prov = pe.get("provenance", {})
+print(f"policy evaluation: {pe['env_id']}, MLP-DDPG snapshot after {pe['snapshot_step']:,} steps "
+      f"(evaluation return {pe['snapshot_return']:.1f}, seed {pe['seed']}), "
+      f"{pe['updates']:,} updates per critic; mean Monte-Carlo return-to-go "
+      f"{pe['mc_mean_return']:.2f}")
+print(f"written by code version {prov.get('code_version')}, commit "
+      f"{str(prov.get('git_commit'))[:7]}{' (dirty)' if prov.get('git_dirty') else ''}")
+
+# %% [markdown]
+# ## What each diagnostic measures
+#
+# All scores except the Monte-Carlo ones use 2,048 transitions drawn at random from the
+# whole replay buffer: samples the critic was not just fitted on.
+#
+# * **`fit_nmse`, held-out fit error.** Mean squared error of $Q(s, a)$ against its TD
+#   targets $r + \gamma (1 - d)\, Q'(s', \pi(s'))$ (each critic's own target network),
+#   divided by the variance of the targets. 0 is a perfect fit; 1 is no better than a
+#   constant. The literal rule solves a ridge problem on one minibatch of $N = 256$
+#   samples with $L = 510$ nodes (1 window of 10 feature nodes, 500 enhancement nodes)
+#   and $\lambda = 2^{-30}$. With more unknowns than equations and almost no penalty,
+#   the solution nearly interpolates the 256 samples. It is then arbitrary in between,
+#   so the held-out error stays high however long it trains.
+# * **`w_norm`, output-weight norm, and `cond_A`.** $\lVert W \rVert$ of the BCN's ridge
+#   weights, and the condition number of its node matrix $A$ on the held-out samples.
+#   Near-interpolation with a tiny $\lambda$ needs huge, cancelling weights. $Q$ and its
+#   action-gradient, which drives the actor, are sums of node outputs times those weights,
+#   so large weights amplify every node's error. The accumulated (`default`) rule updates
+#   $G \leftarrow f G + A^\top A$ and $b \leftarrow f b + A^\top y$ each fit. With
+#   $f = 0.99$ it solves the ridge problem on about $256 / (1 - f) = 25{,}600$
+#   forgotten samples instead of 256: far more equations than its 600 nodes. The data
+#   then regularise the fit, not $\lambda$.
+# * **`q_over_mc`, `q_mc_corr`: scale against Monte-Carlo returns.** $Q(s_t, a_t)$ on 5
+#   noise-free episodes of the frozen actor, against their discounted returns-to-go
+#   $G_t$. The ratio of means checks the level, and the correlation checks the ranking of
+#   states. $G_t$ is cut where the episode ends, including the 1,000-step truncation,
+#   while $Q^\pi$ bootstraps past it. So even a correct critic reads somewhat low near the
+#   end of long episodes. Compare the critics with one another and with the jointly
+#   trained MLP critic (the `reference` row), not with exactly 1.
+# * **`grad_fd_rel`: is the autograd gradient the model's gradient?** The relative
+#   difference between $\partial Q / \partial a$ from autograd and from central finite
+#   differences ($\epsilon = 10^{-3}$) at $(s, \pi(s))$. The study runs the BCNs with
+#   float64 nodes, so this measures the model, not rounding. Near 0 means the actor
+#   receives the true gradient of the fitted $Q$, so a poor actor signal comes from the
+#   fit, not from the plumbing.
+# * **`grad_cos_ref`: does the actor signal point the same way as the MLP critic's?** The
+#   mean per-sample cosine between the critic's $\partial Q / \partial a$ and that of the
+#   jointly trained MLP critic. INP has a 1-D action, so each cosine is $\pm 1$: the
+#   value is $2p - 1$, where $p$ is the fraction of states where the two gradients have
+#   the same sign. About 0 means the sign is random with respect to the MLP critic's. The
+#   reference is an estimate too, so this measures agreement, not correctness.
+
+# %% [markdown]
+# ## The critics at the end of policy evaluation
+#
+# The last report of each critic. `update_ms` is thread CPU milliseconds per critic
+# update, with the reports' own time left out. The `reference` row is the MLP critic
+# trained jointly with the actor up to the snapshot. It has no `grad_cos_ref`, because
+# it is the reference.
+
+# %%
+COLS = ["fit_nmse", "q_over_mc", "q_mc_corr", "grad_cos_ref", "grad_fd_rel", "w_norm",
+        "cond_A", "update_ms"]
+names = list(pe["critics"])
+rows = {}
+for name in names:
+    c = pe["critics"][name]
+    rows[name] = {"update": c["rows"][-1]["update"], **c["rows"][-1], "update_ms": c["update_ms"]}
+rows["reference (joint MLP)"] = {"update": np.nan, **pe["reference"]}
+last = pd.DataFrame.from_dict(rows, orient="index").reindex(columns=["update"] + COLS)
+last.index.name = "critic"
+for name in names:
+    cfg = pe["critics"][name]["config"]
+    if cfg:
+        n_nodes = cfg["windows"] * cfg["feature_nodes"] + cfg["enhancement_nodes"]
+        print(f"{name}: fit={cfg['fit']}, {cfg['windows']} x {cfg['feature_nodes']} feature "
+              f"+ {cfg['enhancement_nodes']} enhancement = {n_nodes} nodes, lam = {cfg['lam']:.3g}"
+              + (f", forget {cfg['forget']} (about {256 / (1 - cfg['forget']):,.0f} "
+                 "effective samples at batch 256)" if cfg["fit"] == "accumulate" else ""))
+plots.save_table(last, out, "diagnostics_last")
+last.style.format({c: "{:.3g}" for c in COLS} | {"update": "{:,.0f}"}, na_rep="")
+
+# %%
+LITERAL, DEFAULT, MLP = "bcn:paper-literal", "bcn:default", "mlp"
+
+
+def value(name, col):
+    return float(last.loc[name, col]) if name in last.index else float("nan")
+
+
+glue("diag_nmse_literal", value(LITERAL, "fit_nmse"), display=False)
+glue("diag_nmse_default", value(DEFAULT, "fit_nmse"), display=False)
+glue("diag_nmse_mlp", value(MLP, "fit_nmse"), display=False)
+glue("diag_wnorm_literal", value(LITERAL, "w_norm"), display=False)
+glue("diag_wnorm_default", value(DEFAULT, "w_norm"), display=False)
+cost_ratio = value(DEFAULT, "update_ms") / value(MLP, "update_ms")
+glue("diag_cost_default_over_mlp", cost_ratio, display=False)
+Markdown(
+    f"After {pe['updates']:,} updates the held-out fit error is "
+    f"{value(LITERAL, 'fit_nmse'):.3g} for the literal BCN, {value(DEFAULT, 'fit_nmse'):.3g} "
+    f"for the default BCN and {value(MLP, 'fit_nmse'):.3g} for the MLP critic. The "
+    f"output-weight norm is {value(LITERAL, 'w_norm'):.3g} (literal) against "
+    f"{value(DEFAULT, 'w_norm'):.3g} (default). A default-BCN update costs "
+    f"{cost_ratio:.1f}x an MLP critic update.")
+
+
+# %% [markdown]
+# ## The diagnostics over the updates
+#
+# Held-out fit error (log scale), the level of $Q$ against Monte-Carlo returns, and the
+# BCNs' output-weight norm (log scale). Dashed grey lines are the jointly trained MLP
+# critic (`reference`).
+
+# %%
+fig, axes = plt.subplots(1, 3, figsize=(13.2, 3.6))
+colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+panels = [("fit_nmse", "(a) held-out fit error (NMSE)", True),
+          ("q_over_mc", "(b) mean Q / mean Monte-Carlo return", False),
+          ("w_norm", "(c) output-weight norm $\\|W\\|$ (BCNs)", True)]
+for ax, (col, title, log) in zip(axes, panels):
+    for i, name in enumerate(names):
+        r = pd.DataFrame(pe["critics"][name]["rows"])
+        if col not in r:
+            continue
+        ax.plot(r["update"], r[col], "o-", color=colors[i % len(colors)], lw=1.4, ms=4,
+                label=name)
+    if col in pe["reference"]:
+        ax.axhline(pe["reference"][col], color="grey", ls="--", lw=1, label="reference (joint MLP)")
+    if col == "q_over_mc":
+        ax.axhline(1.0, color="black", lw=0.6)
+    if log:
+        ax.set_yscale("log")
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel("critic updates")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+fig.suptitle(f"Policy evaluation of a fixed MLP-DDPG actor on {pe['env_id']}")
+fig.tight_layout()
+plots.save_figure(fig, out, "diagnostics_policy_evaluation")
+plt.show()
+
+# %% [markdown]
+# ## End-to-end rule trials
+#
+# Each row is one BCDA-DDPG run: its maximum evaluation return and the first step at
+# which an evaluation reached 900 (empty: never). `critic ms` and `actor ms` are thread
+# CPU milliseconds per update. The file's own description comes first.
+#
+# **One seed per rule: this is exploratory, not a result.** The text under the table is
+# computed from the file. It checks the learning criterion of the broad-critic issue:
+# with the `default` rule, seeds 0 and 1 both reach 900 within 30,000 steps.
+
+# %%
+print(trials["what"])
+t = pd.DataFrame(trials["trials"])
+table = pd.DataFrame({
+    "variant": t["variant"], "seed": t["seed"], "steps (budget)": t["steps"],
+    "max return": t["max"], "first step >= 900": t["first900"].astype("Int64"),
+    "critic ms/update": t["critic_ms"].round(1), "actor ms/update": t["actor_ms"].round(1),
+    "code version": t["code"]})
+table.index.name = "trial"
+plots.save_table(table, out, "rule_trials")
+table.style.format({"critic ms/update": "{:.1f}", "actor ms/update": "{:.1f}", "max return": "{:.0f}"},
+                   na_rep="")
+
+# %%
+is_default = t["variant"].eq("default") | t["variant"].str.endswith("(= default)")
+dflt = t[is_default]
+reached, reached_text = {}, []
+for seed in criterion_seeds:
+    runs = dflt[dflt["seed"] == seed]
+    ok = runs[runs["first900"].notna() & (runs["first900"] <= within_steps)]
+    reached[seed] = not ok.empty
+    if runs.empty:
+        reached_text.append(f"seed {seed} has no `default`-rule trial")
+    elif reached[seed]:
+        lo, hi = int(ok["first900"].min()), int(ok["first900"].max())
+        at = f"{lo:,}" if lo == hi else f"{lo:,}-{hi:,}"
+        reached_text.append(f"seed {seed} reached {target} in {len(ok)} of {len(runs)} trial(s), "
+                            f"at {at} steps")
+    else:
+        reached_text.append(
+            f"seed {seed} did **not** reach {target} within {within_steps:,} steps "
+            f"({len(runs)} trial(s) with a budget of up to {int(runs['steps'].max()):,} steps, "
+            f"max return {runs['max'].max():.0f})")
+met = all(reached.values())
+trial_ratio = dflt["critic_ms"].mean() / t.loc[t["variant"] == "paper-literal", "critic_ms"].mean()
+Markdown(
+    f"**With one seed per rule, these trials are exploratory.** The learning criterion "
+    f"(the `default` rule reaches {target} on seeds {', '.join(map(str, criterion_seeds))} "
+    f"within {within_steps:,} steps) is **{'met' if met else 'NOT met yet'}**: "
+    + "; ".join(reached_text) + ".\n\n"
+    f"**Cost.** A `default`-rule critic update took {dflt['critic_ms'].mean():.1f} ms in these "
+    f"trials, {trial_ratio:.1f}x the literal rule's. In the policy-evaluation study, "
+    f"measured in one process on the same buffer, the accumulated rule costs "
+    f"{cost_ratio:.1f}x the MLP critic's update.")
+
+# %%
+glue("diag_trials_criterion_met", met, display=False)
+glue("diag_trials_default_critic_ms", float(dflt["critic_ms"].mean()), display=False)

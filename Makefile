@@ -22,6 +22,7 @@ test-fast: $(VENV)/.installed
 	$(VENV)/bin/python -m pytest -n 2 --dist load -q -m "not slow" $(PYTEST_ARGS) tests
 
 book: $(VENV)/.installed
+	$(VENV)/bin/python -m bcda verify
 	$(VENV)/bin/jupyter-book build . --all -W --keep-going
 	@echo "Book built: $(CURDIR)/_build/html/index.html"
 

@@ -64,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--dry-run", action="store_true", help="print the plan and exit")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    v = sub.add_parser("verify", help="check every stored result file (schema, checksum)")
+    v.add_argument("--data", default=None, type=Path, help="results directory (default: data/)")
+
     d = sub.add_parser("diagnose", help="the broad-critic diagnostics study (book page)")
     d.add_argument("--out", type=Path, default=None,
                    help="JSON file (default: data/diagnostics/inp_policy_evaluation.json)")
@@ -96,6 +99,25 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return reproduce(only, _posint("workers", args.workers), _posint("steps", args.steps),
                      _posint("seeds", args.seeds), data, args.backend, args.dry_run,
                      args.critic, not args.no_progress, dict(_split(o) for o in args.set))
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from .results import DATA, ResultsError, read_run
+
+    data = args.data or DATA
+    files = sorted((data / "runs").glob("*.json"))
+    bad = []
+    for f in files:
+        try:
+            d = read_run(f)
+            if not f.name.endswith(f"-{d['key']}.json"):
+                raise ResultsError(f"{f}: file name does not end with its key {d['key']}")
+        except ResultsError as e:
+            bad.append(str(e))
+    for b in bad:
+        print(f"error: {b}", file=sys.stderr)
+    print(f"{len(files) - len(bad)} of {len(files)} result files in {data / 'runs'} are intact")
+    return 1 if bad else 0
 
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
@@ -203,6 +225,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_rerun(args)
         if args.command == "reproduce":
             return cmd_reproduce(args)
+        if args.command == "verify":
+            return cmd_verify(args)
         if args.command == "diagnose":
             return cmd_diagnose(args)
         if args.command == "bench":

@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+from pathlib import Path
 import time
 
 import gymnasium as gym
@@ -355,3 +356,23 @@ def test_huge_power_of_two_is_a_config_error():
 def test_seed_beyond_numpys_range_is_a_config_error():
     with pytest.raises(ConfigError, match="^seed:"):
         DDPGConfig(seed=2**32)
+
+
+def test_verify_names_a_corrupted_file_and_fails(tmp_path):
+    import shutil
+    import subprocess
+
+    src = sorted((Path(__file__).resolve().parent.parent / "data" / "runs").glob("*.json"))
+    if not src:
+        pytest.skip("no committed result to copy")
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    shutil.copy(src[0], runs / src[0].name)
+    ok = subprocess.run([sys.executable, "-m", "bcda", "verify", "--data", str(tmp_path)],
+                        capture_output=True, text=True)
+    assert ok.returncode == 0 and "1 of 1 result files" in ok.stdout
+    f = runs / src[0].name
+    f.write_text(f.read_text().replace('"status":"ok"', '"status":"diverged"'))
+    bad = subprocess.run([sys.executable, "-m", "bcda", "verify", "--data", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 1 and src[0].name in bad.stderr and "checksum" in bad.stderr

@@ -97,7 +97,8 @@ def report(critic: Critic, buffer: ReplayBuffer, policy: Policy, gamma: float,
 
     * ``fit_nmse``: squared error of Q against its TD targets, over the target variance;
     * ``grad_fd_rel``: relative error of the autograd dQ/da against finite differences;
-    * ``grad_cos_ref``: cosine of dQ/da with the ``reference`` critic's (e.g. the MLP);
+    * ``grad_cos_ref``: cosine of dQ/da with the ``reference`` critic's (e.g. the MLP) at
+      replay actions; ``grad_cos_ref_pi`` the same at the policy's actions;
     * ``q_over_mc`` / ``q_mc_corr``: Q(s, pi(s)) against Monte-Carlo returns of pi;
     * for a BCN: ``w_norm`` and ``cond_A`` (condition number of the node matrix).
     """
@@ -117,7 +118,12 @@ def report(critic: Critic, buffer: ReplayBuffer, policy: Policy, gamma: float,
     out["grad_fd_rel"] = float((g - fd).norm() / (fd.norm() + 1e-12))
     out["grad_norm"] = float(g.norm(dim=1).mean())
     if reference is not None:
-        out["grad_cos_ref"] = cosine(g, action_gradient(reference, b.obs, pa))
+        # at replay actions (where the reference's gradient is informative) and at pi(s)
+        # (where a jointly trained actor sits near the reference's maximum, so its
+        # gradient there is small and its sign noisy)
+        out["grad_cos_ref"] = cosine(action_gradient(critic, b.obs, b.act),
+                                     action_gradient(reference, b.obs, b.act))
+        out["grad_cos_ref_pi"] = cosine(g, action_gradient(reference, b.obs, pa))
     if mc is not None:
         with torch.no_grad():
             qmc = critic.q(mc.obs, mc.act, 1)[0]

@@ -120,10 +120,14 @@ print(f"written by code version {prov.get('code_version')}, commit "
 #   fit, not from the plumbing.
 # * **`grad_cos_ref`: does the actor signal point the same way as the MLP critic's?** The
 #   mean per-sample cosine between the critic's $\partial Q / \partial a$ and that of the
-#   jointly trained MLP critic. INP has a 1-D action, so each cosine is $\pm 1$: the
-#   value is $2p - 1$, where $p$ is the fraction of states where the two gradients have
-#   the same sign. About 0 means the sign is random with respect to the MLP critic's. The
-#   reference is an estimate too, so this measures agreement, not correctness.
+#   jointly trained MLP critic, at the replay buffer's actions. INP has a 1-D action, so
+#   each cosine is $\pm 1$: the value is $2p - 1$, where $p$ is the fraction of samples
+#   where the two gradients have the same sign. About 0 means the sign is random with
+#   respect to the MLP critic's. The reference is an estimate too, so this measures
+#   agreement, not correctness. `grad_cos_ref_pi` is the same at the policy's own actions
+#   $\pi(s)$, where the jointly trained actor sits near the reference critic's maximum:
+#   there the reference's gradient is small and its sign noisy, so even a second MLP
+#   critic agrees only at chance level.
 
 # %% [markdown]
 # ## The critics at the end of policy evaluation
@@ -134,8 +138,8 @@ print(f"written by code version {prov.get('code_version')}, commit "
 # it is the reference.
 
 # %%
-COLS = ["fit_nmse", "q_over_mc", "q_mc_corr", "grad_cos_ref", "grad_fd_rel", "w_norm",
-        "cond_A", "update_ms"]
+COLS = ["fit_nmse", "q_over_mc", "q_mc_corr", "grad_cos_ref", "grad_cos_ref_pi", "grad_fd_rel",
+        "w_norm", "cond_A", "update_ms"]
 names = list(pe["critics"])
 rows = {}
 for name in names:
@@ -213,6 +217,18 @@ fig.suptitle(f"Policy evaluation of a fixed MLP-DDPG actor on {pe['env_id']}")
 fig.tight_layout()
 plots.save_figure(fig, out, "diagnostics_policy_evaluation")
 plt.show()
+
+# %%
+display(Markdown(
+    f"**Fit is not the actor's signal.** At the replay buffer's actions, the sign of "
+    f"$\\partial Q/\\partial a$ agrees with the jointly trained MLP critic's with cosine "
+    f"{value(MLP, 'grad_cos_ref'):.2f} for a fresh MLP critic, "
+    f"{value(LITERAL, 'grad_cos_ref'):.2f} for the literal BCN and "
+    f"{value(DEFAULT, 'grad_cos_ref'):.2f} for the default BCN (0 is chance). The default "
+    "rule fits $Q$ far better than the literal one, yet its action gradient carries no "
+    "more sign information: the random features capture how $Q$ depends on the state much "
+    "better than how it depends on the action. A rule that makes BCDA-DDPG learn reliably "
+    "has to target the action dependence of $Q$."))
 
 # %% [markdown]
 # ## End-to-end rule trials

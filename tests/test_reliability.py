@@ -123,8 +123,11 @@ def test_sigint_stops_the_sweep_cleanly_and_the_same_command_resumes(tmp_path):
     data = tmp_path / "data"
     args = [sys.executable, "-m", "bcda", "reproduce", "--only", "fig6", "--steps", "300",
             "--seeds", "2", "--workers", "2", "--no-progress", "--data", str(data), *QUICK_ARGS]
+    # as from a terminal: SIGINT at its default. A background job of a non-interactive shell
+    # (CI, nohup ... &) inherits SIGINT ignored, and the runner rightly keeps that.
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     runner = psutil.Process(proc.pid)
     children: set[psutil.Process] = set()
     deadline = time.time() + 120

@@ -373,7 +373,8 @@ def with_overrides(config: Config, overrides: list[str] | dict[str, Any]) -> Con
         if short not in fields or short == "bcn":
             known = ", ".join(sorted(f for f in fields if f != "bcn"))
             where = "bcn." if cls is BCNConfig else ""
-            raise ConfigError(f"--set {key}: unknown key; accepted: {where}{{{known}}}")
+            shown = key if key.isprintable() else repr(key)  # one line, whatever was typed
+            raise ConfigError(f"--set {shown}: unknown key; accepted: {where}{{{known}}}")
         hints = typing.get_type_hints(cls)
         target[short] = _convert(key, value, hints[short]) if isinstance(value, str) else value
     rule_fields = set(PAPER_LITERAL)

@@ -52,6 +52,21 @@ def parse_float(name: str, value: Any, *, positive: bool = False) -> float:
     return x
 
 
+def parse_bool(name: str, value: Any) -> bool:
+    """A bool, 0/1, or one of the strings true/false, yes/no, on/off, 1/0."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int) and value in (0, 1):
+        return bool(value)
+    if isinstance(value, str):
+        low = value.strip().lower()
+        if low in ("true", "yes", "on", "1"):
+            return True
+        if low in ("false", "no", "off", "0"):
+            return False
+    raise ConfigError(f"{name}: expected true or false, got {value!r}")
+
+
 def parse_lam(value: Any) -> float:
     """Ridge regularisation: a finite float > 0, given as a number or ``"2**-N"``."""
     return parse_float("lam", value, positive=True)
@@ -336,12 +351,7 @@ def _convert(name: str, text: str, typ: Any) -> Any:
     if typ in (float, "float"):
         return parse_float(name, text)
     if typ in (bool, "bool"):
-        low = text.strip().lower()
-        if low in ("1", "true", "yes", "on"):
-            return True
-        if low in ("0", "false", "no", "off"):
-            return False
-        raise ConfigError(f"{name}: expected true or false, got {text!r}")
+        return parse_bool(name, text)
     if typ in (int, "int"):
         t = text.strip().replace("_", "")
         if not re.fullmatch(r"[+-]?\d+", t):

@@ -23,7 +23,7 @@ from typing import Any
 
 import pandas as pd
 
-from .config import BCNConfig, ConfigError, parse_lam
+from .config import BCNConfig, ConfigError, parse_bool, parse_lam
 from .envs import TASKS
 from .reproduce import Run, Spec, load_spec, step_cost
 from .results import DATA, ResultsError, SpecResults
@@ -100,17 +100,7 @@ def steps_count(value: Any) -> int:
 
 def boolean(name: str, value: Any) -> bool:
     """A bool, or one of the strings true/false, yes/no, on/off, 1/0."""
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, int) and value in (0, 1):
-        return bool(value)
-    if isinstance(value, str):
-        low = value.strip().lower()
-        if low in ("true", "yes", "on", "1"):
-            return True
-        if low in ("false", "no", "off", "0"):
-            return False
-    raise ConfigError(f"{name}: expected True or False, got {value!r}")
+    return parse_bool(name, value)
 
 
 def choice(name: str, value: Any, accepted: tuple[str, ...]) -> str:

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from .config import Config, SACConfig, config_from_dict
+from .config import Config, SACConfig
 from .envs import VectorEval, make_env
 from .sac import SAC
 from .td3 import TD3
@@ -242,8 +242,3 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> Run
         "steps_done": step,
     }
     return result
-
-
-def rebuild_config(result: RunResult) -> Config:
-    """The config a stored result was produced with."""
-    return config_from_dict(result.config)

@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PYTEST_ARGS ?=
 
-.PHONY: venv test test-fast book clean
+.PHONY: venv test test-fast nbval notebooks book clean
 
 $(VENV)/.installed: environment.txt pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -17,9 +17,24 @@ venv: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	$(VENV)/bin/python -m pytest -n 2 --dist load -q $(PYTEST_ARGS) tests
+	$(MAKE) nbval
+
+# Execute every committed notebook against committed data: cells tagged
+# nbval-check-output (tables, glued numbers) must reproduce their stored output exactly;
+# the others must run without error.
+nbval: $(VENV)/.installed
+	$(VENV)/bin/python -m pytest -n 2 --dist loadfile -q --nbval-lax --nbval-current-env \
+		--nbval-sanitize-with notebooks/nbval_sanitize.cfg \
+		-p no:cacheprovider notebooks/*.ipynb
 
 test-fast: $(VENV)/.installed
 	$(VENV)/bin/python -m pytest -n 2 --dist load -q -m "not slow" $(PYTEST_ARGS) tests
+
+# Re-execute every notebook in place against data/ (after new results), keep the py pairs in
+# sync. Commit the notebooks together with the data they were executed on.
+notebooks: $(VENV)/.installed
+	for f in notebooks/*.ipynb; do $(VENV)/bin/jupyter execute --inplace $$f || exit 1; done
+	$(VENV)/bin/jupytext --sync notebooks/*.ipynb
 
 book: $(VENV)/.installed
 	$(VENV)/bin/python -m bcda verify

@@ -17,7 +17,9 @@ parts:
       - file: notebooks/fig6_lambda
       - file: notebooks/fig7_ensemble_dropout
       - file: notebooks/fig8_incremental
+      - file: notebooks/scorecard
   - caption: Running it
     chapters:
       - file: book/reproduce
+      - file: notebooks/provenance
       - file: book/status

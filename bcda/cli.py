@@ -58,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--data", default=None, type=Path, help="results directory (default: data/)")
     r.add_argument("--backend", default="local", choices=("local", "ray"),
                    help="local process pool, or an existing Ray cluster (--address)")
+    r.add_argument("--address", default=None,
+                   help="--backend ray: the cluster's address, e.g. ray://head:10001 or auto "
+                        "(default: start a local Ray instance with --workers CPUs)")
     r.add_argument("--critic", default=None, choices=CRITICS, help="only runs with this critic")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a field in every run (changes the run keys)")
@@ -98,7 +101,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     only = [s.strip() for s in args.only.split(",") if s.strip()] or None
     return reproduce(only, _posint("workers", args.workers), _posint("steps", args.steps),
                      _posint("seeds", args.seeds), data, args.backend, args.dry_run,
-                     args.critic, not args.no_progress, dict(_split(o) for o in args.set))
+                     args.critic, not args.no_progress, dict(_split(o) for o in args.set),
+                     args.address)
 
 
 def cmd_verify(args: argparse.Namespace) -> int:

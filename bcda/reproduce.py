@@ -120,12 +120,16 @@ def checksum(payload: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
 
 
-def write_result(path: Path, result, key: str) -> None:
-
+def result_text(result, key: str) -> str:
+    """The content of one result file: the run, its key and code version, and a checksum."""
     payload = {"key": key, "code_version": CODE_VERSION, **result.to_json()}
     payload["sha256"] = checksum(payload)
+    return json.dumps(payload, separators=(",", ":"), allow_nan=True)
+
+
+def write_result(path: Path, result, key: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, json.dumps(payload, separators=(",", ":"), allow_nan=True))
+    atomic_write(path, result_text(result, key))
 
 
 def run_one(config_dict: dict[str, Any], path: str, key: str, log: str) -> dict[str, Any]:
@@ -310,7 +314,8 @@ def _stop(pool: ProcessPoolExecutor) -> None:
 
 def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data: Path,
               backend: str = "local", dry: bool = False, critic: str | None = None,
-              progress: bool = True, overrides: dict[str, Any] | None = None) -> int:
+              progress: bool = True, overrides: dict[str, Any] | None = None,
+              address: str | None = None) -> int:
     names = only or spec_names()
     for n in names:
         load_spec(n)  # unknown names fail here, before anything runs
@@ -331,7 +336,7 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
     todo, total = unique_todo(planned, data)
     print(f"to run: {len(todo)} of {total} ({workers} workers, backend {backend})")
     if backend == "ray":
-        results = execute_ray(todo, data)
+        results = execute_ray(todo, data, address, progress, workers)
     else:
         results = execute(todo, data, workers, progress)
     bad = [r for r in results if r["status"] != "ok"]

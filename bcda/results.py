@@ -269,3 +269,29 @@ def bootstrap_ci(m: np.ndarray, stat: Callable[[np.ndarray], float], n: int = 20
     vals = [stat(m[rng.integers(0, k, k)]) for _ in range(n)]
     a = (1 - level) / 2
     return float(np.quantile(vals, a)), float(np.quantile(vals, 1 - a))
+
+
+def provenance_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
+    """Per spec: runs stored / expected, CPU hours, and the commits, versions and machines
+    the stored runs came from (the book's provenance page)."""
+    from .reproduce import spec_names
+
+    rows = []
+    for name in spec_names():
+        res = SpecResults(name, data, steps, seeds)
+        prov = [d["provenance"] for d in res.raw.values()]
+
+        def distinct(f) -> str:
+            return ", ".join(sorted({str(f(p)) for p in prov})) or "-"
+
+        rows.append({
+            "spec": name, "stored": len(res.raw), "expected": len(res.expected),
+            "diverged": sum(d["status"] != "ok" for d in res.raw.values()),
+            "CPU h": round(sum(d["timing"]["cpu_s"] for d in res.raw.values()) / 3600, 2),
+            "commits": distinct(lambda p: p["git_commit"][:7] + ("+dirty" if p.get("git_dirty") else "")),
+            "code version": distinct(lambda p: p["code_version"]),
+            **{pkg: distinct(lambda p, k=pkg: p["versions"].get(k)) for pkg in
+               ("torch", "numpy", "gymnasium", "mujoco")},
+            "machines": distinct(lambda p: f"{p['machine']['cpu']} x{p['machine']['cores']}"),
+        })
+    return pd.DataFrame(rows).set_index("spec")

@@ -137,7 +137,7 @@ print(f"written by code version {prov.get('code_version')}, commit "
 # trained jointly with the actor up to the snapshot. It has no `grad_cos_ref`, because
 # it is the reference.
 
-# %%
+# %% tags=["nbval-check-output"]
 COLS = ["fit_nmse", "q_over_mc", "q_mc_corr", "grad_cos_ref", "grad_cos_ref_pi", "grad_fd_rel",
         "w_norm", "cond_A", "update_ms"]
 names = list(pe["critics"])
@@ -157,9 +157,9 @@ for name in names:
               + (f", forget {cfg['forget']} (about {256 / (1 - cfg['forget']):,.0f} "
                  "effective samples at batch 256)" if cfg["fit"] == "accumulate" else ""))
 plots.save_table(last, out, "diagnostics_last")
-last.style.format({c: "{:.3g}" for c in COLS} | {"update": "{:,.0f}"}, na_rep="")
+last.style.set_uuid("diag-last").format({c: "{:.3g}" for c in COLS} | {"update": "{:,.0f}"}, na_rep="")
 
-# %%
+# %% tags=["nbval-check-output"]
 LITERAL, DEFAULT, MLP = "bcn:paper-literal", "bcn:default", "mlp"
 
 
@@ -218,7 +218,7 @@ fig.tight_layout()
 plots.save_figure(fig, out, "diagnostics_policy_evaluation")
 plt.show()
 
-# %%
+# %% tags=["nbval-check-output"]
 display(Markdown(
     f"**Fit is not the actor's signal.** At the replay buffer's actions, the sign of "
     f"$\\partial Q/\\partial a$ agrees with the jointly trained MLP critic's with cosine "
@@ -241,7 +241,7 @@ display(Markdown(
 # computed from the file. It checks the learning criterion of the broad-critic issue:
 # with the `default` rule, seeds 0 and 1 both reach 900 within 30,000 steps.
 
-# %%
+# %% tags=["nbval-check-output"]
 print(trials["what"])
 t = pd.DataFrame(trials["trials"])
 table = pd.DataFrame({
@@ -251,10 +251,10 @@ table = pd.DataFrame({
     "code version": t["code"]})
 table.index.name = "trial"
 plots.save_table(table, out, "rule_trials")
-table.style.format({"critic ms/update": "{:.1f}", "actor ms/update": "{:.1f}", "max return": "{:.0f}"},
+table.style.set_uuid("rule-trials").format({"critic ms/update": "{:.1f}", "actor ms/update": "{:.1f}", "max return": "{:.0f}"},
                    na_rep="")
 
-# %%
+# %% tags=["nbval-check-output"]
 is_default = t["variant"].eq("default") | t["variant"].str.endswith("(= default)")
 dflt = t[is_default]
 reached, reached_text = {}, []
@@ -286,6 +286,6 @@ Markdown(
     f"measured in one process on the same buffer, the accumulated rule costs "
     f"{cost_ratio:.1f}x the MLP critic's update.")
 
-# %%
+# %% tags=["nbval-check-output"]
 glue("diag_trials_criterion_met", met, display=False)
 glue("diag_trials_default_critic_ms", float(dflt["critic_ms"].mean()), display=False)

@@ -80,7 +80,7 @@ plt.show()
 # curve, that is, of the last 10 evaluations. The public figures are for DDPG at about
 # 100k steps, mostly on Gym v1-v3.
 
-# %%
+# %% tags=["nbval-check-output"]
 final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed", n_boot=0)
 wide = final.pivot(index="task", columns="variant", values="value") if len(final) else pd.DataFrame()
 table = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
@@ -94,7 +94,7 @@ table[["runs ok", "runs not ok"]] = table[["runs ok", "runs not ok"]].fillna(0).
 plots.save_table(table, p.out, "fig3_final_returns")
 table
 
-# %%
+# %% tags=["nbval-check-output"]
 for t in p.spec.tasks:
     for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):
         val = wide.loc[t, v] if t in wide.index and v in wide else np.nan

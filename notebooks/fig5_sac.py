@@ -77,7 +77,7 @@ plt.show()
 # `ok` counts the seeds behind each value. A diverged run is left out and counted in
 # `not_ok`.
 
-# %%
+# %% tags=["nbval-check-output"]
 final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed", n_boot=0)
 var = plots.cell_stats(sel.curves, seed_variance, n_boot=0, min_seeds=2)
 table = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
@@ -92,7 +92,7 @@ for v in variants:
 plots.save_table(table, p.out, f"{SPEC}_final_returns")
 table
 
-# %%
+# %% tags=["nbval-check-output"]
 for t in p.spec.tasks:
     for v, tag in zip(variants, ("mlp", "bcda")):
         got = table.loc[t, f"{v} final (ours)"] if t in table.index else np.nan

@@ -102,7 +102,7 @@ plt.show()
 # and `% (paper)` is recomputed from its variances. `ok` counts the runs behind each
 # value. Diverged runs are left out of the values and counted in `not_ok`.
 
-# %%
+# %% tags=["nbval-check-output"]
 base = "lam=2**-30"
 var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
 cpu = plots.time_stats(sel.runs).set_index("variant")
@@ -127,7 +127,7 @@ table3["not_ok"] = [int(cpu.loc[v, "not_ok"]) if v in cpu.index else 0 for v in 
 plots.save_table(table3, p.out, "table3")
 table3
 
-# %%
+# %% tags=["nbval-check-output"]
 for label in (v.label for v in p.spec.variants):
     tag = label.replace("lam=2**-", "lam2m")
     glue(f"fig6_var_{tag}", float(ours["variance"].get(label, np.nan)), display=False)

@@ -92,7 +92,7 @@ plt.show()
 # paper's claim. `ok` and `not_ok` count runs as in the other tables. The paper has no
 # numbers for Fig. 7, so there is no paper column.
 
-# %%
+# %% tags=["nbval-check-output"]
 var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
 mar = plots.cell_stats(sel.curves, max_average_reward, n_boot=0).set_index("variant")
 cpu = plots.time_stats(sel.runs).set_index("variant")
@@ -112,7 +112,7 @@ table.loc["ratio (ensemble / plain)"] = [
 plots.save_table(table, p.out, "fig7_variance")
 table
 
-# %%
+# %% tags=["nbval-check-output"]
 for v, tag in ((plain, "plain"), (ensemble, "ensemble")):
     glue(f"fig7_var_{tag}", float(var["value"].get(v, np.nan)), display=False)
     glue(f"fig7_cpu_s_{tag}", float(cpu["mean"].get(v, np.nan)), display=False)

@@ -83,7 +83,7 @@ plt.show()
 # `ok` counts the seeds behind each value. A diverged run is left out and counted in
 # `not_ok`.
 
-# %%
+# %% tags=["nbval-check-output"]
 stats = {
     "max average reward": plots.cell_stats(sel.curves, max_average_reward, n_boot=n_boot),
     "final smoothed return": plots.cell_stats(sel.curves, plots.final_smoothed,
@@ -110,7 +110,7 @@ else:
     print("no stored run: no ranking (paper: Scheme-3 highest)")
 table
 
-# %%
+# %% tags=["nbval-check-output"]
 for n in (1, 2, 3, 4):
     label = next(v.label for v in p.spec.variants if v.label.startswith(f"Scheme-{n} "))
     for name, tag in (("max average reward", "max"), ("final smoothed return", "final"),

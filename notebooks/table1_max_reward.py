@@ -67,7 +67,7 @@ sel = nbparams.load(p)
 # `ok` counts the seeds behind each of our values. A run that diverged is left out of
 # the value and counted in `not_ok`.
 
-# %%
+# %% tags=["nbval-check-output"]
 stats = plots.cell_stats(sel.curves, max_average_reward, n_boot=n_boot)
 variants = [v.label for v in p.spec.variants]
 ours, lo, hi, ok, not_ok = (plots.wide(stats, c, p.tasks, variants)
@@ -88,7 +88,7 @@ table1
 # minus DDPG, in the paper and in ours, and whether our two 95 % intervals overlap. If
 # they overlap, five seeds do not separate the methods.
 
-# %%
+# %% tags=["nbval-check-output"]
 sign = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
 paper1 = plots.PAPER_TABLE1.loc[list(p.tasks)]
 sign["BCDA - DDPG (paper)"] = paper1["BCDA-DDPG"] - paper1["DDPG"]
@@ -99,7 +99,7 @@ sign["95% CIs overlap (ours)"] = [
 plots.save_table(sign, p.out, "table1_sign")
 sign
 
-# %%
+# %% tags=["nbval-check-output"]
 for t in p.spec.tasks:
     for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):
         val = ours.loc[t, v] if t in ours.index else np.nan

@@ -68,7 +68,7 @@ sel = nbparams.load(p)
 # Seconds per run. `ok` counts the runs behind each mean. A diverged run stops early, so
 # its time is left out and counted in `not_ok`.
 
-# %%
+# %% tags=["nbval-check-output"]
 variants = [v.label for v in p.spec.variants]
 t = plots.time_stats(sel.runs, time_column)
 ours, sd, ok, not_ok = (plots.wide(t, c, p.tasks, variants) for c in ("mean", "sd", "ok", "not_ok"))
@@ -110,7 +110,7 @@ else:
     print("no stored run: no phase breakdown")
 plt.show()
 
-# %%
+# %% tags=["nbval-check-output"]
 for task in p.spec.tasks:
     for col, tag in (("DDPG", "ddpg_s"), ("BCDA-DDPG", "bcda_s"), ("improvement %", "improvement")):
         val = ours.loc[task, col] if task in ours.index else np.nan

@@ -37,7 +37,7 @@ def _cells(nb, kind):
 
 
 # ------------------------------------------------------------------ pairs and parameters
-@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS])
+@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance"])
 def test_notebook_and_its_py_pair_have_the_same_cells(name):
     ipynb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
     py = jupytext.read(ROOT / "notebooks" / f"{name}.py")
@@ -189,6 +189,22 @@ def test_papermill_runs_fig6_with_a_lam_string_and_writes_figures_and_tables(fak
     assert "2 of 2 selected runs stored" in text and "MISSING" not in text
 
 
+def test_papermill_with_run_missing_trains_the_missing_runs_and_caches_them(tmp_path):
+    data, out = tmp_path / "data", tmp_path / "art"
+    args = ["-p", "lam", "2**-20", "-p", "data_dir", str(data), "-p", "out_dir", str(out),
+            "-p", "steps", "300", "-p", "seeds", "1", "-p", "run_missing", "True",
+            "-p", "allow_partial", "False", "-p", "workers", "1",
+            "-y", json.dumps({"overrides": QUICK})]
+    p = _papermill(tmp_path / "out.ipynb", *args, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr[-3000:]
+    runs = sorted((data / "runs").glob("INP-ddpg-bcn-s0-*.json"))
+    assert len(runs) == 1 and (out / "table3.csv").is_file()
+    assert "1 of 1 selected runs stored" in (tmp_path / "out.ipynb").read_text()
+    stamp = runs[0].stat().st_mtime_ns
+    p = _papermill(tmp_path / "again.ipynb", *args, cwd=tmp_path)  # cached: nothing retrained
+    assert p.returncode == 0 and runs[0].stat().st_mtime_ns == stamp
+
+
 def test_papermill_without_allow_partial_fails_listing_missing_runs(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -261,3 +277,32 @@ def test_papermill_runs_the_diagnostics_notebook_and_says_what_writes_a_missing_
     p = run(data, tmp_path / "missing.ipynb")
     assert p.returncode != 0
     assert "FileNotFoundError" in p.stderr and "python -m bcda diagnose" in p.stderr
+
+
+# ------------------------------------------------------------------ nbval
+def _nbval(path, cwd):
+    return subprocess.run([sys.executable, "-m", "pytest", "-q", "--nbval-lax",
+                           "--nbval-current-env", "-p", "no:cacheprovider", "--nbval-sanitize-with",
+                           str(ROOT / "notebooks" / "nbval_sanitize.cfg"), str(path)],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_nbval_checks_tagged_outputs_exactly_and_catches_a_changed_number(tmp_path):
+    nb = nbformat.read(ROOT / "notebooks" / "provenance.ipynb", as_version=4)
+    checked = [c for c in nb.cells if "nbval-check-output" in c.metadata.get("tags", [])]
+    assert checked, "the provenance table cell must be checked exactly"
+    assert _nbval(ROOT / "notebooks" / "provenance.ipynb", tmp_path).returncode == 0
+    out = next(o for o in checked[0].outputs if o.output_type == "execute_result")
+    out["data"]["text/plain"] = out["data"]["text/plain"].replace("fig3", "fig9", 1)
+    bad = tmp_path / "provenance.ipynb"
+    nbformat.write(nb, bad)
+    p = _nbval(bad, tmp_path)
+    assert p.returncode == 1 and "mismatch 'text/plain'" in p.stdout, p.stdout[-2000:]
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance"])
+def test_every_table_cell_is_checked_by_nbval(name):
+    nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+    for c in nb.cells:
+        if c.cell_type == "code" and any(o.output_type == "execute_result" for o in c.outputs):
+            assert "nbval-check-output" in c.metadata.get("tags", []), c.source[:80]

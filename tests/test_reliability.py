@@ -341,7 +341,6 @@ def test_fuzzed_overrides_give_config_error_or_a_valid_config(item):
     (["train", "--env", "InvertedPendulum-v2"], "env_id: 'InvertedPendulum-v2' cannot be made"),
     (["reproduce", "--only", "fig99"], "spec: unknown name 'fig99'; accepted: fig3"),
     (["reproduce", "--only", "fig6", "--workers", "²"], "--workers: expected an integer >= 1"),
-    (["reproduce", "--only", "fig6", "--backend", "ray"], "--backend ray: not available"),
     (["reproduce", "--only", "fig6", "--set", "env_id=InvertedPendulum-v2"], "cannot be made"),
 ])
 def test_more_bad_input_is_one_line_with_exit_code_2(tmp_path, capsys, args, msg):
@@ -349,6 +348,14 @@ def test_more_bad_input_is_one_line_with_exit_code_2(tmp_path, capsys, args, msg
     rc, _, err = _main(capsys, *args, *where)
     assert rc == 2 and msg in err and len(err.splitlines()) == 1, err
     assert not (tmp_path / "d" / "runs").exists() or not list((tmp_path / "d" / "runs").iterdir())
+
+
+def test_ray_backend_without_ray_is_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if ray were not installed
+    monkeypatch.delitem(sys.modules, "bcda.ray_backend", raising=False)
+    rc, _, err = _main(capsys, "reproduce", "--only", "fig6", "--backend", "ray",
+                       "--data", tmp_path / "d")
+    assert rc == 2 and "--backend ray: not available" in err and len(err.splitlines()) == 1
 
 
 def test_huge_power_of_two_is_a_config_error():

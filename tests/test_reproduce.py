@@ -107,3 +107,23 @@ def test_sweep_survives_sigkill_and_resumes_to_the_same_results(tmp_path):
     f.write_text(f.read_text()[:100])  # truncated
     with pytest.raises(ResultsError, match="truncated"):
         read_run(f)
+
+
+def test_ray_backend_runs_a_tiny_sweep_like_the_local_pool(tmp_path):
+    """Two runs through a local Ray instance: the same files, bitwise the same curves."""
+    args = ["reproduce", "--only", "fig4", "--critic", "mlp", "--steps", "300", "--seeds", "1",
+            "--workers", "2", "--no-progress", *QUICK_ARGS]
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    assert _cli(*args, "--data", str(local)).returncode == 0
+    p = _cli(*args, "--backend", "ray", "--data", str(remote))
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "to run: 2 of 2" in p.stdout and "backend ray" in p.stdout
+    a, b = sorted((local / "runs").glob("*.json")), sorted((remote / "runs").glob("*.json"))
+    assert len(a) == 2 and [f.name for f in a] == [f.name for f in b]
+    for fa, fb in zip(a, b):
+        ra, rb = read_run(fa), read_run(fb)  # checksums verify
+        assert ra["returns"] == rb["returns"] and ra["status"] == "ok"
+    assert all((remote / "logs" / f"{f.stem}.log").read_text().startswith("start") for f in b)
+    # resumable like the local pool: nothing left to run
+    p = _cli(*args, "--backend", "ray", "--data", str(remote))
+    assert p.returncode == 0 and "to run: 0 of 2" in p.stdout

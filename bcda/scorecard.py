@@ -1,0 +1,234 @@
+"""The scorecard: every claim of the paper, our measurement, a 95 % interval and a verdict.
+
+Each claim is a comparison of two cells (or of a cell with the paper's number) that the
+paper makes in words. We measure it on the stored runs of its spec and bootstrap over
+seeds (each arm resampled on its own). One row per task or setting:
+
+* ``ours``: the measured quantity (a difference, a ratio), ``ci_lo`` / ``ci_hi`` its 95 %
+  percentile-bootstrap interval;
+* ``verdict``: ``yes`` (the interval is on the claimed side), ``no`` (on the other side),
+  ``tie`` (the interval straddles the no-effect value: five seeds do not separate the
+  arms), ``missing`` (a run is not stored yet) or ``partly`` (Table II: faster, but not by
+  the paper's factor).
+
+:func:`summary` folds the rows of a claim into one verdict: **holds** (every row yes),
+**does not hold** (no row yes), **partly holds** (some rows yes), **not measured** (a row
+missing). Every number comes from ``data/`` through :mod:`bcda.results`; nothing is typed
+in, except the paper's own values, quoted from its tables.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from .plots import PAPER_TABLE2, PAPER_TABLE3
+from .results import DATA, SpecResults, seed_matrix, seed_variance
+
+Stat = Callable[[np.ndarray], float]
+
+# The paper's ratios, from its own Tables II and III (bcda.plots.PAPER_TABLE*).
+PAPER_TIME_RATIO = (PAPER_TABLE2["BCDA-DDPG"] / PAPER_TABLE2["DDPG"]).to_dict()
+PAPER_VAR_RATIO = (PAPER_TABLE3["variance"] / PAPER_TABLE3.loc["lam=2**-30", "variance"]).to_dict()
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One sentence of the paper, and how we test it."""
+
+    id: str
+    source: str
+    text: str
+    measure: str
+
+
+CLAIMS = [
+    Claim("speed-ddpg", "Fig. 3", "BCDA-DDPG has a significantly steeper learning curve in the "
+          "initial timesteps than DDPG, on every task",
+          "early return: mean evaluation return over the first quarter of the run, "
+          "BCDA-DDPG minus DDPG"),
+    Claim("accuracy-ddpg", "Table I", "BCDA-DDPG offers a higher maximum average reward "
+          "(without compromising accuracy)",
+          "max average reward (max over evaluations of the seed-mean curve), BCDA-DDPG minus DDPG"),
+    Claim("time-ddpg", "Table II", "BCDA-DDPG trains in 0.32-0.78 of DDPG's time "
+          "(its Table II ratios)",
+          "mean run CPU time, BCDA-DDPG over DDPG; yes if at or below the paper's ratio, "
+          "partly if below 1"),
+    Claim("td3", "Fig. 4", "BCDA-TD3 achieves higher accuracy and a faster learning rate than TD3",
+          "final return (mean of the last 10 evaluations) and early return, BCDA-TD3 minus TD3"),
+    Claim("td3-variance", "Fig. 4", "BCDA-TD3 shows reduced fluctuations in reward variance",
+          "seed variance over the second half (Table III's statistic), BCDA-TD3 over TD3"),
+    Claim("sac", "Fig. 5", "BCDA-SAC improves efficiency and accuracy over SAC",
+          "final return and early return, BCDA-SAC minus SAC"),
+    Claim("lambda", "Fig. 6 / Table III", "lam=2**-20 has lower post-convergence variance than "
+          "2**-30; 2**-40 is unstable (higher variance)",
+          "seed variance over the second half, over that of lam=2**-30"),
+    Claim("ensemble", "Fig. 7", "an ensemble of 5 BCNs with dropout 0.2 reduces the variation "
+          "after convergence", "seed variance over the second half, ensemble over plain"),
+    Claim("il", "Fig. 8", "Scheme-3 (+5 feature, +300 enhancement nodes) achieves the highest "
+          "average reward on REA", "final return, Scheme-3 minus each other scheme"),
+]
+
+
+# ------------------------------------------------------------------ statistics
+def early_return(m: np.ndarray) -> float:
+    """Seed mean of the mean return over the first quarter of evaluations."""
+    q = max(m.shape[1] // 4, 1)
+    return float(m[:, :q].mean())
+
+
+def final_return(m: np.ndarray) -> float:
+    """Seed mean of the mean return over the last 10 evaluations."""
+    return float(m[:, -10:].mean())
+
+
+def two_sample(a: np.ndarray, b: np.ndarray, stat: Stat, op: str, n: int = 2000,
+               seed: int = 0) -> tuple[float, float, float]:
+    """``stat(a) - stat(b)`` (op "diff") or ``stat(a) / stat(b)`` (op "ratio"), with a 95 %
+    percentile bootstrap that resamples the seeds (rows) of each arm independently."""
+    f = (lambda x, y: x - y) if op == "diff" else (lambda x, y: x / y)
+    value = f(stat(a), stat(b))
+    if n == 0 or len(a) < 2 or len(b) < 2:
+        return value, np.nan, np.nan
+    rng = np.random.default_rng(seed)
+    vals = [f(stat(a[rng.integers(0, len(a), len(a))]), stat(b[rng.integers(0, len(b), len(b))]))
+            for _ in range(n)]
+    return value, float(np.quantile(vals, 0.025)), float(np.quantile(vals, 0.975))
+
+
+def _verdict(lo: float, hi: float, null: float, better: str) -> str:
+    """yes / no / tie for an interval against the no-effect value ``null``."""
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "missing"
+    above, below = lo > null, hi < null
+    if better == "higher":
+        return "yes" if above else "no" if below else "tie"
+    return "yes" if below else "no" if above else "tie"
+
+
+# ------------------------------------------------------------------ the card
+class _Cells:
+    """Seeds x evaluations matrices of the ok runs of one spec, by (task, variant)."""
+
+    def __init__(self, spec: str, data: Path, steps: int, seeds: int):
+        self.res = SpecResults(spec, data, steps, seeds)
+        self.curves = self.res.curves()
+        self.runs = self.res.runs()
+        self.seeds = seeds
+
+    def matrix(self, task: str, variant: str) -> np.ndarray | None:
+        c = self.curves
+        sub = c[(c["task"] == task) & (c["variant"] == variant) & (c["status"] == "ok")] \
+            if len(c) else c
+        if sub["seed"].nunique() < self.seeds:
+            return None
+        return seed_matrix(sub)[1]
+
+    def cpu(self, task: str, variant: str) -> np.ndarray | None:
+        r = self.runs
+        sub = r[(r["task"] == task) & (r["variant"] == variant) & (r["status"] == "ok")] \
+            if len(r) else r
+        return sub["cpu_s"].to_numpy()[:, None] if len(sub) >= self.seeds else None
+
+    def stored(self, task: str, variants: list[str]) -> str:
+        exp = [r for r in self.res.expected if r.label in variants and _task(r) == task]
+        have = sum(r.path(self.res.data).exists() for r in exp)
+        return f"{have}/{len(exp)}"
+
+
+def _task(r) -> str:
+    from .reproduce import ABBR
+
+    return ABBR.get(r.config.env_id, r.config.env_id)
+
+
+def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: str, b: str,
+         stat: Stat, op: str, better: str, n_boot: int, paper: float = np.nan,
+         matrices: Callable | None = None) -> dict:
+    get = matrices or cells.matrix
+    ma, mb = get(task, a), get(task, b)
+    row = {"claim": claim, "setting": setting, "statistic": stat_name, "paper": paper,
+           "ours": np.nan, "ci_lo": np.nan, "ci_hi": np.nan, "runs": cells.stored(task, [a, b]),
+           "verdict": "missing"}
+    if ma is None or mb is None:
+        return row
+    v, lo, hi = two_sample(ma, mb, stat, op, n_boot)
+    null = 0.0 if op == "diff" else 1.0
+    verdict = _verdict(lo, hi, null, better)
+    if claim == "time-ddpg" and verdict in ("yes", "tie"):
+        verdict = "yes" if np.isfinite(paper) and hi <= paper else \
+            "partly" if hi < 1 else "tie"
+    row.update(ours=v, ci_lo=lo, ci_hi=hi, verdict=verdict)
+    return row
+
+
+def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5, n_boot: int = 2000
+              ) -> pd.DataFrame:
+    """One row per (claim, setting); see the module docstring for the columns."""
+    rows: list[dict] = []
+    f3 = _Cells("fig3", data, steps, seeds)
+    for t in f3.res.spec.tasks:
+        rows.append(_row("speed-ddpg", t, "early return, BCDA - DDPG", f3, t, "BCDA-DDPG",
+                         "DDPG", early_return, "diff", "higher", n_boot))
+    for t in f3.res.spec.tasks:
+        rows.append(_row("accuracy-ddpg", t, "max average reward, BCDA - DDPG", f3, t,
+                         "BCDA-DDPG", "DDPG", lambda m: float(np.max(m.mean(0))), "diff",
+                         "higher", n_boot))
+    for t in f3.res.spec.tasks:
+        rows.append(_row("time-ddpg", t, "CPU time, BCDA / DDPG", f3, t, "BCDA-DDPG", "DDPG",
+                         lambda m: float(m.mean()), "ratio", "lower", n_boot,
+                         paper=PAPER_TIME_RATIO[t], matrices=f3.cpu))
+    for spec, algo in (("fig4", "TD3"), ("fig5", "SAC")):
+        c = _Cells(spec, data, steps, seeds)
+        claim = algo.lower()
+        for t in c.res.spec.tasks:
+            rows.append(_row(claim, f"{t} final", f"final return, BCDA-{algo} - {algo}", c, t,
+                             f"BCDA-{algo}", algo, final_return, "diff", "higher", n_boot))
+            rows.append(_row(claim, f"{t} early", f"early return, BCDA-{algo} - {algo}", c, t,
+                             f"BCDA-{algo}", algo, early_return, "diff", "higher", n_boot))
+            if algo == "TD3":
+                rows.append(_row("td3-variance", t, "seed variance, BCDA-TD3 / TD3", c, t,
+                                 "BCDA-TD3", "TD3", seed_variance, "ratio", "lower", n_boot))
+    f6 = _Cells("fig6", data, steps, seeds)
+    rows.append(_row("lambda", "2**-20 vs 2**-30", "seed variance ratio", f6, "INP", "lam=2**-20",
+                     "lam=2**-30", seed_variance, "ratio", "lower", n_boot,
+                     paper=PAPER_VAR_RATIO["lam=2**-20"]))
+    rows.append(_row("lambda", "2**-40 vs 2**-30", "seed variance ratio", f6, "INP", "lam=2**-40",
+                     "lam=2**-30", seed_variance, "ratio", "higher", n_boot,
+                     paper=PAPER_VAR_RATIO["lam=2**-40"]))
+    f7 = _Cells("fig7", data, steps, seeds)
+    labels7 = [v.label for v in f7.res.spec.variants]
+    rows.append(_row("ensemble", "INP", "seed variance ratio, ensemble / plain", f7, "INP",
+                     labels7[1], labels7[0], seed_variance, "ratio", "lower", n_boot))
+    f8 = _Cells("fig8", data, steps, seeds)
+    labels8 = [v.label for v in f8.res.spec.variants]
+    best = next(v for v in labels8 if v.startswith("Scheme-3"))
+    for other in labels8:
+        if other != best:
+            rows.append(_row("il", f"vs {other.split(' ')[0]}", "final return, Scheme-3 - other",
+                             f8, "REA", best, other, final_return, "diff", "higher", n_boot))
+    return pd.DataFrame(rows)
+
+
+def summary(card: pd.DataFrame) -> pd.DataFrame:
+    """One verdict per claim: holds, partly holds, does not hold or not measured."""
+    out = []
+    for c in CLAIMS:
+        v = card.loc[card["claim"] == c.id, "verdict"].tolist()
+        if not v or "missing" in v:
+            word = "not measured"
+        elif all(x == "yes" for x in v):
+            word = "holds"
+        elif any(x in ("yes", "partly") for x in v):
+            word = "partly holds"
+        else:
+            word = "does not hold"
+        n = {k: v.count(k) for k in ("yes", "partly", "tie", "no", "missing")}
+        out.append({"claim": c.id, "source": c.source, "paper says": c.text,
+                    "we measure": c.measure, "verdict": word,
+                    "rows": ", ".join(f"{k} {x}" for k, x in n.items() if x)})
+    return pd.DataFrame(out)

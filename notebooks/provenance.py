@@ -1,0 +1,56 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Provenance
+#
+# Where every stored result came from. Each file in `data/runs/` records its full
+# config, the code version and git commit it ran at, the package versions, the machine
+# and its per-phase CPU time (`python -m bcda verify` checks every file's checksum). The
+# loader (`bcda.results.SpecResults`) refuses to mix results of different code versions,
+# or of different torch, Gymnasium or MuJoCo versions, within a figure.
+#
+# This page lists, per spec (one per figure of the paper): how many of the protocol's runs
+# are stored, how many diverged, the CPU hours they took, and the distinct commits,
+# versions and machines behind them.
+
+# %% tags=["parameters"]
+data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
+out_dir = None  # the CSV goes here; None: <repo>/_build/artefacts/provenance
+seeds = 5  # seeds per cell (paper: 5)
+steps = 100_000  # environment steps per run (paper: 100,000)
+
+# %% tags=["nbval-check-output"]
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+from myst_nb import glue
+
+from bcda import nbparams, plots
+from bcda.results import provenance_table
+
+table = provenance_table(nbparams.data_path(data_dir), nbparams.steps_count(steps),
+                         nbparams.seeds_count(seeds))
+plots.save_table(table, nbparams.out_path(out_dir, "provenance"), "provenance")
+glue("prov_stored", int(table["stored"].sum()), display=False)
+glue("prov_expected", int(table["expected"].sum()), display=False)
+glue("prov_cpu_h", float(table["CPU h"].sum()), display=False)
+table
+
+# %% [markdown]
+# In all, {glue:text}`prov_stored` result files of the {glue:text}`prov_expected` planned
+# cells are stored, from {glue:text}`prov_cpu_h:.1f` CPU hours of training. A run shared by
+# two specs (e.g. fig6's `lam=2**-30` is fig3's INP BCDA-DDPG) is counted in both.

@@ -1,0 +1,82 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Scorecard: which of the paper's claims hold
+#
+# Every claim the paper makes about its results, with our measurement, a 95 % interval
+# and a verdict. The numbers come from the stored runs in `data/` through
+# `bcda.scorecard` (the statistics and the verdict rules are in its docstring); the only
+# typed-in numbers are the paper's own, from its tables.
+#
+# **How to read a verdict.** Per row (a task or a setting): *yes* when the whole 95 %
+# interval lies on the side the paper claims, *no* when it lies on the other side, *tie*
+# when it straddles "no effect" (five seeds do not separate the arms), *partly* (Table II
+# only) when BCDA is faster but not by the paper's factor, *missing* while a run is not
+# stored. Per claim: **holds** if every row is yes, **partly holds** if some are,
+# **does not hold** if none is, **not measured** while any row is missing.
+#
+# The intervals are percentile bootstraps over seeds, each arm resampled on its own.
+
+# %% tags=["parameters"]
+data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
+out_dir = None  # CSV files go here; None: <repo>/_build/artefacts/scorecard
+seeds = 5  # seeds per cell (paper: 5)
+steps = 100_000  # environment steps per run (paper: 100,000)
+n_boot = 2000  # bootstrap resamples per interval
+
+# %%
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import pandas as pd
+from myst_nb import glue
+
+from bcda import nbparams, plots, scorecard
+
+data = nbparams.data_path(data_dir)
+out = nbparams.out_path(out_dir, "scorecard")
+card = scorecard.scorecard(data, nbparams.steps_count(steps), nbparams.seeds_count(seeds),
+                           nbparams.integer("n_boot", n_boot, 0))
+verdicts = scorecard.summary(card)
+
+# %% [markdown]
+# ## One verdict per claim
+
+# %% tags=["nbval-check-output"]
+plots.save_table(verdicts.set_index("claim"), out, "scorecard_summary")
+for _, r in verdicts.iterrows():
+    glue(f"score_{r['claim'].replace('-', '_')}", r["verdict"], display=False)
+counts = verdicts["verdict"].value_counts()
+for word in ("holds", "partly holds", "does not hold", "not measured"):
+    glue(f"score_n_{word.replace(' ', '_')}", int(counts.get(word, 0)), display=False)
+pd.set_option("display.max_colwidth", 120)
+verdicts.set_index("claim")
+
+# %% [markdown]
+# Of {glue:text}`score_n_holds` claims that hold, {glue:text}`score_n_partly_holds` partly
+# hold, {glue:text}`score_n_does_not_hold` do not hold and {glue:text}`score_n_not_measured`
+# are not measured yet (some of their runs are not in `data/`).
+#
+# ## Every row
+#
+# `paper` is the paper's own value of the statistic where its tables give one (Table II's
+# time ratio, Table III's variance ratio). `runs` counts the stored runs of the two arms
+# against the protocol's.
+
+# %% tags=["nbval-check-output"]
+plots.save_table(card, out, "scorecard")
+card.round(3)

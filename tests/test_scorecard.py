@@ -1,0 +1,65 @@
+"""The scorecard's statistics and verdicts, on matrices whose answer is known."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bcda import scorecard as sc
+
+
+def _arm(mean, n_seeds=5, n_evals=40, sd=1.0, seed=0):
+    rng = np.random.default_rng(seed)
+    return mean + sd * rng.standard_normal((n_seeds, n_evals))
+
+
+def test_two_sample_separates_clearly_different_arms_and_not_equal_ones():
+    better, worse = _arm(10.0, seed=1), _arm(0.0, seed=2)
+    v, lo, hi = sc.two_sample(better, worse, sc.final_return, "diff", n=500)
+    assert lo > 0 and hi > lo and v == pytest.approx(sc.final_return(better) - sc.final_return(worse))
+    assert sc._verdict(lo, hi, 0.0, "higher") == "yes"
+    assert sc._verdict(-hi, -lo, 0.0, "higher") == "no"
+    # the same seeds in another order: no difference, the interval straddles 0
+    a = _arm(5.0, sd=20, seed=3)
+    v, lo, hi = sc.two_sample(a, a[[1, 2, 3, 4, 0]], sc.final_return, "diff", n=500)
+    assert v == pytest.approx(0.0, abs=1e-9)
+    assert lo < 0 < hi and sc._verdict(lo, hi, 0.0, "higher") == "tie"
+
+
+def test_ratio_interval_and_lower_is_better():
+    fast, slow = np.full((5, 1), 30.0) + _arm(0, n_evals=1, seed=5), np.full((5, 1), 100.0)
+    v, lo, hi = sc.two_sample(fast, slow, lambda m: float(m.mean()), "ratio", n=500)
+    assert 0.25 < lo <= v <= hi < 0.35
+    assert sc._verdict(lo, hi, 1.0, "lower") == "yes"
+
+
+def test_early_and_final_return_read_the_right_ends():
+    m = np.tile(np.arange(40.0), (3, 1))
+    assert sc.early_return(m) == pytest.approx(np.arange(10).mean())
+    assert sc.final_return(m) == pytest.approx(np.arange(30, 40).mean())
+
+
+def test_one_bootstrap_needs_two_seeds_per_arm():
+    v, lo, hi = sc.two_sample(_arm(1, n_seeds=1), _arm(0), sc.final_return, "diff")
+    assert np.isfinite(v) and np.isnan(lo) and np.isnan(hi)
+    assert sc._verdict(lo, hi, 0.0, "higher") == "missing"
+
+
+def test_summary_folds_rows_into_one_verdict_per_claim():
+    card = pd.DataFrame({"claim": ["speed-ddpg"] * 3 + ["accuracy-ddpg"] * 2 + ["time-ddpg"] * 2,
+                         "verdict": ["yes", "yes", "yes", "yes", "tie", "no", "missing"]})
+    got = sc.summary(card).set_index("claim")["verdict"]
+    assert got["speed-ddpg"] == "holds"
+    assert got["accuracy-ddpg"] == "partly holds"
+    assert got["time-ddpg"] == "not measured"
+    assert got["lambda"] == "not measured"  # no row at all
+    card = pd.DataFrame({"claim": ["sac", "sac"], "verdict": ["tie", "no"]})
+    assert sc.summary(card).set_index("claim").loc["sac", "verdict"] == "does not hold"
+
+
+def test_scorecard_on_an_empty_data_dir_is_all_missing(tmp_path):
+    card = sc.scorecard(tmp_path, n_boot=0)
+    assert len(card) == 37 and set(card["verdict"]) == {"missing"}
+    assert set(sc.summary(card)["verdict"]) == {"not measured"}
+    # the paper's own ratios come from its tables, not from typing
+    assert card.set_index(["claim", "setting"]).loc[("time-ddpg", "INP"), "paper"] == \
+        pytest.approx(429.12 / 1324.22)

@@ -34,6 +34,31 @@ full refit on ``[A | H]`` to rounding (tested) without the case split of Eq. (12
 
 The forward pass is an ordinary differentiable torch graph, so ``dQ/da`` reaches the
 actor (the paper's public code cuts this gradient; REFERENCE §3).
+
+Training rules (``bcn.rule``, :data:`bcda.config.BCN_RULES`; evidence on the book's
+diagnostics page, ``data/diagnostics/``):
+
+* ``paper-literal``: Algorithm 1 as written. Each fit is a ridge solve on the current
+  minibatch alone (``fit="batch"``), one window of 10 feature nodes, BLS's max-scaled
+  enhancement nodes, the actor on the online weights. With N = 256 < L = 510 and
+  lam = 2**-30 each fit nearly interpolates its minibatch: on fresh replay samples its Q
+  explains its TD targets badly (held-out NMSE 0.79 against 0.009 for an MLP critic, fixed
+  actor), ``||W||`` grows to ~1e5, and W changes completely every step. Learned
+  InvertedPendulum on 1 of 2 seeds in 30k steps.
+* ``default``: ridge on exponentially forgotten statistics of every minibatch
+  (``fit="accumulate"``, forget 0.99: ~25,600 effective samples; the exact ridge solution
+  of the weighted stack, tested), 10 windows of 10 feature nodes (the original BLS), a
+  per-node standard deviation for the enhancement scaling, the actor ascending the
+  Polyak-averaged target weights (``policy_weights="target"``: the online W is a fresh
+  exact solve and moves every step; its average gives the actor a steadier gradient), and
+  a solve every 4 fits (``solve_every=4``, statistics still updated on every fit: 30 %
+  less critic CPU). Held-out NMSE 0.035. InvertedPendulum: seeds 0 and 1 reach 900 at
+  9,000 and 26,500 steps; with a solve on every fit, 2 of 4 seeds within 30k.
+* Still open: how Q depends on the action. At the replay actions the default BCN's dQ/da
+  agrees in sign with a jointly trained MLP critic no better than chance (cosine 0.04,
+  fresh MLP 0.17-0.24). ``action_scale=3`` (input scaling of the action) raises it to
+  0.13 in a fixed-actor probe, but did not learn faster end to end on the one seed tried,
+  so it is not the default.
 """
 
 from __future__ import annotations
@@ -223,9 +248,10 @@ class _Enhancement(_Fixed):
 class BroadFeatures(nn.Module):
     """The random layers of a BCN, shared by its online and target output weights."""
 
-    def __init__(self, in_dim: int, cfg: BCNConfig, gen: torch.Generator):
+    def __init__(self, in_dim: int, cfg: BCNConfig, gen: torch.Generator, act_dim: int = 0):
         super().__init__()
         self.in_dim = in_dim
+        self.act_dim = act_dim  # the last act_dim inputs are the action (bcn.action_scale)
         self.cfg = cfg
         self.register_buffer("mean", torch.zeros(in_dim, dtype=DTYPE))
         self.register_buffer("std", torch.ones(in_dim, dtype=DTYPE))
@@ -271,6 +297,8 @@ class BroadFeatures(nn.Module):
         x = x.to(DTYPE)
         self.mean.copy_(x.mean(0))
         self.std.copy_(torch.clamp(x.std(0), min=1e-6))
+        if self.act_dim:  # input scaling: the action varies action_scale times faster
+            self.std[self.in_dim - self.act_dim:] /= self.cfg.action_scale
         self.calibrated = True
         self._calibrate_new_blocks(x)
 
@@ -314,17 +342,18 @@ class BroadFeatures(nn.Module):
 class BCN(nn.Module):
     """One broad network: shared random features, online weights ``W`` and target ``W_t``."""
 
-    def __init__(self, in_dim: int, cfg: BCNConfig, gen: torch.Generator):
+    def __init__(self, in_dim: int, cfg: BCNConfig, gen: torch.Generator, act_dim: int = 0):
         super().__init__()
         self.cfg = cfg
         self.gen = gen
-        self.features = BroadFeatures(in_dim, cfg, gen)
+        self.features = BroadFeatures(in_dim, cfg, gen, act_dim)
         L = self.features.width
         self.register_buffer("weight", torch.zeros(L, 1, dtype=DTYPE))
         self.register_buffer("target_weight", torch.zeros(L, 1, dtype=DTYPE))
         self.state: RidgeState | None = None
         self.gram: Tensor | None = None  # fit="accumulate": forgotten sums of A^T A, A^T y
         self.rhs: Tensor | None = None
+        self.fits = 0
 
     def forward(self, x: Tensor, target: bool = False) -> Tensor:
         """Q for inputs ``x = [s, a]`` (N, d) as float32 (N,); Eq. (7)."""
@@ -363,6 +392,9 @@ class BCN(nn.Module):
         f = 0.0 if reset or self.gram is None else self.cfg.forget
         self.gram = A.T @ A if f == 0 else self.gram.mul_(f).add_(A.T @ A)
         self.rhs = A.T @ y if f == 0 else self.rhs.mul_(f).add_(A.T @ y)
+        self.fits += 1
+        if not reset and f != 0 and (self.fits - 1) % self.cfg.solve_every != 0:
+            return self.weight  # bcn.solve_every: keep W until the next solve
         M = self.gram.clone()
         M.diagonal().add_(self.cfg.lam)
         chol, info = torch.linalg.cholesky_ex(M)

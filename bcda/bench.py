@@ -1,7 +1,8 @@
 """Per-update thread CPU cost of every algorithm x critic, interleaved in one process.
 
 The variants take turns update by update, so they share the machine's noise; each phase
-(critic, actor, target) is timed with ``time.thread_time`` and summarised by its median.
+(critic, actor, target) is timed with ``time.thread_time`` and summarised by its mean (the
+amortised cost, which counts e.g. the periodic solves of ``bcn.solve_every``) and median.
 Inputs are synthetic transitions of a task's observation and action sizes: the cost of an
 update does not depend on the values.
 """
@@ -35,7 +36,8 @@ def bench_updates(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac
                   critics: Iterable[str] = ("mlp", "bcn"), batch_size: int = 256,
                   reps: int = 100, warmup: int = 10, overrides: list[str] | None = None
                   ) -> pd.DataFrame:
-    """Median thread-CPU milliseconds per update phase; rows: algo, critic, phase, ms."""
+    """Thread-CPU milliseconds per update phase; rows: algo, critic, phase, ms (mean),
+    median_ms."""
     torch.set_num_threads(1)
     obs_dim, act_dim = DIMS[task]
     low, high = -np.ones(act_dim), np.ones(act_dim)
@@ -54,13 +56,69 @@ def bench_updates(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac
             if i >= warmup:
                 for phase, s in timer.seconds.items():
                     samples.setdefault((*key, phase), []).append(1000 * s)
-    rows = [{"task": task, "algo": a, "critic": c, "phase": p, "ms": statistics.median(v)}
-            for (a, c, p), v in samples.items()]
+    rows = [{"task": task, "algo": a, "critic": c, "phase": p, "ms": statistics.fmean(v),
+             "median_ms": statistics.median(v)} for (a, c, p), v in samples.items()]
     return pd.DataFrame(rows)
 
 
 def ratios(frame: pd.DataFrame) -> pd.DataFrame:
-    """Per algo and phase: MLP ms, BCN ms, and BCN / MLP."""
+    """Per algo and phase: MLP ms, BCN ms (means), and BCN / MLP."""
     wide = frame.pivot_table(index=["task", "algo", "phase"], columns="critic", values="ms")
     wide["bcn/mlp"] = wide["bcn"] / wide["mlp"]
     return wide.reset_index()
+
+
+def _time(f, reps: int) -> float:
+    """Median thread-CPU milliseconds of ``f()`` over ``reps`` calls (after one warm-up)."""
+    import time
+
+    f()
+    out = []
+    for _ in range(reps):
+        t = time.thread_time()
+        f()
+        out.append(1000 * (time.thread_time() - t))
+    return statistics.median(out)
+
+
+def scaling(task: str = "HCH", nodes: Iterable[int] = (100, 250, 500, 1000, 2000),
+            batches: Iterable[int] = (32, 64, 128, 256, 512, 1024), widths: Iterable[int] = (
+                64, 128, 256, 512), reps: int = 15) -> pd.DataFrame:
+    """How a critic update's cost grows (issue 6): one ridge fit of a batch-rule BCN against
+    the number of enhancement nodes (batch 256) and against the batch size (500 nodes), in
+    the primal and the dual form, with the form the BCN would choose marked; and one Adam
+    step of an MLP critic against its width (two hidden layers, batch 256).
+
+    Rows: kind ("bcn-nodes", "bcn-batch", "mlp-width"), x, form, auto (the BCN's own
+    choice), ms (median thread-CPU milliseconds).
+    """
+    from .bcn import BroadFeatures, ridge
+    from .critics import MLPCritic
+
+    torch.set_num_threads(1)
+    obs_dim, act_dim = DIMS[task]
+    d = obs_dim + act_dim
+    rows: list[dict] = []
+
+    def bcn_fit(n_nodes: int, batch: int, kind: str, x_value: int) -> None:
+        cfg = with_overrides(CONFIGS["ddpg"](critic="bcn"), [
+            "bcn.rule=paper-literal", f"bcn.enhancement_nodes={n_nodes}"]).bcn
+        feats = BroadFeatures(d, cfg, torch.Generator().manual_seed(0))
+        x, y = torch.randn(batch, d, dtype=torch.float64), torch.randn(batch, 1)
+        feats.calibrate(x)
+        L = feats.width
+        for form in ("primal", "dual"):
+            ms = _time(lambda: ridge(feats(x), y, cfg.lam, form=form), reps)
+            rows.append({"kind": kind, "x": x_value, "form": form,
+                         "auto": form == ("primal" if L <= batch else "dual"), "ms": ms})
+
+    for n in nodes:
+        bcn_fit(n, 256, "bcn-nodes", n)
+    for b in batches:
+        bcn_fit(500, b, "bcn-batch", b)
+    for w in widths:
+        critic = MLPCritic(obs_dim, act_dim, 1, (w, w), 3e-4)
+        obs, act, tgt = torch.randn(256, obs_dim), torch.randn(256, act_dim), torch.randn(256)
+        ms = _time(lambda: critic.fit(obs, act, tgt, 0), reps)
+        rows.append({"kind": "mlp-width", "x": w, "form": "adam", "auto": True, "ms": ms})
+    return pd.DataFrame(rows)

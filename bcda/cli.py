@@ -62,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--backend ray: the cluster's address, e.g. ray://head:10001 or auto "
                         "(default: start a local Ray instance with --workers CPUs)")
     r.add_argument("--critic", default=None, choices=CRITICS, help="only runs with this critic")
+    r.add_argument("--tasks", default="", help="only these tasks, e.g. INP,REA (default all)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a field in every run (changes the run keys)")
     r.add_argument("--dry-run", action="store_true", help="print the plan and exit")
@@ -76,6 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--updates", default="12000", help="policy-evaluation updates per critic")
     d.add_argument("--snapshot-step", default="20000", help="MLP-DDPG steps before the snapshot")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
+    d.add_argument("--ablation", action="store_true",
+                   help="also fit the literal rule with one property changed at a time")
 
     b = sub.add_parser("bench", help="per-update thread CPU cost, MLP vs BCN, interleaved")
     b.add_argument("--task", default="HCH", choices=("INP", "HCH", "HUM"),
@@ -84,6 +87,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--reps", default="100", help="timed updates per variant")
     b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="config override for every variant, e.g. bcn.fit=accumulate")
+    b.add_argument("--out", type=Path, default=None, metavar="CSV",
+                   help="also write the per-phase table to this CSV (the book reads data/bench/)")
+    b.add_argument("--scaling", type=Path, default=None, metavar="CSV",
+                   help="instead: the scaling curves (BCN fit vs nodes and batch, primal and "
+                        "dual; MLP step vs width) into this CSV")
     return p
 
 
@@ -102,7 +110,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return reproduce(only, _posint("workers", args.workers), _posint("steps", args.steps),
                      _posint("seeds", args.seeds), data, args.backend, args.dry_run,
                      args.critic, not args.no_progress, dict(_split(o) for o in args.set),
-                     args.address)
+                     args.address, [t.strip().upper() for t in args.tasks.split(",") if t.strip()]
+                     or None)
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -135,7 +144,8 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     updates = _posint("updates", args.updates)
     _check_writable(out.parent)
     result = study(snapshot_step=_posint("snapshot-step", args.snapshot_step), updates=updates,
-                   every=max(updates // 4, 1), progress=not args.no_progress)
+                   every=max(updates // 4, 1), progress=not args.no_progress,
+                   ablation=args.ablation)
     result["provenance"] = provenance()
     atomic_write(out, json.dumps(result, indent=1))
     print(f"wrote {out}")
@@ -143,11 +153,30 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import bench_updates, ratios
+    from .bench import bench_updates, ratios, scaling
 
+    if args.scaling is not None:
+        from .train import atomic_write
+
+        _check_writable(args.scaling.parent)
+        frame = scaling(args.task, reps=_posint("reps", args.reps))
+        atomic_write(args.scaling, frame.to_csv(index=False))
+        print(frame.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+        print(f"wrote {args.scaling}")
+        return 0
+
+    if args.out is not None:
+        _check_writable(args.out.parent)
     frame = bench_updates(args.task, batch_size=_posint("batch-size", args.batch_size),
                           reps=_posint("reps", args.reps), overrides=args.set)
-    print(ratios(frame).to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+    table = ratios(frame)
+    print(table.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+    if args.out is not None:
+        from .train import atomic_write
+
+        table.insert(0, "overrides", " ".join(args.set))
+        atomic_write(args.out, table.to_csv(index=False))
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -238,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         print("interrupted", file=sys.stderr)
-        return 130
+        return 143 if type(e).__name__ == "Terminated" else 130
     return 2

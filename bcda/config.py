@@ -82,13 +82,17 @@ def _is_int(v: Any) -> bool:
 
 
 PAPER_LITERAL: dict[str, Any] = {
-    "fit": "batch", "windows": 1, "enh_scale": "max", "policy_weights": "online"}
+    "fit": "batch", "windows": 1, "enh_scale": "max", "policy_weights": "online",
+    "solve_every": 1}
 """Algorithm 1 read literally: a ridge fit on each minibatch alone, one window of 10
 feature nodes, BLS's max-scaled enhancement nodes, the actor on the online BCN."""
 
 BCN_RULES: dict[str, dict[str, Any]] = {
     "paper-literal": PAPER_LITERAL,
-    "default": {"fit": "accumulate", "windows": 10, "enh_scale": "std", "policy_weights": "online"},
+    # issue 3: accumulated statistics, 10 windows, std scaling, the actor on the Polyak-
+    # averaged weights, a solve every 4 fits (evidence: the book's diagnostics page)
+    "default": {"fit": "accumulate", "windows": 10, "enh_scale": "std", "policy_weights": "target",
+                "solve_every": 4},
     "custom": {},
 }
 """Named training rules of the broad critic; ``bcn.rule=NAME`` selects one (issue 3)."""
@@ -119,7 +123,13 @@ class BCNConfig:
     (every minibatch so far, exponentially forgotten by ``forget``)."""
     forget: float = 0.99
     """fit='accumulate': weight of the past statistics per fit (memory ~ 1/(1-forget) batches)."""
-    policy_weights: str = "online"
+    solve_every: int = 4
+    """fit='accumulate': re-solve W every this many fits (statistics update on every fit);
+    ignored by fit='batch', where every fit is a fresh solve."""
+    action_scale: float = 1.0
+    """Input scaling of the action: its standardised value is multiplied by this before the
+    random layers, so that the nodes vary faster with a than with s (1: plain scaling)."""
+    policy_weights: str = "target"
     """Which output weights the actor ascends: 'online' (Algorithm 1) or 'target'."""
     precision: str = "float32"
     """Dtype of the node outputs in forward passes: 'float32' or 'float64' (ridge: float64)."""
@@ -147,6 +157,8 @@ class BCNConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "lam", parse_lam(self.lam))
         object.__setattr__(self, "shrink", parse_float("bcn.shrink", self.shrink, positive=True))
+        object.__setattr__(self, "action_scale",
+                           parse_float("bcn.action_scale", self.action_scale, positive=True))
         for name in ("feature_nodes", "windows", "enhancement_nodes", "il_feature_nodes",
                      "il_enhancement_nodes", "il_step", "il_max_events"):
             v = getattr(self, name)
@@ -155,6 +167,8 @@ class BCNConfig:
                "integers >= 1", (self.feature_nodes, self.windows))
         _check(_is_int(self.il_every) and self.il_every >= 1, "bcn.il_every", "an integer >= 1",
                self.il_every)
+        _check(_is_int(self.solve_every) and self.solve_every >= 1, "bcn.solve_every",
+               "an integer >= 1", self.solve_every)
         _check(_is_int(self.ensemble) and self.ensemble >= 1, "bcn.ensemble", "an integer >= 1",
                self.ensemble)
         d = self.dropout

@@ -103,7 +103,7 @@ class BCNCritic:
         self.cfg = cfg
         gen = torch.Generator().manual_seed(int(torch.randint(0, 2**62, (1,))))
         self.qf = nn.ModuleList(
-            nn.ModuleList(BCN(obs_dim + act_dim, cfg, gen) for _ in range(cfg.ensemble))
+            nn.ModuleList(BCN(obs_dim + act_dim, cfg, gen, act_dim) for _ in range(cfg.ensemble))
             for _ in range(n))
         self.il_events = 0
         self._fits = 0

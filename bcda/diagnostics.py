@@ -152,9 +152,21 @@ def policy_evaluation(critic: Critic, buffer: ReplayBuffer, policy: Policy, gamm
             probe(i)
 
 
+ABLATION = {
+    # one property of the literal rule changed at a time (the diagnostics page's ablation)
+    "literal, batch 2048 (N > L)": ["bcn.rule=paper-literal", "batch_size=2048"],
+    "literal, std scaling": ["bcn.rule=custom", "bcn.fit=batch", "bcn.windows=1",
+                             "bcn.enh_scale=std"],
+    "literal, lam=1": ["bcn.rule=paper-literal", "bcn.lam=1"],
+    "literal, accumulated fit": ["bcn.rule=custom", "bcn.fit=accumulate", "bcn.windows=1",
+                                 "bcn.enh_scale=max"],
+}
+"""Variants of :func:`study` with ``ablation=True``: the literal rule with one change each."""
+
+
 def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, updates: int = 12_000,
           every: int = 3_000, seed: int = 0, rules: tuple[str, ...] = ("paper-literal", "default"),
-          progress: bool = True) -> dict:
+          progress: bool = True, ablation: bool = False) -> dict:
     """The broad-critic study behind the book's diagnostics page.
 
     1. Train MLP-DDPG to ``snapshot_step`` and keep its actor, critic and replay buffer.
@@ -190,6 +202,9 @@ def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, upda
         # float64 nodes: the finite-difference check then measures the model, not rounding
         variants[f"bcn:{rule}"] = with_overrides(DDPGConfig(critic="bcn"),
                                                  [f"bcn.rule={rule}", "bcn.precision=float64"])
+    for name, sets in (ABLATION.items() if ablation else ()):
+        variants[f"bcn:{name}"] = with_overrides(DDPGConfig(critic="bcn"),
+                                                 [*sets, "bcn.precision=float64"])
     for name, vcfg in variants.items():
         torch.manual_seed(seed)
         critic = make_critic(vcfg, obs_dim, act_dim, 1)
@@ -202,8 +217,9 @@ def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, upda
             probe_s[0] += time.thread_time() - t
 
         t0 = time.thread_time()
-        policy_evaluation(critic, buffer, policy, cfg.gamma, cfg.tau, updates, cfg.batch_size,
+        policy_evaluation(critic, buffer, policy, cfg.gamma, cfg.tau, updates, vcfg.batch_size,
                           seed, every, probe)
-        out["critics"][name] = {"rows": rows, "config": vcfg.bcn.__dict__ if vcfg.critic == "bcn" else {},
+        out["critics"][name] = {"rows": rows, "batch_size": vcfg.batch_size,
+                                "config": vcfg.bcn.__dict__ if vcfg.critic == "bcn" else {},
                                 "update_ms": 1000 * (time.thread_time() - t0 - probe_s[0]) / updates}
     return out

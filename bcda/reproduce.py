@@ -69,14 +69,23 @@ class Spec:
 
 
 def spec_names() -> list[str]:
+    """The paper's specs (one per figure): what ``reproduce`` runs without ``--only``."""
     return sorted(p.stem for p in SPEC_DIR.glob("*.toml"))
+
+
+def study_names() -> list[str]:
+    """Specs of our own studies (``specs/studies/``), run only when named in ``--only``."""
+    return sorted(p.stem for p in (SPEC_DIR / "studies").glob("*.toml"))
 
 
 def load_spec(name: str) -> Spec:
     """The spec of a figure, e.g. ``load_spec("fig6")``."""
     path = SPEC_DIR / f"{name}.toml"
     if not path.exists():
-        raise ConfigError(f"spec: unknown name {name!r}; accepted: {', '.join(spec_names())}")
+        path = SPEC_DIR / "studies" / f"{name}.toml"
+    if not path.exists() or name in ("", "studies"):
+        raise ConfigError(f"spec: unknown name {name!r}; accepted: "
+                          f"{', '.join(spec_names() + study_names())}")
     d = tomllib.loads(path.read_text())
     variants = tuple(Variant(v["label"], v["algo"], v["critic"], dict(v.get("set", {})),
                              tuple(v["tasks"]) if "tasks" in v else None)
@@ -172,12 +181,14 @@ def step_cost(config: Config, data: Path) -> float:
 
 
 def plan(names: Iterable[str], steps: int, seeds: int, critic: str | None = None,
-         overrides: dict[str, Any] | None = None) -> dict[str, list[Run]]:
-    """Runs of each spec (optionally only one critic kind), in spec order."""
+         overrides: dict[str, Any] | None = None, tasks: list[str] | None = None
+         ) -> dict[str, list[Run]]:
+    """Runs of each spec (optionally only one critic kind, or some tasks), in spec order."""
     out = {}
     for name in names:
         runs = load_spec(name).runs(steps, seeds, overrides)
-        out[name] = [r for r in runs if critic is None or r.config.critic == critic]
+        out[name] = [r for r in runs if (critic is None or r.config.critic == critic)
+                     and (tasks is None or ABBR.get(r.config.env_id) in tasks)]
     return out
 
 
@@ -226,8 +237,17 @@ def dry_run(planned: dict[str, list[Run]], data: Path) -> str:
 
 
 # ------------------------------------------------------------------ execution
+class Terminated(KeyboardInterrupt):
+    """SIGTERM to the runner: stopped like Ctrl-C (workers reaped, finished runs kept)."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
+
+
 def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) -> list[dict]:
-    """Run ``todo`` on a local process pool; Ctrl-C stops cleanly, keeping finished runs.
+    """Run ``todo`` on a local process pool; Ctrl-C (or SIGTERM) stops cleanly, keeping
+    finished runs.
 
     A run that raises is reported with status ``failed (...)``; the others go on.
     """
@@ -244,6 +264,7 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
     # reaches only this process, even while a worker is still importing.
     sigint = signal.getsignal(signal.SIGINT) or signal.SIG_DFL  # None: set outside Python
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sigterm = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
                                    initializer=_init_worker)
@@ -270,6 +291,7 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
                 bar.update(1)
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut this short
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         bar.close()
         _stop(pool)
         for r in todo:  # temp files of writes cut short; whole results stay
@@ -283,6 +305,7 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
         raise
     finally:
         signal.signal(signal.SIGINT, sigint)
+        signal.signal(signal.SIGTERM, sigterm)
     bar.close()
     pool.shutdown()
     return done
@@ -315,11 +338,14 @@ def _stop(pool: ProcessPoolExecutor) -> None:
 def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data: Path,
               backend: str = "local", dry: bool = False, critic: str | None = None,
               progress: bool = True, overrides: dict[str, Any] | None = None,
-              address: str | None = None) -> int:
+              address: str | None = None, tasks: list[str] | None = None) -> int:
     names = only or spec_names()
     for n in names:
         load_spec(n)  # unknown names fail here, before anything runs
-    planned = plan(names, steps, seeds, critic, overrides)
+    for t in tasks or []:
+        if t not in TASKS:
+            raise ConfigError(f"--tasks: unknown task {t!r}; accepted: {', '.join(TASKS)}")
+    planned = plan(names, steps, seeds, critic, overrides, tasks)
     if dry:
         print(dry_run(planned, data))
         return 0

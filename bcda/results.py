@@ -199,8 +199,9 @@ class SpecResults:
             rows.append({
                 "task": _abbr(r), "variant": r.label, "seed": r.config.seed,
                 "status": d["status"], "diverged_step": d["diverged_step"],
-                "cpu_s": t["cpu_s"], "wall_s": t["wall_s"],
+                "cpu_s": t["cpu_s"], "wall_s": t["wall_s"], "steps_done": t["steps_done"],
                 **{f"{p}_cpu_s": v["cpu_s"] for p, v in t["phases"].items()},
+                **{f"{p}_calls": v["calls"] for p, v in t["phases"].items()},
                 "final_return": d["returns"][-1] if d["returns"] else np.nan,
                 "commit": d["provenance"].get("git_commit"), "file": r.path(self.data).name,
             })

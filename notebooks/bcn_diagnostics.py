@@ -14,7 +14,7 @@
 # ---
 
 # %% [markdown]
-# # Diagnostics: why the literal broad critic struggles
+# # Diagnostics: why the literal broad critic fails, and the default rule
 #
 # **The question.** Algorithm 1 of the paper fits the broad critic (BCN) by ridge
 # regression on each sampled minibatch. Read literally (`bcn.rule=paper-literal`, see
@@ -231,6 +231,29 @@ display(Markdown(
     "has to target the action dependence of $Q$."))
 
 # %% [markdown]
+# ## Which property of the literal rule stops it
+#
+# The rows named `bcn:literal, ...` (when the study was run with `--ablation`) are the
+# literal rule with one property changed at a time: a minibatch of 2,048 instead of 256
+# (more equations than its 510 nodes), the per-node standard-deviation scaling of the
+# enhancement nodes, $\lambda = 1$ instead of $2^{-30}$, and the accumulated fit. The
+# text below is computed from the table.
+
+# %% tags=["nbval-check-output"]
+ablation = [n for n in names if n.startswith("bcn:literal, ")]
+if not ablation:
+    text = ("This study was run without `--ablation`; rerun `python -m bcda diagnose "
+            "--ablation` for the one-change-at-a-time rows.")
+else:
+    base = value(LITERAL, "fit_nmse")
+    ranked = sorted(ablation, key=lambda n: value(n, "fit_nmse"))
+    text = (f"Held-out fit error of the literal rule: {base:.3g}. One change at a time: "
+            + "; ".join(f"{n[4:]} {value(n, 'fit_nmse'):.3g} (W norm {value(n, 'w_norm'):.3g})"
+                        for n in ranked)
+            + f". The largest single improvement comes from **{ranked[0][13:]}**.")
+Markdown(text)
+
+# %% [markdown]
 # ## End-to-end rule trials
 #
 # Each row is one BCDA-DDPG run: its maximum evaluation return and the first step at
@@ -289,3 +312,37 @@ Markdown(
 # %% tags=["nbval-check-output"]
 glue("diag_trials_criterion_met", met, display=False)
 glue("diag_trials_default_critic_ms", float(dflt["critic_ms"].mean()), display=False)
+
+# %% [markdown]
+# ## Input scaling of the action: a fixed-actor probe
+#
+# A shorter policy-evaluation run (6,000 updates, same snapshot) of the accumulated rule
+# with the action input stretched 3x (`bcn.action_scale=3`), against the plain rule and an
+# MLP critic. It targets the weakness found above: how $Q$ depends on the action.
+
+# %% tags=["nbval-check-output"]
+probe = read_json("inp_pe_probe.json") if (data / "inp_pe_probe.json").is_file() else None
+if probe is None:
+    print("no probe file (data/diagnostics/inp_pe_probe.json)")
+else:
+    print(probe["what"])
+    probe_table = pd.DataFrame(probe["rows"]).set_index("name")[
+        ["fit_nmse", "grad_cos_ref", "grad_cos_ref_pi", "q_over_mc", "w_norm", "ms"]]
+probe_table if probe is not None else None
+
+# %% [markdown]
+# ## The rules at 50,000 steps, three seeds
+#
+# Issue 3's comparison (spec `bcda/specs/studies/rules.toml`, run with
+# `python -m bcda reproduce --only rules --steps 50000 --seeds 3`): MLP-DDPG, the `default`
+# rule and the `paper-literal` rule on INP, REA and HCH. `step to 90% of MLP final` is the
+# first evaluation at which the seed-mean curve reaches 90 % of MLP-DDPG's final return
+# (mean of its last 10 evaluations); empty if never. `ms/step` is thread CPU per
+# environment step, all phases. A row with fewer than 3 seeds is not complete yet.
+
+# %% tags=["nbval-check-output"]
+from bcda.studies import rules_table
+
+rules = rules_table(nbparams.data_path(data_dir))
+plots.save_table(rules, out, "rules_table")
+rules.round(2)

@@ -14,12 +14,13 @@ F64 = torch.float64
 
 
 def cfg64(**kw):
-    """The float64 reference path, for exact comparisons; a batch ridge unless told."""
+    """The float64 reference path, for exact comparisons; a batch ridge and the actor on the
+    online weights unless told."""
     return BCNConfig(**{"precision": "float64", "rule": "custom", "fit": "batch", "windows": 1,
-                        **kw})
+                        "policy_weights": "online", **kw})
 
 
-LITERAL = dict(rule="paper-literal", fit="batch", windows=1, enh_scale="max")
+LITERAL = dict(rule="paper-literal", fit="batch", windows=1, enh_scale="max", solve_every=1)
 
 
 def _data(n, d, seed=0):
@@ -133,6 +134,19 @@ def test_actor_gradient_flows_through_the_bcn():
     assert sum(g.abs().sum() for g in grads) > 0
 
 
+def test_actor_gradient_flows_through_the_target_weights_of_the_default_rule():
+    from bcda.td3 import Actor
+
+    actor = Actor(3, 2, (32, 32), np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+    critic = BCNCritic(3, 2, 1, BCNConfig())  # default: policy_weights="target"
+    obs, act = torch.randn(256, 3), torch.rand(256, 2) * 2 - 1
+    critic.fit(obs, act, obs.sum(1) - (act ** 2).sum(1), step=0)
+    critic.soft_update(0.1)  # W_t = 0.1 W: the actor now sees a non-zero critic
+    loss = -critic.q(obs, actor(obs), heads=1)[0].mean()
+    loss.backward(inputs=list(actor.parameters()))
+    assert sum(p.grad.abs().sum() for p in actor.parameters()) > 0
+
+
 def test_dq_da_matches_finite_differences():
     net = BCN(4, cfg64(lam=2**-10), torch.Generator().manual_seed(6))
     x, y = _data(800, 4)
@@ -204,7 +218,7 @@ def test_fixed_incremental_learning_grows_once_at_its_step():
 
 
 def test_accumulated_fit_is_ridge_on_the_forgotten_stack_of_batches():
-    cfg = cfg64(enhancement_nodes=60, lam=1e-3, fit="accumulate", forget=0.9)
+    cfg = cfg64(enhancement_nodes=60, lam=1e-3, fit="accumulate", forget=0.9, solve_every=1)
     net = BCN(4, cfg, torch.Generator().manual_seed(9))
     batches = [_data(100, 4, seed=s) for s in range(3)]
     for x, y in batches:
@@ -213,6 +227,22 @@ def test_accumulated_fit_is_ridge_on_the_forgotten_stack_of_batches():
     A = torch.cat([math.sqrt(wi) * net.features(x) for wi, (x, _) in zip(w, batches)])
     Y = torch.cat([math.sqrt(wi) * y for wi, (_, y) in zip(w, batches)])
     torch.testing.assert_close(net.weight, ridge(A, Y, 1e-3)[0], rtol=1e-7, atol=1e-8)
+
+
+def test_solve_every_k_solves_the_same_statistics_every_kth_fit():
+    every = {k: BCN(4, cfg64(enhancement_nodes=40, lam=1e-3, fit="accumulate", solve_every=k),
+                    torch.Generator().manual_seed(3)) for k in (1, 3)}
+    held = None
+    for i in range(7):
+        x, y = _data(64, 4, seed=20 + i)
+        for net in every.values():
+            net.fit(x, y)
+        if i % 3 == 0:  # fits 1, 4, 7: a fresh solve of identical statistics
+            torch.testing.assert_close(every[3].weight, every[1].weight, rtol=1e-9, atol=1e-10)
+            held = every[3].weight.clone()
+        else:  # in between, the last solve's weights are kept
+            assert torch.equal(every[3].weight, held)
+            assert not torch.allclose(every[1].weight, held)
 
 
 def test_policy_can_read_the_target_weights():
@@ -239,3 +269,13 @@ def test_float32_fast_path_matches_the_float64_reference():
     rel = (grads["float32"] - grads["float64"]).norm() / grads["float64"].norm()
     assert rel < 1e-3
     assert nets["float32"].weight.dtype == F64  # the solve stays float64
+
+
+def test_action_scale_stretches_only_the_action_inputs():
+    cfg = cfg64(enhancement_nodes=20, action_scale=3.0)
+    net = BCN(5, cfg, torch.Generator().manual_seed(4), act_dim=2)
+    x = torch.randn(2000, 5, dtype=F64) * torch.tensor([1.0, 2.0, 3.0, 4.0, 5.0], dtype=F64)
+    net.features.calibrate(x)
+    z = (x - net.features.mean) / net.features.std
+    torch.testing.assert_close(z.std(0), torch.tensor([1.0, 1.0, 1.0, 3.0, 3.0], dtype=F64),
+                               rtol=1e-9, atol=1e-9)

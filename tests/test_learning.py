@@ -25,3 +25,11 @@ def _reaches(algo: str, critic: str, seed: int, steps: int = 30_000) -> tuple[fl
 def test_mlp_baseline_solves_inverted_pendulum(algo, seed):
     best, at = _reaches(algo, "mlp", seed)
     assert best >= THRESHOLD, f"{algo} seed {seed}: best {best:.1f} by step {at}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_bcda_ddpg_with_the_default_rule_solves_inverted_pendulum(seed):
+    """Issue 3's criterion: the broad critic's default rule learns, on both seeds."""
+    best, at = _reaches("ddpg", "bcn", seed)
+    assert best >= THRESHOLD, f"BCDA-DDPG seed {seed}: best {best:.1f} by step {at}"

@@ -119,7 +119,8 @@ def test_rerun_of_a_bad_file_is_one_line_with_exit_code_2(tmp_path, capsys, cont
 
 # ------------------------------------------------------------------ Ctrl-C during a sweep
 @pytest.mark.slow  # two sweeps of three processes each: ~60 s CPU, over 30 s even on idle cores
-def test_sigint_stops_the_sweep_cleanly_and_the_same_command_resumes(tmp_path):
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sigint_stops_the_sweep_cleanly_and_the_same_command_resumes(tmp_path, sig, code):
     data = tmp_path / "data"
     args = [sys.executable, "-m", "bcda", "reproduce", "--only", "fig6", "--steps", "300",
             "--seeds", "2", "--workers", "2", "--no-progress", "--data", str(data), *QUICK_ARGS]
@@ -136,7 +137,7 @@ def test_sigint_stops_the_sweep_cleanly_and_the_same_command_resumes(tmp_path):
             children |= set(runner.children(recursive=True))
             time.sleep(0.1)
         children |= set(runner.children(recursive=True))
-        os.kill(proc.pid, signal.SIGINT)  # the runner only, not its workers
+        os.kill(proc.pid, sig)  # the runner only, not its workers
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -144,7 +145,7 @@ def test_sigint_stops_the_sweep_cleanly_and_the_same_command_resumes(tmp_path):
     assert len(children) >= 2  # the workers (and multiprocessing's resource tracker)
     _, alive = psutil.wait_procs(list(children), timeout=10)
     assert not alive, f"stray processes after Ctrl-C: {alive}"
-    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    assert proc.returncode == code and "interrupted" in err and "Traceback" not in err
     files = sorted((data / "runs").iterdir())
     assert not [f for f in files if f.suffix != ".json"], files  # no temp or partial files
     assert 1 <= len(files) < 6

@@ -127,3 +127,21 @@ def test_ray_backend_runs_a_tiny_sweep_like_the_local_pool(tmp_path):
     # resumable like the local pool: nothing left to run
     p = _cli(*args, "--backend", "ray", "--data", str(remote))
     assert p.returncode == 0 and "to run: 0 of 2" in p.stdout
+
+
+def test_rules_study_runs_by_name_only_and_its_table_reads_the_runs(tmp_path):
+    from bcda.studies import MLP_LABEL, rules_table
+
+    assert "rules" not in rp.spec_names() and "rules" in rp.study_names()
+    planned = rp.plan(["rules"], 300, 1, overrides=QUICK, tasks=["INP"])
+    assert [r.label for r in planned["rules"]] == [
+        MLP_LABEL, "BCDA-DDPG (default)", "BCDA-DDPG (paper-literal)"]
+    todo, _ = rp.unique_todo(planned, tmp_path)
+    rp.check_data_dir(tmp_path)
+    assert all(r["status"] in ("ok", "diverged")
+               for r in rp.execute(todo, tmp_path, workers=2, progress=False))
+    t = rules_table(tmp_path, steps=300, seeds=1, overrides=QUICK)
+    inp = t.loc["INP"]
+    assert (inp["seeds"] + inp["diverged"]).tolist() == [1, 1, 1]
+    assert inp["ms/step"].gt(0).all() and inp["critic ms/update"].gt(0).all()
+    assert t.loc["REA", "seeds"].eq(0).all()  # not run: empty, not an error

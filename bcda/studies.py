@@ -1,0 +1,77 @@
+"""Our own studies beyond the paper's figures (specs in ``bcda/specs/studies/``).
+
+:func:`rules_table` is issue 3's comparison of the broad critic's training rules: the
+``default`` and ``paper-literal`` rules against MLP-DDPG (spec ``rules``: INP, REA, HCH,
+50k steps, 3 seeds).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .results import DATA, SpecResults, seed_matrix
+
+MLP_LABEL = "DDPG (MLP)"
+
+
+def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
+                frac: float = 0.9, overrides: dict | None = None) -> pd.DataFrame:
+    """Per task and variant: ok seeds, diverged runs (and where), max average return, final return, the first step at
+    which the seed-mean curve reaches ``frac`` of MLP-DDPG's final return, and CPU cost.
+
+    * max average return: max over evaluations of the seed-mean curve (Table I's statistic);
+    * final return: seed mean of the last 10 evaluations (MLP's is the 90 % reference);
+    * step to 90 %: first evaluation step where the seed-mean curve >= frac * MLP final
+      (empty if never; for a negative-reward task such as REA, >= means "at least as
+      good": frac * final is then above final, so the threshold is final / frac);
+    * ms/step: thread CPU per environment step, all phases; critic and actor ms per update.
+    """
+    res = SpecResults("rules", data, steps, seeds, overrides=overrides)
+    curves, runs = res.curves(), res.runs()
+    variants = [v.label for v in res.spec.variants]
+    rows = []
+    for task in res.spec.tasks:
+        mlp_final = np.nan
+        for variant in variants:
+            row: dict = {"task": task, "variant": variant, "seeds": 0, "diverged": 0}
+            r_all = runs[(runs["task"] == task) & (runs["variant"] == variant)] if len(runs) else runs
+            c_all = curves[(curves["task"] == task) & (curves["variant"] == variant)] \
+                if len(curves) else curves
+            if len(c_all):
+                per = c_all.groupby("seed").agg(best=("return", "max"), status=("status", "first"))
+                row["max return per run"] = ", ".join(
+                    f"s{s}: {b:.0f}" + ("" if st == "ok" else " (diverged)")
+                    for s, (b, st) in per.iterrows())
+            if len(r_all):
+                bad = r_all[r_all["status"] != "ok"]
+                row["diverged"] = len(bad)
+                row["diverged at"] = ", ".join(f"s{s}: {int(t):,}" for s, t in
+                                               zip(bad["seed"], bad["diverged_step"].fillna(-1)))
+            sub = curves[(curves["task"] == task) & (curves["variant"] == variant)
+                         & (curves["status"] == "ok")] if len(curves) else curves
+            if len(sub):
+                row["seeds"] = int(sub["seed"].nunique())
+                st, m = seed_matrix(sub)
+                mean = m.mean(0)
+                row["max average return"] = float(mean.max())
+                row["final return"] = final = float(m[:, -10:].mean())
+                if variant == MLP_LABEL:
+                    mlp_final = final
+                if np.isfinite(mlp_final):
+                    thr = frac * mlp_final if mlp_final >= 0 else mlp_final / frac
+                    hit = np.nonzero(mean >= thr)[0]
+                    row[f"step to {frac:.0%} of MLP final"] = int(st[hit[0]]) if len(hit) else None
+            r = runs[(runs["task"] == task) & (runs["variant"] == variant)
+                     & (runs["status"] == "ok")] if len(runs) else runs
+            if len(r):
+                row["ms/step"] = float((1000 * r["cpu_s"] / r["steps_done"]).mean())
+                for phase in ("critic", "actor"):
+                    row[f"{phase} ms/update"] = float(
+                        (1000 * r[f"{phase}_cpu_s"] / r[f"{phase}_calls"]).mean())
+            rows.append(row)
+    cols = ["seeds", "diverged", "diverged at", "max return per run", "max average return", "final return", f"step to {frac:.0%} of MLP final",
+            "ms/step", "critic ms/update", "actor ms/update"]
+    return pd.DataFrame(rows).set_index(["task", "variant"]).reindex(columns=cols)

@@ -20,6 +20,7 @@ parts:
       - file: notebooks/scorecard
   - caption: Running it
     chapters:
+      - file: notebooks/performance
       - file: book/reproduce
       - file: notebooks/provenance
       - file: book/status

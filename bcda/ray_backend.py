@@ -9,35 +9,20 @@ killed and rerun skips the runs already written. Ray is an optional dependency
 
 from __future__ import annotations
 
-import json
-import time
 from pathlib import Path
 from typing import Any
 
 import ray
 
-from .reproduce import Run, result_text, step_cost
+from .reproduce import Run, result_text, step_cost, train_logged
 from .train import atomic_write
 
 
 def _train(config_dict: dict[str, Any], key: str) -> tuple[str, str, str, float]:
     """Train one run; return (result file text, log text, status, CPU seconds)."""
-    import torch
-
-    from .config import config_from_dict
-    from .train import train
-
-    torch.set_num_threads(1)
-    config = config_from_dict(config_dict)
-    log = [f"start {time.strftime('%Y-%m-%d %H:%M:%S')} {json.dumps(config_dict)}"]
-
-    def note(p) -> bool:
-        log.append(f"step {p.step} return {p.mean_return:.3f}")
-        return False
-
-    result = train(config, stop=note)
-    log.append(f"done {result.status} cpu_s {result.timing['cpu_s']:.1f}")
-    return result_text(result, key), "\n".join(log) + "\n", result.status, result.timing["cpu_s"]
+    log: list[str] = []
+    result = train_logged(config_dict, log.append)
+    return result_text(result, key), "".join(log), result.status, result.timing["cpu_s"]
 
 
 def execute_ray(todo: list[Run], data: Path, address: str | None = None,

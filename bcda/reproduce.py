@@ -22,7 +22,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 
 from .config import Config, ConfigError, config_class, config_from_dict, with_overrides
@@ -141,21 +141,26 @@ def write_result(path: Path, result, key: str) -> None:
     atomic_write(path, result_text(result, key))
 
 
-def run_one(config_dict: dict[str, Any], path: str, key: str, log: str) -> dict[str, Any]:
-    """Train one run in a worker process and store it; returns a short summary."""
+def train_logged(config_dict: dict[str, Any], write: Callable[[str], Any]):
+    """Train one run from its config dict, passing each line of its log to ``write``."""
     from .train import train
 
-    config = config_from_dict(config_dict)
-    with open(log, "w") as f:
-        def note(p) -> bool:
-            f.write(f"step {p.step} return {p.mean_return:.3f}\n")
-            f.flush()
-            return False
+    write(f"start {time.strftime('%Y-%m-%d %H:%M:%S')} {json.dumps(config_dict)}\n")
 
-        f.write(f"start {time.strftime('%Y-%m-%d %H:%M:%S')} {json.dumps(config_dict)}\n")
-        result = train(config, stop=note)
-        write_result(Path(path), result, key)
-        f.write(f"done {result.status} cpu_s {result.timing['cpu_s']:.1f}\n")
+    def note(p) -> bool:
+        write(f"step {p.step} return {p.mean_return:.3f}\n")
+        return False
+
+    result = train(config_from_dict(config_dict), stop=note)
+    write(f"done {result.status} cpu_s {result.timing['cpu_s']:.1f}\n")
+    return result
+
+
+def run_one(config_dict: dict[str, Any], path: str, key: str, log: str) -> dict[str, Any]:
+    """Train one run in a worker process and store it; returns a short summary."""
+    with open(log, "w") as f:
+        result = train_logged(config_dict, lambda line: (f.write(line), f.flush()))
+    write_result(Path(path), result, key)
     return {"path": path, "status": result.status, "cpu_s": result.timing["cpu_s"]}
 
 

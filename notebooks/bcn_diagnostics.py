@@ -260,9 +260,11 @@ Markdown(text)
 # which an evaluation reached 900 (empty: never). `critic ms` and `actor ms` are thread
 # CPU milliseconds per update. The file's own description comes first.
 #
-# **One seed per rule: this is exploratory, not a result.** The text under the table is
-# computed from the file. It checks the learning criterion of the broad-critic issue:
-# with the `default` rule, seeds 0 and 1 both reach 900 within 30,000 steps.
+# **One seed per rule: this is exploratory, not a result.** Rows marked "saturation probe"
+# drew extra replay samples at each evaluation, so their trajectories differ from clean runs
+# of the same seed. The text under the table checks the learning criterion of the
+# broad-critic issue (with the `default` rule, seeds 0 and 1 both reach 900 within 30,000
+# steps) on the clean runs of the rules study instead.
 
 # %% tags=["nbval-check-output"]
 print(trials["what"])
@@ -278,35 +280,41 @@ table.style.set_uuid("rule-trials").format({"critic ms/update": "{:.1f}", "actor
                    na_rep="")
 
 # %% tags=["nbval-check-output"]
-is_default = t["variant"].eq("default") | t["variant"].str.endswith("(= default)")
+from bcda.results import SpecResults
+
+is_default = t["variant"].eq("default")
 dflt = t[is_default]
+# the criterion, on the clean runs of the rules study (their first 30k steps are exactly what
+# a 30k run gives): first evaluation >= target, per seed
+clean = SpecResults("rules", nbparams.data_path(data_dir), 50_000, 3).curves()
+clean = clean[(clean["task"] == "INP") & (clean["variant"] == "BCDA-DDPG (default)")] \
+    if len(clean) else clean
 reached, reached_text = {}, []
 for seed in criterion_seeds:
-    runs = dflt[dflt["seed"] == seed]
-    ok = runs[runs["first900"].notna() & (runs["first900"] <= within_steps)]
-    reached[seed] = not ok.empty
-    if runs.empty:
-        reached_text.append(f"seed {seed} has no `default`-rule trial")
-    elif reached[seed]:
-        lo, hi = int(ok["first900"].min()), int(ok["first900"].max())
-        at = f"{lo:,}" if lo == hi else f"{lo:,}-{hi:,}"
-        reached_text.append(f"seed {seed} reached {target} in {len(ok)} of {len(runs)} trial(s), "
-                            f"at {at} steps")
+    c = clean[clean["seed"] == seed] if len(clean) else clean
+    c = c[c["step"] <= within_steps] if len(c) else c
+    if not len(c) or c["step"].max() < within_steps:
+        reached[seed] = False
+        reached_text.append(f"seed {seed}: its clean run is not stored yet")
+        continue
+    hit = c[c["return"] >= target]
+    reached[seed] = len(hit) > 0
+    if reached[seed]:
+        reached_text.append(f"seed {seed} reached {target} at {int(hit['step'].iloc[0]):,} steps")
     else:
-        reached_text.append(
-            f"seed {seed} did **not** reach {target} within {within_steps:,} steps "
-            f"({len(runs)} trial(s) with a budget of up to {int(runs['steps'].max()):,} steps, "
-            f"max return {runs['max'].max():.0f})")
+        best = c.loc[c["return"].idxmax()]
+        reached_text.append(f"seed {seed} did **not** reach {target} within {within_steps:,} "
+                            f"steps (best {best['return']:.0f} at {int(best['step']):,})")
 met = all(reached.values())
 trial_ratio = dflt["critic_ms"].mean() / t.loc[t["variant"] == "paper-literal", "critic_ms"].mean()
 Markdown(
-    f"**With one seed per rule, these trials are exploratory.** The learning criterion "
-    f"(the `default` rule reaches {target} on seeds {', '.join(map(str, criterion_seeds))} "
-    f"within {within_steps:,} steps) is **{'met' if met else 'NOT met yet'}**: "
+    f"**The learning criterion** (the `default` rule reaches {target} on seeds "
+    f"{', '.join(map(str, criterion_seeds))} within {within_steps:,} steps, checked on the clean "
+    f"runs of the rules study below) is **{'met' if met else 'NOT met'}**: "
     + "; ".join(reached_text) + ".\n\n"
     f"**Cost.** A `default`-rule critic update took {dflt['critic_ms'].mean():.1f} ms in these "
     f"trials, {trial_ratio:.1f}x the literal rule's. In the policy-evaluation study, "
-    f"measured in one process on the same buffer, the accumulated rule costs "
+    f"measured in one process on the same buffer, the `default` rule costs "
     f"{cost_ratio:.1f}x the MLP critic's update.")
 
 # %% tags=["nbval-check-output"]

@@ -37,7 +37,8 @@ def _cells(nb, kind):
 
 
 # ------------------------------------------------------------------ pairs and parameters
-@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance"])
+@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance",
+                                  "performance"])
 def test_notebook_and_its_py_pair_have_the_same_cells(name):
     ipynb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
     py = jupytext.read(ROOT / "notebooks" / f"{name}.py")
@@ -271,7 +272,7 @@ def test_papermill_runs_the_diagnostics_notebook_and_says_what_writes_a_missing_
     assert list(last.index) == ["mlp", "bcn:paper-literal", "bcn:default", "reference (joint MLP)"]
     assert last.loc["bcn:default", "update_ms"] == 15.0 and np.isnan(last.loc["mlp", "w_norm"])
     text = (tmp_path / "out.ipynb").read_text()
-    assert "**NOT met yet**" in text and "seed 1 did **not** reach 900" in text
+    assert "**NOT met**" in text and "seed 1: its clean run is not stored yet" in text
     assert "3.0x the MLP critic" in text
     (data / "diagnostics" / "inp_policy_evaluation.json").unlink()
     p = run(data, tmp_path / "missing.ipynb")
@@ -300,7 +301,8 @@ def test_nbval_checks_tagged_outputs_exactly_and_catches_a_changed_number(tmp_pa
     assert p.returncode == 1 and "mismatch 'text/plain'" in p.stdout, p.stdout[-2000:]
 
 
-@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance"])
+@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance",
+                                  "performance"])
 def test_every_table_cell_is_checked_by_nbval(name):
     nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
     for c in nb.cells:

@@ -83,7 +83,7 @@ def load_spec(name: str) -> Spec:
     path = SPEC_DIR / f"{name}.toml"
     if not path.exists():
         path = SPEC_DIR / "studies" / f"{name}.toml"
-    if not path.exists() or name in ("", "studies"):
+    if not path.exists():
         raise ConfigError(f"spec: unknown name {name!r}; accepted: "
                           f"{', '.join(spec_names() + study_names())}")
     d = tomllib.loads(path.read_text())

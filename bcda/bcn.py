@@ -43,8 +43,10 @@ diagnostics page, ``data/diagnostics/``):
   enhancement nodes, the actor on the online weights. With N = 256 < L = 510 and
   lam = 2**-30 each fit nearly interpolates its minibatch: on fresh replay samples its Q
   explains its TD targets badly (held-out NMSE 0.79 against 0.009 for an MLP critic, fixed
-  actor), ``||W||`` grows to ~1e5, and W changes completely every step. Learned
-  InvertedPendulum on 1 of 2 seeds in 30k steps.
+  actor), ``||W||`` grows to ~1e5, and W changes completely every step. An ablation
+  (``diagnose --ablation``) ranks the causes: the one-minibatch fit first, BLS's max
+  scaling (nearly linear nodes, cond(A) ~3e7) second. InvertedPendulum, clean 50k runs:
+  1 of 3 seeds reached 1000, one diverged.
 * ``default``: ridge on exponentially forgotten statistics of every minibatch
   (``fit="accumulate"``, forget 0.99: ~25,600 effective samples; the exact ridge solution
   of the weighted stack, tested), 10 windows of 10 feature nodes (the original BLS), a
@@ -52,8 +54,10 @@ diagnostics page, ``data/diagnostics/``):
   Polyak-averaged target weights (``policy_weights="target"``: the online W is a fresh
   exact solve and moves every step; its average gives the actor a steadier gradient), and
   a solve every 4 fits (``solve_every=4``, statistics still updated on every fit: 30 %
-  less critic CPU). Held-out NMSE 0.035. InvertedPendulum: seeds 0 and 1 reach 900 at
-  9,000 and 26,500 steps; with a solve on every fit, 2 of 4 seeds within 30k.
+  less critic CPU). Held-out NMSE 0.035. InvertedPendulum, clean 50k runs: seeds 1 and 2
+  reach 1000 (at 8,500 and 17,500 steps), seed 0 peaks at 850, and none holds it; single
+  trials of neighbouring rules (online W, lam 10 or 100) fare alike (about half reach 900
+  within 30k). The issue's learning criterion (seeds 0 and 1) is not met.
 * Still open: how Q depends on the action. At the replay actions the default BCN's dQ/da
   agrees in sign with a jointly trained MLP critic no better than chance (cosine 0.04,
   fresh MLP 0.17-0.24). ``action_scale=3`` (input scaling of the action) raises it to

@@ -50,8 +50,7 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
                 row["diverged"] = len(bad)
                 row["diverged at"] = ", ".join(f"s{s}: {int(t):,}" for s, t in
                                                zip(bad["seed"], bad["diverged_step"].fillna(-1)))
-            sub = curves[(curves["task"] == task) & (curves["variant"] == variant)
-                         & (curves["status"] == "ok")] if len(curves) else curves
+            sub = c_all[c_all["status"] == "ok"] if len(c_all) else c_all
             if len(sub):
                 row["seeds"] = int(sub["seed"].nunique())
                 st, m = seed_matrix(sub)
@@ -64,14 +63,14 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
                     thr = frac * mlp_final if mlp_final >= 0 else mlp_final / frac
                     hit = np.nonzero(mean >= thr)[0]
                     row[f"step to {frac:.0%} of MLP final"] = int(st[hit[0]]) if len(hit) else None
-            r = runs[(runs["task"] == task) & (runs["variant"] == variant)
-                     & (runs["status"] == "ok")] if len(runs) else runs
+            r = r_all[r_all["status"] == "ok"] if len(r_all) else r_all
             if len(r):
                 row["ms/step"] = float((1000 * r["cpu_s"] / r["steps_done"]).mean())
                 for phase in ("critic", "actor"):
                     row[f"{phase} ms/update"] = float(
                         (1000 * r[f"{phase}_cpu_s"] / r[f"{phase}_calls"]).mean())
             rows.append(row)
-    cols = ["seeds", "diverged", "diverged at", "max return per run", "max average return", "final return", f"step to {frac:.0%} of MLP final",
-            "ms/step", "critic ms/update", "actor ms/update"]
+    cols = ["seeds", "diverged", "diverged at", "max return per run", "max average return",
+            "final return", f"step to {frac:.0%} of MLP final", "ms/step", "critic ms/update",
+            "actor ms/update"]
     return pd.DataFrame(rows).set_index(["task", "variant"]).reindex(columns=cols)

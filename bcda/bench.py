@@ -122,3 +122,122 @@ def scaling(task: str = "HCH", nodes: Iterable[int] = (100, 250, 500, 1000, 2000
         ms = _time(lambda: critic.fit(obs, act, tgt, 0), reps)
         rows.append({"kind": "mlp-width", "x": w, "form": "adam", "auto": True, "ms": ms})
     return pd.DataFrame(rows)
+
+
+# ops counted as "network arithmetic" in the headroom estimate: dense products and the
+# ridge solve's factorisations (self CPU time under torch.profiler)
+_ARITH_OPS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm", "aten::addmv",
+              "aten::mv", "aten::matmul", "aten::linalg_cholesky_ex", "aten::cholesky_solve",
+              "aten::linalg_solve_triangular", "aten::_linalg_svd", "aten::linalg_lstsq",
+              "aten::_linalg_solve_ex")
+
+STEP_VARIANTS = {  # name -> overrides of DDPGConfig, for the per-task step benchmark
+    "DDPG": ["critic=mlp"],
+    "BCDA-DDPG (default)": ["critic=bcn"],
+    "BCDA-DDPG (paper-literal)": ["critic=bcn", "bcn.rule=paper-literal"],
+}
+
+
+def env_step_ms(task: str, steps: int = 2000, seed: int = 0) -> float:
+    """Mean thread-CPU milliseconds of one ``env.step`` (uniform random actions; resets on
+    episode end are not counted): MuJoCo's own cost, the floor of a training step."""
+    import time
+
+    from .envs import make_env
+
+    env = make_env(task)
+    env.action_space.seed(seed)
+    env.reset(seed=seed)
+    total = 0.0
+    for _ in range(steps):
+        a = env.action_space.sample()
+        t = time.thread_time()
+        _, _, term, trunc, _ = env.step(a)
+        total += time.thread_time() - t
+        if term or trunc:
+            env.reset()
+    env.close()
+    return 1000 * total / steps
+
+
+def _arith_fraction(agent, buf: ReplayBuffer, batch_size: int, reps: int) -> float:
+    """Share of an update's profiled CPU time spent in :data:`_ARITH_OPS`."""
+    from torch.profiler import ProfilerActivity, profile
+
+    timer = PhaseTimer()
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for i in range(reps):
+            agent.update(buf.sample(batch_size), 2 * i + 2, timer)
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events)
+    arith = sum(e.self_cpu_time_total for e in events if e.key in _ARITH_OPS)
+    return arith / total if total else float("nan")
+
+
+def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH", "HUM"),
+               variants: dict[str, list[str]] | None = None, batch_size: int = 256,
+               reps: int = 60, warmup: int = 10, env_steps: int = 2000,
+               profile_reps: int = 20) -> pd.DataFrame:
+    """Thread-CPU cost of one DDPG training step on each task, per critic variant.
+
+    A training step is one ``env.step`` plus one update (critic, actor and target phases;
+    DDPG updates the actor every step). The env cost is measured on the real MuJoCo task,
+    the update on synthetic transitions of its sizes, the variants interleaved update by
+    update as in :func:`bench_updates`. Evaluation and the loop's own bookkeeping are left
+    out (they are the same for every critic).
+
+    Rows: task, variant, obs_dim, act_dim, env_ms, critic_ms, actor_ms, target_ms,
+    update_ms, step_ms (means), arith_frac (share of the update in dense products and ridge
+    factorisations, under torch.profiler), headroom (share of the step outside the env and
+    that arithmetic: what faster Python could still remove), mujoco_steps_per_s.
+    """
+    from .envs import make_env
+
+    torch.set_num_threads(1)
+    variants = variants or STEP_VARIANTS
+    rows = []
+    for task in tasks:
+        env = make_env(task)
+        obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+        env.close()
+        env_ms = env_step_ms(task, env_steps)
+        low, high = -np.ones(act_dim), np.ones(act_dim)
+        buf = _buffer(obs_dim, act_dim)
+        agents = {name: make_agent(with_overrides(CONFIGS["ddpg"](batch_size=batch_size), ov),
+                                   obs_dim, act_dim, low, high)
+                  for name, ov in variants.items()}
+        sums = {name: PhaseTimer() for name in agents}
+        for i in range(warmup + reps):
+            for name, agent in agents.items():
+                timer = sums[name] if i >= warmup else PhaseTimer()
+                agent.update(buf.sample(batch_size), 2 * i + 2, timer)
+        for name, agent in agents.items():
+            ph = {p: 1000 * s / reps for p, s in sums[name].seconds.items()}
+            update = sum(ph.values())
+            frac = _arith_fraction(agent, buf, batch_size, profile_reps)
+            step = env_ms + update
+            rows.append({"task": task, "variant": name, "obs_dim": obs_dim, "act_dim": act_dim,
+                         "env_ms": env_ms, "critic_ms": ph.get("critic", 0.0),
+                         "actor_ms": ph.get("actor", 0.0), "target_ms": ph.get("target", 0.0),
+                         "update_ms": update, "step_ms": step, "arith_frac": frac,
+                         "headroom": (update * (1 - frac)) / step,
+                         "mujoco_steps_per_s": 1000 / env_ms})
+    return pd.DataFrame(rows)
+
+
+def step_ratios(costs: pd.DataFrame, baseline: str = "DDPG") -> pd.DataFrame:
+    """Per task and BCN variant: step ms of the variant and of ``baseline``, their ratio,
+    the paper's Table II ratio (BCDA-DDPG / DDPG training time) and whether ours is at or
+    below it."""
+    from .plots import PAPER_TABLE2
+
+    paper = PAPER_TABLE2["BCDA-DDPG"] / PAPER_TABLE2["DDPG"]
+    base = costs[costs["variant"] == baseline].set_index("task")["step_ms"]
+    rows = []
+    for _, r in costs[costs["variant"] != baseline].iterrows():
+        ratio = r["step_ms"] / base[r["task"]]
+        p = float(paper.get(r["task"], np.nan))
+        rows.append({"task": r["task"], "variant": r["variant"], "step_ms": r["step_ms"],
+                     f"{baseline} step_ms": base[r["task"]], "ratio": ratio,
+                     "paper ratio": p, "meets paper": bool(ratio <= p)})
+    return pd.DataFrame(rows)

@@ -92,6 +92,15 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--scaling", type=Path, default=None, metavar="CSV",
                    help="instead: the scaling curves (BCN fit vs nodes and batch, primal and "
                         "dual; MLP step vs width) into this CSV")
+    b.add_argument("--steps", type=Path, default=None, metavar="CSV",
+                   help="instead: the cost of one DDPG training step (env + update) on each of "
+                        "the 7 tasks, MLP vs BCN default vs paper-literal, into this CSV; "
+                        "prints the BCDA/DDPG ratios against the paper's Table II")
+    b.add_argument("--sb3", type=Path, default=None, metavar="CSV",
+                   help="instead: ours against Stable-Baselines3 (DDPG, TD3, SAC on HCH and "
+                        "INP, matched settings, one thread): steps/s and final return")
+    b.add_argument("--sb3-steps", default="20000", help="--sb3: environment steps per run")
+    b.add_argument("--sb3-seeds", default="1", help="--sb3: seeds 0..N-1 per cell")
     return p
 
 
@@ -153,8 +162,31 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import bench_updates, ratios, scaling
+    from .bench import bench_updates, ratios, scaling, step_costs, step_ratios
 
+    if args.sb3 is not None:
+        from .sb3bench import compare, summary
+        from .train import atomic_write
+
+        _check_writable(args.sb3.parent)
+        frame = compare(seeds=range(_posint("sb3-seeds", args.sb3_seeds)),
+                        steps=_posint("sb3-steps", args.sb3_steps))
+        atomic_write(args.sb3, frame.to_csv(index=False))
+        print(summary(frame).to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+        print(f"wrote {args.sb3}")
+        return 0
+
+    if args.steps is not None:
+        from .train import atomic_write
+
+        _check_writable(args.steps.parent)
+        costs = step_costs(batch_size=_posint("batch-size", args.batch_size),
+                           reps=_posint("reps", args.reps))
+        atomic_write(args.steps, costs.to_csv(index=False))
+        print(costs.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+        print(step_ratios(costs).to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+        print(f"wrote {args.steps}")
+        return 0
     if args.scaling is not None:
         from .train import atomic_write
 

@@ -235,6 +235,14 @@ class Config:
     """Noise-free episodes per evaluation, run as one vectorised batch (unstated)."""
     threads: int = 1
     """torch.set_num_threads for the run."""
+    precision: str = "float32"
+    """Matrix products of the DNNs (actor, MLP critic): 'float32' or 'bfloat16' (CPU
+    autocast; weights, gradients and Adam state stay float32; the BCN and its float64 ridge
+    solve are never affected). bfloat16 is faster on CPUs with AMX or AVX-512 BF16; its
+    returns are not yet shown equal, so it is not the default."""
+    fused_adam: bool = False
+    """Adam's fused kernel for every optimizer: the same update, rounded differently (~1e-8),
+    and faster. Off keeps runs bitwise comparable with the committed results."""
     progress: bool = True
     """Show a tqdm progress bar."""
     bcn: BCNConfig = field(default_factory=BCNConfig)
@@ -246,6 +254,10 @@ class Config:
         if isinstance(self.hidden, list):
             object.__setattr__(self, "hidden", tuple(self.hidden))
         _check(self.critic in CRITICS, "critic", "'mlp' or 'bcn'", self.critic)
+        _check(self.precision in ("float32", "bfloat16"), "precision",
+               "'float32' or 'bfloat16'", self.precision)
+        _check(isinstance(self.fused_adam, bool), "fused_adam", "true or false",
+               self.fused_adam)
         _check(isinstance(self.env_id, str) and bool(self.env_id), "env_id",
                "a Gymnasium id", self.env_id)
         _check(_is_int(self.seed) and 0 <= self.seed < 2**32, "seed", "an integer in [0, 2**32)",

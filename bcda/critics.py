@@ -48,6 +48,30 @@ def mlp(sizes: list[int]) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+class BF16(nn.Module):
+    """``net`` under CPU bfloat16 autocast, returning float32 (``precision="bfloat16"``):
+    the matrix products run in bfloat16, the weights, gradients and Adam state stay float32."""
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = net
+
+    def forward(self, x: Tensor) -> Tensor:
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            return self.net(x).float()
+
+
+def network(sizes: list[int], precision: str = "float32") -> nn.Module:
+    """An :func:`mlp` in the configured precision."""
+    net = mlp(sizes)
+    return BF16(net) if precision == "bfloat16" else net
+
+
+def adam(params, lr: float, fused: bool = False) -> torch.optim.Adam:
+    """Adam, with its fused kernel when ``fused`` (``Config.fused_adam``)."""
+    return torch.optim.Adam(params, lr=lr, fused=True if fused else None)
+
+
 def polyak(target: nn.Module, online: nn.Module, tau: float) -> None:
     """Eq. (15): ``theta_t <- (1 - tau) theta_t + tau theta`` for parameters and buffers."""
     with torch.no_grad():
@@ -60,11 +84,13 @@ def polyak(target: nn.Module, online: nn.Module, tau: float) -> None:
 class MLPCritic:
     """``n`` MLP Q-networks ``Q(s, a)`` with target copies and one Adam optimizer."""
 
-    def __init__(self, obs_dim: int, act_dim: int, n: int, hidden: tuple[int, ...], lr: float):
+    def __init__(self, obs_dim: int, act_dim: int, n: int, hidden: tuple[int, ...], lr: float,
+                 precision: str = "float32", fused_adam: bool = False):
         self.n = n
-        self.qf = nn.ModuleList(mlp([obs_dim + act_dim, *hidden, 1]) for _ in range(n))
+        self.qf = nn.ModuleList(network([obs_dim + act_dim, *hidden, 1], precision)
+                                for _ in range(n))
         self.qf_target = copy.deepcopy(self.qf).requires_grad_(False)
-        self.optimizer = torch.optim.Adam(self.qf.parameters(), lr=lr)
+        self.optimizer = adam(self.qf.parameters(), lr, fused_adam)
 
     def q(self, obs: Tensor, act: Tensor, heads: int | None = None) -> Tensor:
         x = torch.cat([obs, act], dim=1)
@@ -167,5 +193,6 @@ class BCNCritic:
 def make_critic(config: Config, obs_dim: int, act_dim: int, n: int) -> Critic:
     """The one factory of critics: an MLP or a BCN critic with ``n`` heads."""
     if config.critic == "mlp":
-        return MLPCritic(obs_dim, act_dim, n, config.hidden, config.critic_lr)
+        return MLPCritic(obs_dim, act_dim, n, config.hidden, config.critic_lr, config.precision,
+                         config.fused_adam)
     return BCNCritic(obs_dim, act_dim, n, config.bcn)

@@ -31,6 +31,9 @@ from .train import CODE_VERSION, atomic_write
 
 SPEC_DIR = Path(__file__).parent / "specs"
 NON_SEMANTIC = ("progress", "threads")  # config fields that do not enter the run key
+# Fields added after results were first written, with the behaviour those results had: at
+# that value a field stays out of the key, so adding a knob does not orphan committed runs.
+ADDED_LATER = {"precision": "float32", "fused_adam": False}
 ABBR = {v: k for k, v in TASKS.items()}
 
 
@@ -95,7 +98,8 @@ def load_spec(name: str) -> Spec:
 
 def config_key(config: Config) -> str:
     """Hash of everything that determines a run's numbers."""
-    d = {k: v for k, v in config.to_dict().items() if k not in NON_SEMANTIC}
+    d = {k: v for k, v in config.to_dict().items()
+         if k not in NON_SEMANTIC and not (k in ADDED_LATER and v == ADDED_LATER[k])}
     if config.critic != "bcn":
         del d["bcn"]  # the broad-critic settings cannot change an MLP run
     d["code_version"] = CODE_VERSION

@@ -16,7 +16,7 @@ import torch
 from torch import Tensor, nn
 
 from .config import SACConfig
-from .critics import make_critic, mlp
+from .critics import adam, make_critic, network
 from .utils import Batch, PhaseTimer
 
 
@@ -26,7 +26,7 @@ class GaussianActor(nn.Module):
     def __init__(self, obs_dim: int, act_dim: int, cfg: SACConfig, low: np.ndarray,
                  high: np.ndarray):
         super().__init__()
-        self.net = mlp([obs_dim, *cfg.hidden, 2 * act_dim])
+        self.net = network([obs_dim, *cfg.hidden, 2 * act_dim], cfg.precision)
         self.log_std_min, self.log_std_max = cfg.log_std_min, cfg.log_std_max
         self.register_buffer("scale", torch.as_tensor((high - low) / 2, dtype=torch.float32))
         self.register_buffer("bias", torch.as_tensor((high + low) / 2, dtype=torch.float32))
@@ -58,10 +58,10 @@ class SAC:
                  high: np.ndarray):
         self.cfg = cfg
         self.actor = GaussianActor(obs_dim, act_dim, cfg, low, high)
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.actor_optimizer = adam(self.actor.parameters(), cfg.actor_lr, cfg.fused_adam)
         self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics)
         self.log_alpha = torch.tensor(math.log(cfg.alpha), requires_grad=cfg.autotune)
-        self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=cfg.alpha_lr)
+        self.alpha_optimizer = adam([self.log_alpha], cfg.alpha_lr, cfg.fused_adam)
         self.target_entropy = -cfg.target_entropy_scale * act_dim
 
     @torch.no_grad()

@@ -17,7 +17,7 @@ import torch
 from torch import Tensor, nn
 
 from .config import DDPGConfig
-from .critics import make_critic, mlp, polyak
+from .critics import adam, make_critic, network, polyak
 from .utils import Batch, PhaseTimer
 
 
@@ -25,9 +25,9 @@ class Actor(nn.Module):
     """Deterministic policy ``pi(s) = tanh(net(s)) * scale + bias`` within the action box."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...], low: np.ndarray,
-                 high: np.ndarray):
+                 high: np.ndarray, precision: str = "float32"):
         super().__init__()
-        self.net = mlp([obs_dim, *hidden, act_dim])
+        self.net = network([obs_dim, *hidden, act_dim], precision)
         self.register_buffer("scale", torch.as_tensor((high - low) / 2, dtype=torch.float32))
         self.register_buffer("bias", torch.as_tensor((high + low) / 2, dtype=torch.float32))
 
@@ -41,11 +41,11 @@ class TD3:
     def __init__(self, cfg: DDPGConfig, obs_dim: int, act_dim: int, low: np.ndarray,
                  high: np.ndarray):
         self.cfg = cfg
-        self.actor = Actor(obs_dim, act_dim, cfg.hidden, low, high)
-        self.actor_target = Actor(obs_dim, act_dim, cfg.hidden, low, high)
+        self.actor = Actor(obs_dim, act_dim, cfg.hidden, low, high, cfg.precision)
+        self.actor_target = Actor(obs_dim, act_dim, cfg.hidden, low, high, cfg.precision)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.actor_target.requires_grad_(False)
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.actor_optimizer = adam(self.actor.parameters(), cfg.actor_lr, cfg.fused_adam)
         self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics)
         self.low = torch.as_tensor(low, dtype=torch.float32)
         self.high = torch.as_tensor(high, dtype=torch.float32)

@@ -74,3 +74,61 @@ def test_cli_bad_input_is_one_line_with_exit_code_2(tmp_path, args, msg):
     assert p.returncode == 2
     err = p.stderr.strip()
     assert msg in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "sac"])
+def test_bfloat16_path_matches_the_float32_reference(algo):
+    """precision=bfloat16 runs the same maths: same initial weights, Q-values and actor
+    gradients within bfloat16's ~3 significant digits of the float32 path."""
+    import torch
+
+    from bcda.train import make_agent
+
+    def agent(precision):
+        torch.manual_seed(0)
+        cfg = CONFIGS[algo](critic="mlp", precision=precision)
+        return make_agent(cfg, 17, 6, -np.ones(6), np.ones(6))
+
+    ref, fast = agent("float32"), agent("bfloat16")
+    for p, q in zip(ref.actor.parameters(), fast.actor.parameters()):
+        assert torch.equal(p, q)
+    g = torch.Generator().manual_seed(1)
+    obs, act = torch.randn(256, 17, generator=g), torch.rand(256, 6, generator=g) * 2 - 1
+    with torch.no_grad():
+        q32, q16 = ref.critic.q(obs, act), fast.critic.q(obs, act)
+    assert q16.dtype == torch.float32
+    assert float((q16 - q32).norm() / q32.norm()) < 0.02
+
+    def actor_grad(a):
+        a.actor.zero_grad()
+        pi = a.actor(obs) if algo == "ddpg" else a.actor.sample(obs)[0]
+        a.critic.q(obs, pi, heads=1)[0].mean().backward(inputs=list(a.actor.parameters()))
+        return torch.cat([p.grad.flatten() for p in a.actor.parameters()])
+
+    torch.manual_seed(2)
+    g32 = actor_grad(ref)
+    torch.manual_seed(2)
+    g16 = actor_grad(fast)
+    assert float(torch.nn.functional.cosine_similarity(g32, g16, dim=0)) > 0.99
+    assert float((g16 - g32).norm() / g32.norm()) < 0.1
+
+
+def test_fused_adam_is_the_same_update_rounded_differently():
+    import torch
+
+    from bcda.bench import _buffer
+    from bcda.train import make_agent
+    from bcda.utils import PhaseTimer
+
+    def trained(fused):
+        torch.manual_seed(0)
+        a = make_agent(CONFIGS["ddpg"](critic="mlp", fused_adam=fused), 4, 1, -np.ones(1),
+                       np.ones(1))
+        buf = _buffer(4, 1, 500)
+        for i in range(20):
+            a.update(buf.sample(64), 2 * i + 2, PhaseTimer())
+        return torch.cat([p.flatten() for p in a.actor.parameters()])
+
+    plain, fused = trained(False), trained(True)
+    diff = float((plain - fused).abs().max())
+    assert 0 < diff < 1e-5  # the fused kernel is in use, and it computes the same update

@@ -1,6 +1,7 @@
 """The benchmark: every phase timed, the scaling curves mark the BCN's own ridge form."""
 
 import numpy as np
+import pytest
 
 from bcda import bench
 
@@ -24,3 +25,32 @@ def test_scaling_times_both_ridge_forms_and_marks_the_automatic_choice():
         L, n = (10 + x, 256) if kind == "bcn-nodes" else (510, x)
         assert g.loc[g["auto"], "form"].item() == ("primal" if L <= n else "dual")
     assert f[f["kind"] == "mlp-width"]["x"].tolist() == [32]
+
+
+def test_step_costs_add_the_env_to_every_update_and_compare_with_table_ii():
+    costs = bench.step_costs(tasks=("INP",), reps=3, warmup=1, env_steps=50, profile_reps=2,
+                             batch_size=32)
+    assert list(costs["variant"]) == list(bench.STEP_VARIANTS)
+    assert (costs[["obs_dim", "act_dim"]].values == [4, 1]).all()  # InvertedPendulum-v5
+    np.testing.assert_allclose(costs["step_ms"], costs["env_ms"] + costs["update_ms"])
+    np.testing.assert_allclose(costs["update_ms"],
+                               costs[["critic_ms", "actor_ms", "target_ms"]].sum(axis=1))
+    assert ((costs["arith_frac"] > 0) & (costs["arith_frac"] < 1)).all()
+    assert ((costs["headroom"] > 0) & (costs["headroom"] < 1)).all()
+    r = bench.step_ratios(costs)
+    assert len(r) == 2 and (r["paper ratio"] == 429.12 / 1324.22).all()  # Table II, INP
+    np.testing.assert_allclose(r["ratio"], r["step_ms"] / r["DDPG step_ms"])
+    assert (r["meets paper"] == (r["ratio"] <= r["paper ratio"])).all()
+
+
+def test_sb3_comparison_runs_both_implementations_on_matched_settings():
+    pytest.importorskip("stable_baselines3")
+    from bcda import sb3bench
+
+    f = sb3bench.compare(tasks=("INP",), algos=("td3",), steps=400,
+                         overrides=["learning_starts=300", "batch_size=32", "eval_episodes=2"])
+    assert sorted(f["impl"]) == ["bcda", "sb3"]
+    assert (f["steps_per_s"] > 0).all() and np.isfinite(f["final_return"]).all()
+    s = sb3bench.summary(f)
+    assert s["target"].item() == 2.0
+    assert s["speed-up"].item() == s["bcda steps/s"].item() / s["sb3 steps/s"].item()

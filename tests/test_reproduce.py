@@ -49,6 +49,22 @@ def test_mlp_run_keys_ignore_broad_critic_settings():
     assert rp.config_key(bcn) != rp.config_key(with_overrides(bcn, ["bcn.lam=2**-20"]))
 
 
+def test_fields_added_later_enter_the_key_only_away_from_their_old_behaviour():
+    from bcda.config import DDPGConfig, with_overrides
+
+    cfg = DDPGConfig(critic="mlp")
+    d = {k: v for k, v in cfg.to_dict().items() if k not in rp.NON_SEMANTIC}
+    assert set(rp.ADDED_LATER) <= set(d)  # the old files lack them; their keys must hold
+    old = {k: v for k, v in d.items() if k not in rp.ADDED_LATER and k != "bcn"}
+    old["code_version"] = rp.CODE_VERSION
+    import hashlib, json
+    assert rp.config_key(cfg) == hashlib.sha256(
+        json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]
+    keys = {rp.config_key(with_overrides(cfg, [o]))
+            for o in ("precision=bfloat16", "fused_adam=true")}
+    assert len(keys) == 2 and rp.config_key(cfg) not in keys
+
+
 def test_dry_run_prints_the_plan():
     p = _cli("reproduce", "--only", "fig6,fig7", "--dry-run", "--data", "/nonexistent")
     assert p.returncode == 0

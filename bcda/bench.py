@@ -187,14 +187,17 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
     out (they are the same for every critic).
 
     Rows: task, variant, obs_dim, act_dim, env_ms, critic_ms, actor_ms, target_ms,
-    update_ms, step_ms (means), arith_frac (share of the update in dense products and ridge
+    update_ms, step_ms (means), load (1-minute load average at the start), arith_frac (share of the update in dense products and ridge
     factorisations, under torch.profiler), headroom (share of the step outside the env and
     that arithmetic: what faster Python could still remove), mujoco_steps_per_s.
     """
     from .envs import make_env
 
+    import os
+
     torch.set_num_threads(1)
     variants = variants or STEP_VARIANTS
+    load = os.getloadavg()[0]
     rows = []
     for task in tasks:
         env = make_env(task)
@@ -219,7 +222,8 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
             rows.append({"task": task, "variant": name, "obs_dim": obs_dim, "act_dim": act_dim,
                          "env_ms": env_ms, "critic_ms": ph.get("critic", 0.0),
                          "actor_ms": ph.get("actor", 0.0), "target_ms": ph.get("target", 0.0),
-                         "update_ms": update, "step_ms": step, "arith_frac": frac,
+                         "update_ms": update, "step_ms": step, "load": load,
+                         "arith_frac": frac,
                          "headroom": (update * (1 - frac)) / step,
                          "mujoco_steps_per_s": 1000 / env_ms})
     return pd.DataFrame(rows)

@@ -58,6 +58,11 @@ CLAIMS = [
           "(its Table II ratios)",
           "mean run CPU time, BCDA-DDPG over DDPG; yes if at or below the paper's ratio, "
           "partly if below 1"),
+    Claim("time-step", "Table II", "BCDA-DDPG trains in 0.32-0.78 of DDPG's time: per "
+          "training step, measured side by side",
+          "thread CPU ms of one training step (env step + update), BCDA-DDPG over DDPG, "
+          "from the interleaved benchmark (data/bench/steps_7tasks.csv); yes if at or below "
+          "the paper's ratio, partly if below 0.95, tie within 5 % of 1"),
     Claim("td3", "Fig. 4", "BCDA-TD3 achieves higher accuracy and a faster learning rate than TD3",
           "final return (mean of the last 10 evaluations) and early return, BCDA-TD3 minus TD3"),
     Claim("td3-variance", "Fig. 4", "BCDA-TD3 shows reduced fluctuations in reward variance",
@@ -166,6 +171,31 @@ def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: 
     return row
 
 
+def _step_rows(path: Path, tasks) -> list[dict]:
+    """The per-step rows of Table II's claim, from the benchmark file (one measurement per
+    cell, interleaved: no seeds to resample, so no interval; a ratio within 5 % of 1 is a
+    tie, since two runs of the benchmark agreed within about 2 %)."""
+    from .bench import step_ratios
+
+    ratios = step_ratios(pd.read_csv(path)) if path.is_file() else None
+    rows = []
+    for t in tasks:
+        for rule in ("default", "paper-literal"):
+            row = {"claim": "time-step", "setting": f"{t} ({rule} rule)",
+                   "statistic": "step CPU, BCDA / DDPG", "paper": PAPER_TIME_RATIO[t],
+                   "ours": np.nan, "ci_lo": np.nan, "ci_hi": np.nan, "runs": "bench",
+                   "verdict": "missing"}
+            r = None if ratios is None else ratios[
+                (ratios["task"] == t) & ratios["variant"].str.contains(f"({rule})", regex=False)]
+            if r is not None and len(r):
+                v = float(r["ratio"].iloc[0])
+                # two benchmark runs agreed within ~2 %: within 5 % of 1 is a tie
+                row.update(ours=v, verdict="yes" if v <= PAPER_TIME_RATIO[t] else
+                           "tie" if abs(v - 1) < 0.05 else "partly" if v < 1 else "no")
+            rows.append(row)
+    return rows
+
+
 def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5, n_boot: int = 2000
               ) -> pd.DataFrame:
     """One row per (claim, setting); see the module docstring for the columns."""
@@ -182,6 +212,7 @@ def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5, n_boot: i
         rows.append(_row("time-ddpg", t, "CPU time, BCDA / DDPG", f3, t, "BCDA-DDPG", "DDPG",
                          lambda m: float(m.mean()), "ratio", "lower", n_boot,
                          paper=PAPER_TIME_RATIO[t], matrices=f3.cpu))
+    rows.extend(_step_rows(Path(data) / "bench" / "steps_7tasks.csv", f3.res.spec.tasks))
     for spec, algo in (("fig4", "TD3"), ("fig5", "SAC")):
         c = _Cells(spec, data, steps, seeds)
         claim = algo.lower()

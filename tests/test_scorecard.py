@@ -58,8 +58,28 @@ def test_summary_folds_rows_into_one_verdict_per_claim():
 
 def test_scorecard_on_an_empty_data_dir_is_all_missing(tmp_path):
     card = sc.scorecard(tmp_path, n_boot=0)
-    assert len(card) == 37 and set(card["verdict"]) == {"missing"}
+    assert len(card) == 37 + 14 and set(card["verdict"]) == {"missing"}
     assert set(sc.summary(card)["verdict"]) == {"not measured"}
     # the paper's own ratios come from its tables, not from typing
     assert card.set_index(["claim", "setting"]).loc[("time-ddpg", "INP"), "paper"] == \
         pytest.approx(429.12 / 1324.22)
+
+
+def test_per_step_rows_read_the_benchmark_against_table_ii(tmp_path):
+    # DDPG 10 ms per step everywhere; the BCN variants at chosen ratios
+    ratios = {"INP": (0.30, 1.02), "HUM": (0.90, 1.20)}
+    rows = []
+    for task, (default, literal) in ratios.items():
+        for variant, r in (("DDPG", 1.0), ("BCDA-DDPG (default)", default),
+                           ("BCDA-DDPG (paper-literal)", literal)):
+            rows.append({"task": task, "variant": variant, "step_ms": 10.0 * r})
+    (tmp_path / "bench").mkdir()
+    pd.DataFrame(rows).to_csv(tmp_path / "bench" / "steps_7tasks.csv", index=False)
+    card = sc.scorecard(tmp_path, n_boot=0).set_index(["claim", "setting"])
+    got = lambda s: card.loc[("time-step", s)]  # noqa: E731
+    assert got("INP (default rule)")["verdict"] == "yes"  # 0.30 <= the paper's 0.32
+    assert got("INP (default rule)")["ours"] == pytest.approx(0.30)
+    assert got("INP (paper-literal rule)")["verdict"] == "tie"  # within 5 % of 1
+    assert got("HUM (default rule)")["verdict"] == "partly"  # below 1, above the paper's 0.78
+    assert got("HUM (paper-literal rule)")["verdict"] == "no"
+    assert got("ANT (default rule)")["verdict"] == "missing"  # not in the file

@@ -58,6 +58,18 @@ diagnostics page, ``data/diagnostics/``):
   reach 1000 (at 8,500 and 17,500 steps), seed 0 peaks at 850, and none holds it; single
   trials of neighbouring rules (online W, lam 10 or 100) fare alike (about half reach 900
   within 30k). The issue's learning criterion (seeds 0 and 1) is not met.
+* Why the default does not keep what it learns (``data/diagnostics/inp_q_scale.json``,
+  probes every 2,500 steps that leave the run unchanged): end to end, its Q overestimates.
+  On InvertedPendulum (reward 1, gamma 0.99: no true Q exceeds 100) the mean Q on replay
+  samples passes 100 by 12,500 steps and reaches ~1,270 by 37,500 (seed 0), while the
+  held-out fit error stays 0.1-0.2 (it fits its own inflated targets) and ``||W||`` grows to
+  3-4e4; an MLP critic's Q stays below 60. Single-seed candidates, 30k steps: ``lam`` 100
+  or 1000 keep Q in scale but learn slowly (max return 506, 127); dropout 0.2 (Section
+  III-C) slows the inflation (Q 150 at 30k, ``||W||`` 3e3) and seed 0 reached 1000 at
+  17,000, but seed 1 peaked at 128; twin BCNs with the minimum target (TD3's clipped
+  double Q, which BCDA-TD3 and BCDA-SAC have) keep Q on the MLP's trajectory, and 3 of its
+  60 evaluations reached 900, but it held none (final return 85). Keeping Q in scale is therefore necessary for holding a good policy, but not
+  sufficient for finding one: the action gradient (next point) is the bottleneck.
 * Still open: how Q depends on the action. At the replay actions the default BCN's dQ/da
   agrees in sign with a jointly trained MLP critic no better than chance (cosine 0.04,
   fresh MLP 0.17-0.24). ``action_scale=3`` (input scaling of the action) raises it to

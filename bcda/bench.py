@@ -245,3 +245,38 @@ def step_ratios(costs: pd.DataFrame, baseline: str = "DDPG") -> pd.DataFrame:
                      f"{baseline} step_ms": base[r["task"]], "ratio": ratio,
                      "paper ratio": p, "meets paper": bool(ratio <= p)})
     return pd.DataFrame(rows)
+
+
+SPEED_OPTIONS = {  # name -> overrides of an MLP-critic config: the opt-in fast paths
+    "float32": [],
+    "fused Adam": ["fused_adam=true"],
+    "bfloat16": ["precision=bfloat16"],
+    "bfloat16 + fused Adam": ["precision=bfloat16", "fused_adam=true"],
+}
+
+
+def speed_options(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac"),
+                  batch_size: int = 256, reps: int = 200, warmup: int = 20) -> pd.DataFrame:
+    """Per-update thread-CPU ms of the MLP-critic algorithms under each of
+    :data:`SPEED_OPTIONS`, interleaved update by update. Rows: task, algo, option, ms (mean
+    of critic + actor + target), speedup (float32 ms over this option's)."""
+    torch.set_num_threads(1)
+    obs_dim, act_dim = DIMS[task]
+    low, high = -np.ones(act_dim), np.ones(act_dim)
+    buf = _buffer(obs_dim, act_dim)
+    agents = {(a, o): make_agent(with_overrides(CONFIGS[a](critic="mlp", batch_size=batch_size),
+                                                ov), obs_dim, act_dim, low, high)
+              for a in algos for o, ov in SPEED_OPTIONS.items()}
+    sums = {k: 0.0 for k in agents}
+    for i in range(warmup + reps):
+        for k, agent in agents.items():
+            timer = PhaseTimer()
+            agent.update(buf.sample(batch_size), 2 * i + 2, timer)
+            if i >= warmup:
+                sums[k] += sum(timer.seconds.values())
+    rows = [{"task": task, "algo": a, "option": o, "ms": 1000 * s / reps}
+            for (a, o), s in sums.items()]
+    frame = pd.DataFrame(rows)
+    base = frame[frame["option"] == "float32"].set_index("algo")["ms"]
+    frame["speedup"] = [base[a] / ms for a, ms in zip(frame["algo"], frame["ms"])]
+    return frame

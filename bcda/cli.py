@@ -99,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--sb3", type=Path, default=None, metavar="CSV",
                    help="instead: ours against Stable-Baselines3 (DDPG, TD3, SAC on HCH and "
                         "INP, matched settings, one thread): steps/s and final return")
+    b.add_argument("--options", type=Path, default=None, metavar="CSV",
+                   help="instead: the opt-in fast paths (fused Adam, bfloat16) against float32, "
+                        "MLP-critic DDPG/TD3/SAC updates at --task's sizes, into this CSV")
     b.add_argument("--sb3-steps", default="20000", help="--sb3: environment steps per run")
     b.add_argument("--sb3-seeds", default="1", help="--sb3: seeds 0..N-1 per cell")
     return p
@@ -163,6 +166,18 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import bench_updates, ratios, scaling, step_costs, step_ratios
+
+    if args.options is not None:
+        from .bench import speed_options
+        from .train import atomic_write
+
+        _check_writable(args.options.parent)
+        frame = speed_options(args.task, batch_size=_posint("batch-size", args.batch_size),
+                              reps=_posint("reps", args.reps))
+        atomic_write(args.options, frame.to_csv(index=False))
+        print(frame.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+        print(f"wrote {args.options}")
+        return 0
 
     if args.sb3 is not None:
         from .sb3bench import compare, summary

@@ -322,6 +322,79 @@ glue("diag_trials_criterion_met", met, display=False)
 glue("diag_trials_default_critic_ms", float(dflt["critic_ms"].mean()), display=False)
 
 # %% [markdown]
+# ## The Q-value scale during training: the single broad critic overestimates
+#
+# The fixed-actor study above asks whether a rule can *fit* $Q$. End to end, the actor
+# ascends the critic it is trained against, and the critic bootstraps from its own
+# estimates at the actor's actions. This probe follows BCDA-DDPG on InvertedPendulum-v5
+# (seed 0; a candidate also on seed 1) and records the diagnostics every 2,500 steps on
+# held-out replay samples; the probe has its own random stream and leaves the run bitwise unchanged (the default row's
+# returns are checked against the clean rules-study run when the file is written). The
+# reward is 1 per step and $\gamma = 0.99$, so **no true $Q$ exceeds 100**.
+
+# %%
+QS_FILE = "inp_q_scale.json"
+MAKERS[QS_FILE] = "the probe trials (runs/t3/probe.py, collected by runs/t3/collect.py)"
+qs = read_json(QS_FILE)
+print(qs["what"])
+fig, (axq, axr) = plt.subplots(1, 2, figsize=(11, 3.6))
+for r in qs["trials"]:
+    p = pd.DataFrame(r["probes"])
+    p = p[p["step"] > 5000]  # no fit before learning_starts
+    line, = axq.plot(p["step"], p["q_mean"].clip(lower=0.1), "o-", ms=3, label=r["label"])
+    rets = r["returns"]
+    axr.plot([500 * (i + 1) for i in range(len(rets))], rets, color=line.get_color(), lw=1,
+             label=r["label"])
+axq.axhline(100, color="k", ls="--", lw=0.8)
+axq.text(5200, 115, "largest true Q (100)", fontsize=8)
+axq.set_yscale("log")
+axq.set_xlabel("environment step")
+axq.set_ylabel("mean Q(s, a) on replay samples")
+axq.set_title("(a) Q-value scale", fontsize=10)
+axr.set_xlabel("environment step")
+axr.set_ylabel("evaluation return")
+axr.set_title("(b) return", fontsize=10)
+for ax in (axq, axr):
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+fig.tight_layout()
+plots.save_figure(fig, out, "q_scale")
+plt.show()
+
+# %% tags=["nbval-check-output"]
+rows = []
+for r in qs["trials"]:
+    p = pd.DataFrame(r["probes"])
+    last = p[p["step"] <= within_steps].iloc[-1]
+    rows.append({"trial": r["label"], "max return": r["max"],
+                 "first step >= 900": r["first900"],
+                 "evaluations >= 900": f"{sum(x >= 900 for x in r['returns'])} of "
+                                       f"{len(r['returns'])}",
+                 f"Q mean at {int(last['step']):,}": last["q_mean"],
+                 "peak Q mean": p["q_mean"].max(), "W norm": last.get("w_norm", np.nan),
+                 "fit NMSE": last["fit_nmse"]})
+qtable = pd.DataFrame(rows).set_index("trial")
+qtable["first step >= 900"] = qtable["first step >= 900"].astype("Int64")
+plots.save_table(qtable, out, "q_scale")
+qtable.round(3)
+
+# %% tags=["nbval-check-output"]
+over = qtable["peak Q mean"]
+Markdown(
+    f"With the `default` rule the mean $Q$ passes the largest possible true value (100) "
+    f"early and peaks at {over['default s0']:.0f}, {over['default s0'] / 100:.0f}x too "
+    "large, while the fit error stays small: the critic fits its own inflated targets well. This is the overestimation of bootstrapped, actor-maximised "
+    "Q-learning, grown by a linear-in-weights model whose output weights are large "
+    f"(W norm {qtable.loc['default s0', 'W norm']:.3g}). "
+    + (f"The MLP critic's $Q$ stays below 100 (peak {over['mlp s0']:.0f}). " if "mlp s0" in over
+       else "")
+    + "The other rows are single-seed candidates for a rule that keeps $Q$ in scale: a larger "
+    "ridge $\\lambda$, dropout 0.2 and twin BCNs with the minimum target (`n_critics=2`, "
+    "TD3's clipped double Q) each slow or stop the inflation, but none both keeps $Q$ in "
+    "scale and learns on both seeds tried. Keeping $Q$ in scale is necessary for holding a "
+    "good policy, not sufficient for finding one.")
+
+# %% [markdown]
 # ## Input scaling of the action: a fixed-actor probe
 #
 # A shorter policy-evaluation run (6,000 updates, same snapshot) of the accumulated rule

@@ -33,6 +33,9 @@
 data_dir = None  # results directory with a bench/ folder; None: bcda.results.DATA
 out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/performance
 scaling_file = "scaling_HCH.csv"  # the scaling curves in <data_dir>/bench/
+steps_file = "steps_7tasks.csv"  # the per-task training-step costs in <data_dir>/bench/
+sb3_file = "sb3.csv"  # ours against Stable-Baselines3 in <data_dir>/bench/
+options_file = "options_HCH.csv"  # the opt-in fast paths in <data_dir>/bench/
 
 # %%
 import warnings
@@ -105,3 +108,144 @@ Markdown(
     "not on this page's curves: it adds each batch's $L \\times L$ Gram matrix to its "
     "statistics (a cost that grows with $L^2 N$) and factorises the $L \\times L$ matrix "
     "every fourth fit ($L^3/3$), so its cost is that of the primal form at any batch size.")
+
+# %% [markdown]
+# ## A training step on each task: BCDA-DDPG against DDPG (Table II's ratio)
+#
+# One training step is one MuJoCo `env.step` plus one update (critic, actor, target; DDPG
+# updates the actor on every step). Each variant's update is timed on synthetic transitions
+# of the task's sizes, the three variants taking turns update by update; the env step is
+# timed on the real task with random actions. Evaluation and the loop's bookkeeping are
+# left out: they cost the same for every critic. `load` is the machine's 1-minute load
+# average when the benchmark started: on a loaded machine the milliseconds are inflated, the
+# ratios (interleaved variants) much less. The paper's ratio is Table II's
+# BCDA-DDPG / DDPG training time (TensorFlow on a Tesla T4). Rerun: `python -m bcda bench
+# --steps data/bench/steps_7tasks.csv --reps 100`.
+
+# %%
+from bcda import bench
+
+path = bench_dir / steps_file
+if not path.is_file():
+    raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --steps {path}` "
+                            "writes it")
+steps = pd.read_csv(path)
+print(f"read {nbparams.shown(path)}: {steps['task'].nunique()} tasks x "
+      f"{steps['variant'].nunique()} variants")
+order = list(dict.fromkeys(steps["task"]))
+variants = list(dict.fromkeys(steps["variant"]))
+fig, ax = plt.subplots(figsize=(11, 3.8))
+width = 0.8 / len(variants)
+phases = [("env_ms", "env"), ("critic_ms", "critic"), ("actor_ms", "actor"),
+          ("target_ms", "target")]
+colors = dict(zip([p for _, p in phases], ["0.55", "C0", "C1", "C2"]))
+for j, v in enumerate(variants):
+    sub = steps[steps["variant"] == v].set_index("task").loc[order]
+    x = [i + (j - (len(variants) - 1) / 2) * width for i in range(len(order))]
+    bottom = [0.0] * len(order)
+    for col, phase in phases:
+        ax.bar(x, sub[col], width * 0.95, bottom=bottom, color=colors[phase],
+               label=phase if j == 0 else None, edgecolor="k", linewidth=0.3,
+               hatch=["", "//", ".."][j % 3])
+        bottom = [b + h for b, h in zip(bottom, sub[col])]
+ax.set_xticks(range(len(order)), order)
+ax.set_ylabel("thread CPU ms per training step")
+ax.set_title("bars left to right: " + ", ".join(variants), fontsize=9)
+ax.legend(fontsize=8, ncol=4)
+ax.grid(axis="y", alpha=0.3)
+fig.tight_layout()
+plots.save_figure(fig, out, "performance_steps")
+plt.show()
+
+# %% tags=["nbval-check-output"]
+ratio = bench.step_ratios(steps).round(3)
+plots.save_table(ratio, out, "performance_step_ratios")
+ratio
+
+# %% tags=["nbval-check-output"]
+lit = ratio[ratio["variant"].str.contains("literal")]
+dft = ratio[ratio["variant"].str.contains("default")]
+Markdown(
+    f"**Table II's ratio does not hold on a CPU.** No variant reaches the paper's ratio on "
+    f"any task ({int(ratio['meets paper'].sum())} of {len(ratio)} cells). The literal rule's "
+    f"step costs {lit['ratio'].min():.2f}-{lit['ratio'].max():.2f} of DDPG's: its ridge fit "
+    "costs about an MLP critic's Adam step, and the actor's update (the same deep actor, "
+    "back-propagated through the BCN instead of the MLP) costs the same. The default rule's "
+    f"step costs {dft['ratio'].min():.2f}-{dft['ratio'].max():.2f}: each fit adds a "
+    "$600 \\times 600$ float64 Gram matrix to its statistics. The paper's ratios "
+    "(0.32-0.78) would need the critic update to be nearly free *and* the actor update to "
+    "be cheaper than DDPG's; neither holds here.")
+
+# %% [markdown]
+# ### Headroom and MuJoCo's own rate
+#
+# `arith_frac` is the share of an update's profiled CPU time in dense products and the
+# ridge's factorisations (`torch.profiler`); `headroom` is the share of a whole training
+# step outside the env and that arithmetic, an estimate of what removing Python and
+# small-tensor overhead could still save. `mujoco_steps_per_s` is the env alone.
+
+# %% tags=["nbval-check-output"]
+head = steps.pivot_table(index="task", columns="variant", values="headroom").loc[order]
+head.insert(0, "mujoco steps/s", steps.groupby("task")["mujoco_steps_per_s"].first().loc[order])
+head = head.round(3)
+plots.save_table(head, out, "performance_headroom")
+head
+
+# %% [markdown]
+# ## Ours against Stable-Baselines3
+#
+# SB3 2.9.2's DDPG, TD3 and SAC against ours with matched settings (256-256 networks,
+# batch 256, learning rate 3e-4, 5000 random steps, the same seeds and evaluation envs),
+# one torch thread each, training steps per second of thread CPU time (evaluation
+# excluded). Rerun: `python -m bcda bench --sb3 data/bench/sb3.csv --sb3-steps 10000`.
+
+# %% tags=["nbval-check-output"]
+from bcda import sb3bench
+
+path = bench_dir / sb3_file
+if not path.is_file():
+    raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --sb3 {path}` "
+                            "writes it")
+sb3_runs = pd.read_csv(path)
+sb3 = sb3bench.summary(sb3_runs)
+plots.save_table(sb3, out, "performance_sb3")
+print(f"read {nbparams.shown(path)}: {int(sb3_runs['steps'].iloc[0]):,} steps per run, "
+      f"{sb3_runs['seed'].nunique()} seed(s)")
+sb3.round(3)
+
+# %% tags=["nbval-check-output"]
+n_steps = int(sb3_runs["steps"].iloc[0])
+Markdown(
+    f"**Throughput target not met.** Ours runs at {sb3['speed-up'].min():.2f}-"
+    f"{sb3['speed-up'].max():.2f}x SB3's steps per second ({int(sb3['meets target'].sum())} "
+    f"of {len(sb3)} cells reach the target of 2x for DDPG and TD3, 1.5x for SAC). Both "
+    "spend most of a training step in the same 256-256 matrix products, which no amount of "
+    "Python trimming removes; the opt-in fast paths below cut the update by about a "
+    "fifth. The returns compare runs of "
+    f"{n_steps:,} steps ({n_steps - 5000:,} of them learning) on "
+    f"{sb3_runs['seed'].nunique()} seed(s): they show both sides train, not that they "
+    "reach the same return; that needs full-length runs over several seeds.")
+
+# %% [markdown]
+# ### The opt-in fast paths
+#
+# `fused_adam=true` uses Adam's fused kernel (the same update, rounded differently);
+# `precision=bfloat16` runs the DNNs' matrix products under CPU bfloat16 autocast with
+# float32 weights, gradients and Adam state (a test checks Q-values and actor gradients
+# against the float32 path). Neither touches the BCN or its float64 ridge solve. Neither is
+# the default: bfloat16's returns are not yet shown equal to float32's, and fused Adam would
+# change the committed runs' numbers in the last digits. Per-update thread CPU time at
+# HalfCheetah's sizes, interleaved. Rerun: `python -m bcda bench --task HCH --options
+# data/bench/options_HCH.csv --reps 200`.
+
+# %% tags=["nbval-check-output"]
+path = bench_dir / options_file
+if not path.is_file():
+    raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --options {path}` "
+                            "writes it")
+options = pd.read_csv(path)
+print(f"read {nbparams.shown(path)}")
+opt = options.pivot_table(index="option", columns="algo", values="speedup").loc[
+    list(dict.fromkeys(options["option"]))].round(3)
+plots.save_table(opt, out, "performance_options")
+opt

@@ -54,3 +54,11 @@ def test_sb3_comparison_runs_both_implementations_on_matched_settings():
     s = sb3bench.summary(f)
     assert s["target"].item() == 2.0
     assert s["speed-up"].item() == s["bcda steps/s"].item() / s["sb3 steps/s"].item()
+
+
+def test_speed_options_time_every_fast_path_against_float32():
+    f = bench.speed_options("INP", algos=("ddpg",), batch_size=32, reps=3, warmup=1)
+    assert list(f["option"]) == list(bench.SPEED_OPTIONS)
+    assert (f["ms"] > 0).all()
+    assert f.loc[f["option"] == "float32", "speedup"].item() == 1.0
+    np.testing.assert_allclose(f["speedup"], f["ms"].iloc[0] / f["ms"])

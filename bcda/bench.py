@@ -177,14 +177,14 @@ def _arith_fraction(agent, buf: ReplayBuffer, batch_size: int, reps: int) -> flo
 def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH", "HUM"),
                variants: dict[str, list[str]] | None = None, batch_size: int = 256,
                reps: int = 60, warmup: int = 10, env_steps: int = 2000,
-               profile_reps: int = 20) -> pd.DataFrame:
+               profile_reps: int = 20, overrides: list[str] | None = None) -> pd.DataFrame:
     """Thread-CPU cost of one DDPG training step on each task, per critic variant.
 
     A training step is one ``env.step`` plus one update (critic, actor and target phases;
     DDPG updates the actor every step). The env cost is measured on the real MuJoCo task,
     the update on synthetic transitions of its sizes, the variants interleaved update by
     update as in :func:`bench_updates`. Evaluation and the loop's own bookkeeping are left
-    out (they are the same for every critic).
+    out (they are the same for every critic). ``overrides`` apply to every variant.
 
     Rows: task, variant, obs_dim, act_dim, env_ms, critic_ms, actor_ms, target_ms,
     update_ms, step_ms (means), load (1-minute load average at the start), arith_frac (share of the update in dense products and ridge
@@ -206,7 +206,8 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
         env_ms = env_step_ms(task, env_steps)
         low, high = -np.ones(act_dim), np.ones(act_dim)
         buf = _buffer(obs_dim, act_dim)
-        agents = {name: make_agent(with_overrides(CONFIGS["ddpg"](batch_size=batch_size), ov),
+        agents = {name: make_agent(with_overrides(CONFIGS["ddpg"](batch_size=batch_size),
+                                                  [*ov, *(overrides or [])]),
                                    obs_dim, act_dim, low, high)
                   for name, ov in variants.items()}
         sums = {name: PhaseTimer() for name in agents}

@@ -196,7 +196,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         _check_writable(args.steps.parent)
         costs = step_costs(batch_size=_posint("batch-size", args.batch_size),
-                           reps=_posint("reps", args.reps))
+                           reps=_posint("reps", args.reps), overrides=args.set)
         atomic_write(args.steps, costs.to_csv(index=False))
         print(costs.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
         print(step_ratios(costs).to_string(index=False, float_format=lambda x: f"{x:.3f}"))

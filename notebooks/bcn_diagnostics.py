@@ -334,7 +334,7 @@ glue("diag_trials_default_critic_ms", float(dflt["critic_ms"].mean()), display=F
 
 # %%
 QS_FILE = "inp_q_scale.json"
-MAKERS[QS_FILE] = "the probe trials (runs/t3/probe.py, collected by runs/t3/collect.py)"
+MAKERS[QS_FILE] = "scripts/q_scale_trials.py (run, then collect)"
 qs = read_json(QS_FILE)
 print(qs["what"])
 fig, (axq, axr) = plt.subplots(1, 2, figsize=(11, 3.6))

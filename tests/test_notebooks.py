@@ -251,6 +251,14 @@ def _diagnostics_data(root):
     d.mkdir(parents=True)
     (d / "inp_policy_evaluation.json").write_text(json.dumps(pe))
     (d / "inp_rule_trials.json").write_text(json.dumps(trials))
+    probes = lambda q: [{"step": s, "q_mean": q * s / 1e4, "w_norm": 10.0, "fit_nmse": 0.1}  # noqa: E731
+                        for s in (7500, 10000)]
+    qs = {"what": "synthetic probes", "trials": [
+        {"label": "default s0", "max": 850.0, "first900": None, "returns": [10.0, 850.0],
+         "probes": probes(500.0)},
+        {"label": "mlp s0", "max": 1000.0, "first900": 1000, "returns": [10.0, 1000.0],
+         "probes": probes(50.0)}]}
+    (d / "inp_q_scale.json").write_text(json.dumps(qs))
     return root
 
 
@@ -267,13 +275,15 @@ def test_papermill_runs_the_diagnostics_notebook_and_says_what_writes_a_missing_
     p = run(data, tmp_path / "out.ipynb")
     assert p.returncode == 0, p.stderr[-3000:]
     assert {"diagnostics_last.csv", "diagnostics_policy_evaluation.png",
-            "diagnostics_policy_evaluation.svg", "rule_trials.csv"} <= {f.name for f in out.iterdir()}
+            "diagnostics_policy_evaluation.svg", "rule_trials.csv", "q_scale.png",
+            "q_scale.csv"} <= {f.name for f in out.iterdir()}
     last = pd.read_csv(out / "diagnostics_last.csv", index_col=0)
     assert list(last.index) == ["mlp", "bcn:paper-literal", "bcn:default", "reference (joint MLP)"]
     assert last.loc["bcn:default", "update_ms"] == 15.0 and np.isnan(last.loc["mlp", "w_norm"])
     text = (tmp_path / "out.ipynb").read_text()
     assert "**NOT met**" in text and "seed 1: its clean run is not stored yet" in text
     assert "3.0x the MLP critic" in text
+    assert "peaks at 500, 5x too large" in text and "stays below 100 (peak 50)" in text
     (data / "diagnostics" / "inp_policy_evaluation.json").unlink()
     p = run(data, tmp_path / "missing.ipynb")
     assert p.returncode != 0

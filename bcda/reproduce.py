@@ -212,6 +212,34 @@ def unique_todo(planned: dict[str, list[Run]], data: Path) -> tuple[list[Run], i
     return todo, len(seen)
 
 
+def protocol_cost(data: Path, steps: int = 100_000, seeds: int = 5) -> "pd.DataFrame":
+    """Every distinct run of the paper's specs, with its CPU seconds: measured (the stored
+    result's thread CPU time) or estimated (:func:`step_cost` x steps). Columns: spec (the
+    first that plans it), run, task, algo, critic, ensemble, stored, cpu_s."""
+    import pandas as pd
+
+    rows, seen = [], set()
+    for name in spec_names():
+        for r in load_spec(name).runs(steps, seeds):
+            if r.key in seen:
+                continue
+            seen.add(r.key)
+            path = r.path(data)
+            cpu = None
+            if path.exists():
+                try:
+                    cpu = json.loads(path.read_text())["timing"]["cpu_s"]
+                except (OSError, ValueError, KeyError):
+                    cpu = None
+            rows.append({"spec": name, "run": r.name, "task": ABBR.get(r.config.env_id),
+                         "algo": r.config.algo, "critic": r.config.critic,
+                         "ensemble": r.config.bcn.ensemble if r.config.critic == "bcn" else 0,
+                         "stored": cpu is not None,
+                         "cpu_s": cpu if cpu is not None
+                         else step_cost(r.config, data) * r.config.steps})
+    return pd.DataFrame(rows)
+
+
 def check_data_dir(data: Path, need_mb: int = 50) -> None:
     """Fail before any run starts if ``data`` is not writable or nearly full."""
     try:

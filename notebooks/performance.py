@@ -249,3 +249,35 @@ opt = options.pivot_table(index="option", columns="algo", values="speedup").loc[
     list(dict.fromkeys(options["option"]))].round(3)
 plots.save_table(opt, out, "performance_options")
 opt
+
+# %% [markdown]
+# ## The whole protocol: projected cost
+#
+# Every distinct run of the paper's specs (150 runs of 100,000 steps), priced at its
+# stored thread CPU time where the run is in `data/`, else at the median cost per step of
+# stored runs of the same algorithm, critic and task (`bcda.reproduce.protocol_cost`, the
+# dry run's estimate). Broad-critic runs are priced from the rules study's 50k runs where
+# no protocol run exists yet, and the 5-BCN ensembles of Fig. 7 as single BCNs, so the BCDA
+# rows are low. The wall time assumes 2 workers kept busy on this 2-core machine.
+
+# %% tags=["nbval-check-output"]
+from bcda import reproduce
+
+cost = reproduce.protocol_cost(nbparams.data_path(data_dir))
+per_spec = cost.groupby("spec").agg(runs=("run", "size"), stored=("stored", "sum"),
+                                    cpu_h=("cpu_s", lambda s: s.sum() / 3600))
+per_spec.loc["all"] = [len(cost), int(cost["stored"].sum()), cost["cpu_s"].sum() / 3600]
+per_spec["wall_h (2 workers)"] = per_spec["cpu_h"] / 2
+per_spec = per_spec.round(2)
+plots.save_table(per_spec, out, "performance_protocol")
+per_spec
+
+# %% tags=["nbval-check-output"]
+total = per_spec.loc["all"]
+Markdown(
+    f"**The whole protocol is projected at {total['cpu_h']:.0f} CPU hours, about "
+    f"{total['wall_h (2 workers)']:.0f} hours of wall time with 2 workers**, against our "
+    "target of under 8 hours: not met. Most of it is arithmetic of 256-256 networks that "
+    "both the MLP and the broad-critic variants pay (the deep actor), plus the default "
+    "rule's Gram updates. The opt-in fast paths above would cut the MLP updates by about a "
+    "fifth.")

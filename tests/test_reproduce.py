@@ -161,3 +161,16 @@ def test_rules_study_runs_by_name_only_and_its_table_reads_the_runs(tmp_path):
     assert (inp["seeds"] + inp["diverged"]).tolist() == [1, 1, 1]
     assert inp["ms/step"].gt(0).all() and inp["critic ms/update"].gt(0).all()
     assert t.loc["REA", "seeds"].eq(0).all()  # not run: empty, not an error
+
+
+def test_protocol_cost_uses_measured_time_where_a_run_is_stored(tmp_path):
+    empty = rp.protocol_cost(tmp_path)
+    assert len(empty) == empty["run"].nunique() == 150 and not empty["stored"].any()
+    assert (empty["cpu_s"] > 0).all()
+    first = rp.load_spec("fig3").runs()[0]
+    path = first.path(tmp_path)
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"timing": {"cpu_s": 123.0, "steps_done": 100_000}}))
+    cost = rp.protocol_cost(tmp_path).set_index("run")
+    assert cost.loc[first.name, "stored"] and cost.loc[first.name, "cpu_s"] == 123.0
+    assert cost["stored"].sum() == 1

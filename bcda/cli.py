@@ -164,52 +164,50 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import bench_updates, ratios, scaling, step_costs, step_ratios
+def _bench_modes(args: argparse.Namespace) -> dict:
+    """``bench --FLAG CSV`` modes: FLAG -> a function giving (the frame written to CSV, the
+    tables printed). Checked in this order; the first flag given wins."""
+    from . import bench
 
-    if args.options is not None:
-        from .bench import speed_options
-        from .train import atomic_write
+    batch, reps = (lambda: _posint("batch-size", args.batch_size)), (
+        lambda: _posint("reps", args.reps))
 
-        _check_writable(args.options.parent)
-        frame = speed_options(args.task, batch_size=_posint("batch-size", args.batch_size),
-                              reps=_posint("reps", args.reps))
-        atomic_write(args.options, frame.to_csv(index=False))
-        print(frame.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
-        print(f"wrote {args.options}")
-        return 0
+    def options():
+        f = bench.speed_options(args.task, batch_size=batch(), reps=reps())
+        return f, [f]
 
-    if args.sb3 is not None:
+    def sb3():
         from .sb3bench import compare, summary
-        from .train import atomic_write
 
-        _check_writable(args.sb3.parent)
-        frame = compare(seeds=range(_posint("sb3-seeds", args.sb3_seeds)),
-                        steps=_posint("sb3-steps", args.sb3_steps))
-        atomic_write(args.sb3, frame.to_csv(index=False))
-        print(summary(frame).to_string(index=False, float_format=lambda x: f"{x:.3f}"))
-        print(f"wrote {args.sb3}")
-        return 0
+        f = compare(seeds=range(_posint("sb3-seeds", args.sb3_seeds)),
+                    steps=_posint("sb3-steps", args.sb3_steps))
+        return f, [summary(f)]
 
-    if args.steps is not None:
-        from .train import atomic_write
+    def steps():
+        f = bench.step_costs(batch_size=batch(), reps=reps(), overrides=args.set)
+        return f, [f, bench.step_ratios(f)]
 
-        _check_writable(args.steps.parent)
-        costs = step_costs(batch_size=_posint("batch-size", args.batch_size),
-                           reps=_posint("reps", args.reps), overrides=args.set)
-        atomic_write(args.steps, costs.to_csv(index=False))
-        print(costs.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
-        print(step_ratios(costs).to_string(index=False, float_format=lambda x: f"{x:.3f}"))
-        print(f"wrote {args.steps}")
-        return 0
-    if args.scaling is not None:
-        from .train import atomic_write
+    def scaling():
+        f = bench.scaling(args.task, reps=reps())
+        return f, [f]
 
-        _check_writable(args.scaling.parent)
-        frame = scaling(args.task, reps=_posint("reps", args.reps))
-        atomic_write(args.scaling, frame.to_csv(index=False))
-        print(frame.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
-        print(f"wrote {args.scaling}")
+    return {"options": options, "sb3": sb3, "steps": steps, "scaling": scaling}
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import bench_updates, ratios
+    from .train import atomic_write
+
+    for flag, run in _bench_modes(args).items():
+        path = getattr(args, flag)
+        if path is None:
+            continue
+        _check_writable(path.parent)
+        frame, shown = run()
+        atomic_write(path, frame.to_csv(index=False))
+        for table in shown:
+            print(table.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+        print(f"wrote {path}")
         return 0
 
     if args.out is not None:
@@ -219,8 +217,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
     table = ratios(frame)
     print(table.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
     if args.out is not None:
-        from .train import atomic_write
-
         table.insert(0, "overrides", " ".join(args.set))
         atomic_write(args.out, table.to_csv(index=False))
         print(f"wrote {args.out}")

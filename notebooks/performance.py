@@ -49,11 +49,18 @@ from bcda import nbparams, plots
 
 bench_dir = nbparams.data_path(data_dir) / "bench"
 out = nbparams.out_path(out_dir, "performance")
-path = bench_dir / scaling_file
-if not path.is_file():
-    raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --scaling {path}` "
-                            "writes it")
-scaling = pd.read_csv(path)
+
+
+def read_bench(name, flag):
+    """A benchmark CSV of <data_dir>/bench/, or a loud error naming the command that writes it."""
+    path = bench_dir / name
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --{flag} {path}` "
+                                "writes it")
+    return path, pd.read_csv(path)
+
+
+path, scaling = read_bench(scaling_file, "scaling")
 print(f"read {nbparams.shown(path)}: {len(scaling)} timings")
 
 # %%
@@ -125,11 +132,7 @@ Markdown(
 # %%
 from bcda import bench
 
-path = bench_dir / steps_file
-if not path.is_file():
-    raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --steps {path}` "
-                            "writes it")
-steps = pd.read_csv(path)
+path, steps = read_bench(steps_file, "steps")
 print(f"read {nbparams.shown(path)}: {steps['task'].nunique()} tasks x "
       f"{steps['variant'].nunique()} variants")
 order = list(dict.fromkeys(steps["task"]))
@@ -202,11 +205,7 @@ head
 # %% tags=["nbval-check-output"]
 from bcda import sb3bench
 
-path = bench_dir / sb3_file
-if not path.is_file():
-    raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --sb3 {path}` "
-                            "writes it")
-sb3_runs = pd.read_csv(path)
+path, sb3_runs = read_bench(sb3_file, "sb3")
 sb3 = sb3bench.summary(sb3_runs)
 plots.save_table(sb3, out, "performance_sb3")
 print(f"read {nbparams.shown(path)}: {int(sb3_runs['steps'].iloc[0]):,} steps per run, "
@@ -239,11 +238,7 @@ Markdown(
 # data/bench/options_HCH.csv --reps 200`.
 
 # %% tags=["nbval-check-output"]
-path = bench_dir / options_file
-if not path.is_file():
-    raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --options {path}` "
-                            "writes it")
-options = pd.read_csv(path)
+path, options = read_bench(options_file, "options")
 print(f"read {nbparams.shown(path)}")
 opt = options.pivot_table(index="option", columns="algo", values="speedup").loc[
     list(dict.fromkeys(options["option"]))].round(3)

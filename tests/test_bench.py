@@ -62,3 +62,19 @@ def test_speed_options_time_every_fast_path_against_float32():
     assert (f["ms"] > 0).all()
     assert f.loc[f["option"] == "float32", "speedup"].item() == 1.0
     np.testing.assert_allclose(f["speedup"], f["ms"].iloc[0] / f["ms"])
+
+
+def test_bench_cli_writes_the_csv_of_the_mode_asked_for(tmp_path):
+    import subprocess
+    import sys
+
+    import pandas as pd
+
+    out = tmp_path / "o.csv"
+    p = subprocess.run([sys.executable, "-m", "bcda", "bench", "--task", "INP", "--reps", "2",
+                        "--batch-size", "32", "--options", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.strip().endswith(f"wrote {out}")
+    f = pd.read_csv(out)
+    assert len(f) == 3 * len(bench.SPEED_OPTIONS) and set(f["option"]) == set(bench.SPEED_OPTIONS)

@@ -32,6 +32,19 @@ def _buffer(obs_dim: int, act_dim: int, n: int = 5000, seed: int = 0) -> ReplayB
     return buf
 
 
+def _interleaved(agents: dict, buf: ReplayBuffer, batch_size: int, reps: int,
+                 warmup: int) -> dict:
+    """Update the agents in turn, update by update (so they share the machine's noise);
+    per agent, a PhaseTimer summing its ``reps`` timed updates (after ``warmup``)."""
+    timers = {k: PhaseTimer() for k in agents}
+    for i in range(warmup + reps):
+        for k, agent in agents.items():
+            # even step: the actor updates too
+            agent.update(buf.sample(batch_size), 2 * i + 2, timers[k] if i >= warmup
+                         else PhaseTimer())
+    return timers
+
+
 def bench_updates(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac"),
                   critics: Iterable[str] = ("mlp", "bcn"), batch_size: int = 256,
                   reps: int = 100, warmup: int = 10, overrides: list[str] | None = None
@@ -210,11 +223,7 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
                                                   [*ov, *(overrides or [])]),
                                    obs_dim, act_dim, low, high)
                   for name, ov in variants.items()}
-        sums = {name: PhaseTimer() for name in agents}
-        for i in range(warmup + reps):
-            for name, agent in agents.items():
-                timer = sums[name] if i >= warmup else PhaseTimer()
-                agent.update(buf.sample(batch_size), 2 * i + 2, timer)
+        sums = _interleaved(agents, buf, batch_size, reps, warmup)
         for name, agent in agents.items():
             ph = {p: 1000 * s / reps for p, s in sums[name].seconds.items()}
             update = sum(ph.values())
@@ -268,15 +277,9 @@ def speed_options(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac
     agents = {(a, o): make_agent(with_overrides(CONFIGS[a](critic="mlp", batch_size=batch_size),
                                                 ov), obs_dim, act_dim, low, high)
               for a in algos for o, ov in SPEED_OPTIONS.items()}
-    sums = {k: 0.0 for k in agents}
-    for i in range(warmup + reps):
-        for k, agent in agents.items():
-            timer = PhaseTimer()
-            agent.update(buf.sample(batch_size), 2 * i + 2, timer)
-            if i >= warmup:
-                sums[k] += sum(timer.seconds.values())
-    rows = [{"task": task, "algo": a, "option": o, "ms": 1000 * s / reps}
-            for (a, o), s in sums.items()]
+    sums = _interleaved(agents, buf, batch_size, reps, warmup)
+    rows = [{"task": task, "algo": a, "option": o,
+             "ms": 1000 * sum(t.seconds.values()) / reps} for (a, o), t in sums.items()]
     frame = pd.DataFrame(rows)
     base = frame[frame["option"] == "float32"].set_index("algo")["ms"]
     frame["speedup"] = [base[a] / ms for a, ms in zip(frame["algo"], frame["ms"])]

@@ -4,10 +4,11 @@ SB3 is the implementation most users would pick instead, so it is the throughput
 Both sides get the same task, steps, seed list and hyperparameters (256-256 networks, batch
 256, learning rate 3e-4, tau 0.005, gamma 0.99, 5000 random steps, Gaussian exploration
 noise 0.1 of the action range for DDPG/TD3, TD3's delay 2 and smoothing 0.2 / 0.5, SAC's
-automatic entropy), one torch thread each, one process at a time. Throughput is training
-steps (env step + update) per second of thread CPU time, evaluation excluded; the final
-return is 10 deterministic episodes of the same evaluation envs (:class:`bcda.envs.VectorEval`,
-seeds ``seed + 10000``).
+automatic entropy), one torch thread each, one process at a time. Throughput is steps
+(env step + update; the 5000 random warm-up steps included on both sides) per second of
+thread CPU time, evaluation excluded; the final return is ``eval_episodes`` (5)
+deterministic episodes of the same evaluation envs (:class:`bcda.envs.VectorEval`, seeds
+``seed + 10000``). SB3 takes one learning rate: ours, actor_lr (= critic_lr, 3e-4).
 
 ``stable-baselines3`` is a benchmark-only dependency: nothing else in :mod:`bcda` imports it.
 """

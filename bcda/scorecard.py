@@ -189,7 +189,6 @@ def _step_rows(path: Path, tasks) -> list[dict]:
                 (ratios["task"] == t) & ratios["variant"].str.contains(f"({rule})", regex=False)]
             if r is not None and len(r):
                 v = float(r["ratio"].iloc[0])
-                # two benchmark runs agreed within ~2 %: within 5 % of 1 is a tie
                 row.update(ours=v, verdict="yes" if v <= PAPER_TIME_RATIO[t] else
                            "tie" if abs(v - 1) < 0.05 else "partly" if v < 1 else "no")
             rows.append(row)

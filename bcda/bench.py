@@ -147,6 +147,7 @@ _ARITH_OPS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm", "aten::ad
 STEP_VARIANTS = {  # name -> overrides of DDPGConfig, for the per-task step benchmark
     "DDPG": ["critic=mlp"],
     "BCDA-DDPG (default)": ["critic=bcn"],
+    "BCDA-DDPG (one BCN)": ["critic=bcn", "bcn.ensemble=1"],
     "BCDA-DDPG (paper-literal)": ["critic=bcn", "bcn.rule=paper-literal"],
 }
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import types
 import typing
 from dataclasses import dataclass, field
 from typing import Any
@@ -83,14 +84,18 @@ def _is_int(v: Any) -> bool:
 
 PAPER_LITERAL: dict[str, Any] = {
     "fit": "batch", "windows": 1, "enh_scale": "max", "policy_weights": "online",
-    "solve_every": 1}
+    "solve_every": 1, "ensemble": 1, "actor_lr": None}
 """Algorithm 1 read literally: a ridge fit on each minibatch alone, one window of 10
-feature nodes, BLS's max-scaled enhancement nodes, the actor on the online BCN."""
+feature nodes, BLS's max-scaled enhancement nodes, the actor on the online weights of one BCN,
+at the algorithm's own actor learning rate."""
 
 BCN_RULES: dict[str, dict[str, Any]] = {
     "paper-literal": PAPER_LITERAL,
     # issue 3: accumulated statistics, 10 windows, std scaling, the actor on the Polyak-
-    # averaged weights, a solve every 4 fits (evidence: the book's diagnostics page)
+    # averaged weights, a solve every 4 fits (evidence: the book's diagnostics page). The
+    # ensemble is not part of the rule: BCDA-DDPG's default is a pessimistic pair of BCNs
+    # (ensemble=2, ensemble_q="min") and a slower actor (actor_lr=1e-4); BCDA-TD3 and
+    # BCDA-SAC have twin critics already and keep their algorithm's actor.
     "default": {"fit": "accumulate", "windows": 10, "enh_scale": "std", "policy_weights": "target",
                 "solve_every": 4},
     "custom": {},
@@ -139,8 +144,17 @@ class BCNConfig:
     """Enhancement scaling: 'max' (BLS: shrink / max|pre|) or 'std' (shrink / per-node std)."""
     dropout: float = 0.0
     """Dropout rate on enhancement nodes during the fit (Section III-C; paper: 0.2)."""
-    ensemble: int = 1
-    """BCNs per critic, Q = median of their outputs (Section III-C; paper: 5)."""
+    ensemble: int = 2
+    """BCNs per critic, with independent random layers, each fitted to the same targets
+    (Section III-C; the paper's Fig. 7: 5). Default 2, combined by ``ensemble_q="min"``:
+    BCDA-DDPG's pessimistic pair (issue 3). TD3 and SAC default to 1 (twin critics)."""
+    actor_lr: float | None = 1e-4
+    """Adam learning rate of the actor trained against this critic; None: the algorithm's
+    ``actor_lr`` (3e-4). BCDA-DDPG's default 1e-4 (issue 3: with the faster actor the policy
+    found is lost within a few evaluations). TD3 and SAC default to None."""
+    ensemble_q: str = "min"
+    """How the members' Q-values combine, for the target and the actor alike: 'min' (the
+    pessimistic pair, TD3's clipped double Q inside one critic) or 'median' (Section III-C)."""
     il: str = "none"
     """Incremental learning: 'none', 'fixed' (add nodes at il_step) or 'validation'."""
     il_step: int = 20_000
@@ -171,6 +185,11 @@ class BCNConfig:
                "an integer >= 1", self.solve_every)
         _check(_is_int(self.ensemble) and self.ensemble >= 1, "bcn.ensemble", "an integer >= 1",
                self.ensemble)
+        if self.actor_lr is not None:
+            object.__setattr__(self, "actor_lr",
+                               parse_float("bcn.actor_lr", self.actor_lr, positive=True))
+        _check(self.ensemble_q in ("min", "median"), "bcn.ensemble_q", "'min' or 'median'",
+               self.ensemble_q)
         d = self.dropout
         _check(isinstance(d, (int, float)) and not isinstance(d, bool) and 0 <= d < 1,
                "bcn.dropout", "a rate in [0, 1)", d)
@@ -195,6 +214,11 @@ class BCNConfig:
                    "at least one node to add when il != 'none'",
                    (self.il_feature_nodes, self.il_enhancement_nodes))
 
+
+BCN_ADDED_LATER: dict[str, Any] = {"actor_lr": None}
+"""BCN fields added after results were first stored, with the behaviour those results had:
+a stored config without the field is read with this value, and at this value the field
+stays out of the run key (:func:`bcda.reproduce.config_key`)."""
 
 CRITICS = ("mlp", "bcn")
 
@@ -281,6 +305,14 @@ class Config:
         for name in ("actor_lr", "critic_lr"):
             object.__setattr__(self, name, parse_float(name, getattr(self, name), positive=True))
 
+    @property
+    def policy_lr(self) -> float:
+        """The actor's Adam learning rate: ``bcn.actor_lr`` under a BCN critic, if set,
+        else ``actor_lr``."""
+        if self.critic == "bcn" and self.bcn.actor_lr is not None:
+            return self.bcn.actor_lr
+        return self.actor_lr
+
     def to_dict(self) -> dict[str, Any]:
         """Every field, nested BCN settings included, plus the algorithm name."""
         d = dataclasses.asdict(self)
@@ -330,6 +362,8 @@ class TD3Config(DDPGConfig):
     """Clip of the smoothing noise, in units of max action (TD3 paper: 0.5)."""
     n_critics: int = 2
     """Twin critics (TD3 paper: 2)."""
+    bcn: BCNConfig = field(default_factory=lambda: BCNConfig(ensemble=1, actor_lr=None))
+    """Broad critic settings: one BCN per twin (the paper's twin BCNs), TD3's actor."""
 
 
 @dataclass(frozen=True)
@@ -352,6 +386,8 @@ class SACConfig(Config):
     """Upper bound of the policy log-std (standard 2)."""
     n_critics: int = 2
     """Twin critics (SAC: 2)."""
+    bcn: BCNConfig = field(default_factory=lambda: BCNConfig(ensemble=1, actor_lr=None))
+    """Broad critic settings: one BCN per twin (the paper's twin BCNs), SAC's actor."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -385,6 +421,11 @@ def _convert(name: str, text: str, typ: Any) -> Any:
         return int(t)
     if typ in (str, "str"):
         return text
+    if typing.get_origin(typ) in (typing.Union, types.UnionType) and type(None) in typing.get_args(typ):
+        if text.strip().lower() == "none":
+            return None
+        inner = [t for t in typing.get_args(typ) if t is not type(None)]
+        return _convert(name, text, inner[0])
     if typing.get_origin(typ) is tuple or typ == "tuple[int, ...]":
         parts = [p for p in text.replace(" ", "").split(",") if p]
         return tuple(_convert(name, p, int) for p in parts)
@@ -437,6 +478,6 @@ def config_from_dict(d: dict[str, Any]) -> Config:
     """Rebuild a config from :meth:`Config.to_dict` output (as stored in run.json)."""
     d = dict(d)
     cls = config_class(d.pop("algo"))
-    d["bcn"] = BCNConfig(**d.get("bcn", {}))
+    d["bcn"] = BCNConfig(**{**BCN_ADDED_LATER, **d.get("bcn", {})})
     d["hidden"] = tuple(d.get("hidden", (256, 256)))
     return cls(**d)

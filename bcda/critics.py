@@ -113,8 +113,17 @@ class MLPCritic:
         polyak(self.qf_target, self.qf, tau)
 
 
+def combine(qs: Tensor, how: str) -> Tensor:
+    """Q of an ensemble from its members' Q-values (K, B): their minimum, or their median
+    (Section III-C; for even K the mean of the middle two)."""
+    if len(qs) == 1:
+        return qs[0]
+    return qs.min(dim=0).values if how == "min" else qs.quantile(0.5, dim=0)
+
+
 class BCNCritic:
-    """``n`` broad critics, each the median of an ensemble of ``K`` BCNs (Section III-C).
+    """``n`` broad critics, each an ensemble of ``K`` BCNs combined by ``bcn.ensemble_q``
+    (Section III-C: the median; BCDA-DDPG's default: the minimum of two).
 
     Every BCN has independent random features and is ridge-fitted to the same targets.
     Incremental learning is triggered here: ``il="fixed"`` grows every BCN once, at the
@@ -140,8 +149,7 @@ class BCNCritic:
         x = torch.cat([obs, act], dim=1)
         out = []
         for members in self.qf[:heads]:
-            qs = torch.stack([m(x, target) for m in members])
-            out.append(qs.median(dim=0).values if len(members) > 1 else qs[0])
+            out.append(combine(torch.stack([m(x, target) for m in members]), self.cfg.ensemble_q))
         return torch.stack(out)
 
     def q(self, obs: Tensor, act: Tensor, heads: int | None = None) -> Tensor:

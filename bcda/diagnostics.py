@@ -198,13 +198,13 @@ def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, upda
            "reference": report(agent.critic, buffer, policy, cfg.gamma, mc), "critics": {}}
     obs_dim, act_dim = buffer.obs.shape[1], buffer.act.shape[1]
     variants = {"mlp": DDPGConfig(critic="mlp")}
+    # one BCN per rule (the study is of the fit, not the ensemble); float64 nodes: the
+    # finite-difference check then measures the model, not rounding
+    one = with_overrides(DDPGConfig(critic="bcn"), ["bcn.ensemble=1", "bcn.precision=float64"])
     for rule in rules:
-        # float64 nodes: the finite-difference check then measures the model, not rounding
-        variants[f"bcn:{rule}"] = with_overrides(DDPGConfig(critic="bcn"),
-                                                 [f"bcn.rule={rule}", "bcn.precision=float64"])
+        variants[f"bcn:{rule}"] = with_overrides(one, [f"bcn.rule={rule}"])
     for name, sets in (ABLATION.items() if ablation else ()):
-        variants[f"bcn:{name}"] = with_overrides(DDPGConfig(critic="bcn"),
-                                                 [*sets, "bcn.precision=float64"])
+        variants[f"bcn:{name}"] = with_overrides(one, sets)
     for name, vcfg in variants.items():
         torch.manual_seed(seed)
         critic = make_critic(vcfg, obs_dim, act_dim, 1)

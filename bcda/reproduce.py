@@ -25,7 +25,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 
-from .config import Config, ConfigError, config_class, config_from_dict, with_overrides
+from .config import (BCN_ADDED_LATER, Config, ConfigError, config_class, config_from_dict,
+                     with_overrides)
 from .envs import TASKS, check_env
 from .train import CODE_VERSION, atomic_write
 
@@ -102,6 +103,12 @@ def config_key(config: Config) -> str:
          if k not in NON_SEMANTIC and not (k in ADDED_LATER and v == ADDED_LATER[k])}
     if config.critic != "bcn":
         del d["bcn"]  # the broad-critic settings cannot change an MLP run
+    else:
+        if config.bcn.ensemble == 1:
+            del d["bcn"]["ensemble_q"]  # nor can the combination of a single BCN
+        for k, old in BCN_ADDED_LATER.items():
+            if d["bcn"][k] == old:
+                del d["bcn"][k]
     d["code_version"] = CODE_VERSION
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 

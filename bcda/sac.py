@@ -58,7 +58,7 @@ class SAC:
                  high: np.ndarray):
         self.cfg = cfg
         self.actor = GaussianActor(obs_dim, act_dim, cfg, low, high)
-        self.actor_optimizer = adam(self.actor.parameters(), cfg.actor_lr, cfg.fused_adam)
+        self.actor_optimizer = adam(self.actor.parameters(), cfg.policy_lr, cfg.fused_adam)
         self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics)
         self.log_alpha = torch.tensor(math.log(cfg.alpha), requires_grad=cfg.autotune)
         self.alpha_optimizer = adam([self.log_alpha], cfg.alpha_lr, cfg.fused_adam)

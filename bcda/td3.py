@@ -45,7 +45,7 @@ class TD3:
         self.actor_target = Actor(obs_dim, act_dim, cfg.hidden, low, high, cfg.precision)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.actor_target.requires_grad_(False)
-        self.actor_optimizer = adam(self.actor.parameters(), cfg.actor_lr, cfg.fused_adam)
+        self.actor_optimizer = adam(self.actor.parameters(), cfg.policy_lr, cfg.fused_adam)
         self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics)
         self.low = torch.as_tensor(low, dtype=torch.float32)
         self.high = torch.as_tensor(high, dtype=torch.float32)

@@ -17,7 +17,7 @@ def cfg64(**kw):
     """The float64 reference path, for exact comparisons; a batch ridge and the actor on the
     online weights unless told."""
     return BCNConfig(**{"precision": "float64", "rule": "custom", "fit": "batch", "windows": 1,
-                        "policy_weights": "online", **kw})
+                        "policy_weights": "online", "ensemble": 1, "actor_lr": None, **kw})
 
 
 LITERAL = dict(rule="paper-literal", fit="batch", windows=1, enh_scale="max", solve_every=1)
@@ -178,7 +178,7 @@ def test_online_and_target_share_features():
 
 
 def test_ensemble_q_is_the_median_of_its_members():
-    critic = BCNCritic(3, 1, 2, cfg64(enhancement_nodes=30, ensemble=5))
+    critic = BCNCritic(3, 1, 2, cfg64(enhancement_nodes=30, ensemble=5, ensemble_q="median"))
     obs, act = torch.randn(100, 3), torch.rand(100, 1)
     critic.fit(obs, act, obs.sum(1) * act[:, 0], step=0)
     obs, act = torch.randn(100, 3), torch.rand(100, 1)  # off the fitted points
@@ -189,6 +189,36 @@ def test_ensemble_q_is_the_median_of_its_members():
         assert members.std(0).min() > 0  # independent random features
         torch.testing.assert_close(q[i], members.median(0).values)
         assert q.shape == (2, 100)
+
+
+def test_pessimistic_pair_takes_the_minimum_for_target_and_actor_alike():
+    critic = BCNCritic(3, 1, 1, cfg64(enhancement_nodes=30, ensemble=2, ensemble_q="min"))
+    obs, act = torch.randn(100, 3), torch.rand(100, 1)
+    critic.fit(obs, act, obs.sum(1) * act[:, 0], step=0)
+    critic.soft_update(0.3)
+    obs, act = torch.randn(100, 3), torch.rand(100, 1, requires_grad=True)
+    x = torch.cat([obs, act], 1)
+    members = torch.stack([m(x) for m in critic.qf[0]])
+    assert (members[0] != members[1]).all()  # two independent BCNs
+    q = critic.q(obs, act)[0]
+    torch.testing.assert_close(q, members.min(0).values)
+    targets = torch.stack([m(x.detach(), target=True) for m in critic.qf[0]])
+    torch.testing.assert_close(critic.q_target(obs, act.detach())[0], targets.min(0).values)
+    # the actor's gradient is that of whichever member is lower at each sample
+    (g,) = torch.autograd.grad(q.sum(), act)
+    low = members.argmin(0)
+    for i in range(2):
+        (gi,) = torch.autograd.grad(critic.qf[0][i](x).sum(), act)
+        torch.testing.assert_close(g[low == i], gi[low == i])
+
+
+def test_median_of_an_even_ensemble_is_the_mean_of_the_middle_two():
+    from bcda.critics import combine
+
+    qs = torch.tensor([[1.0, 5.0], [3.0, 2.0], [10.0, 0.0], [4.0, 4.0]])
+    torch.testing.assert_close(combine(qs, "median"), torch.tensor([3.5, 3.0]))
+    torch.testing.assert_close(combine(qs, "min"), torch.tensor([1.0, 0.0]))
+    torch.testing.assert_close(combine(qs[:1], "median"), qs[0])
 
 
 def test_dropout_only_during_fit():

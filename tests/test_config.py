@@ -54,7 +54,9 @@ def test_bad_top_level_values_are_refused(kwargs, name):
 
 @pytest.mark.parametrize("kwargs,name", [
     (dict(enhancement_nodes=-1), "bcn.enhancement_nodes"), (dict(dropout=-0.1), "bcn.dropout"),
-    (dict(ensemble=0), "bcn.ensemble"), (dict(lam=0.0), "lam"), (dict(lam=float("nan")), "lam"),
+    (dict(ensemble=0), "bcn.ensemble"), (dict(ensemble_q="mean"), "bcn.ensemble_q"),
+    (dict(actor_lr=0.0), "bcn.actor_lr"), (dict(actor_lr="fast"), "bcn.actor_lr"),
+    (dict(lam=0.0), "lam"), (dict(lam=float("nan")), "lam"),
     (dict(il="sometimes"), "bcn.il"), (dict(il="fixed"), "bcn.il_"),
 ])
 def test_bad_bcn_values_are_refused(kwargs, name):
@@ -95,3 +97,29 @@ def test_named_bcn_rules_set_their_fields_and_refuse_contradictions():
     # hand-setting a rule field leaves the named rule, and says so
     assert with_overrides(DDPGConfig(), ["bcn.fit=batch"]).bcn.rule == "custom"
     assert with_overrides(DDPGConfig(), ["bcn.lam=2**-20"]).bcn.rule == "default"
+
+
+def test_bcda_ddpg_has_a_pessimistic_pair_and_the_twin_algorithms_one_bcn_per_twin():
+    assert (DDPGConfig().bcn.ensemble, DDPGConfig().bcn.ensemble_q) == (2, "min")
+    assert DDPGConfig(critic="bcn").policy_lr == 1e-4 and DDPGConfig().policy_lr == 3e-4
+    assert TD3Config(critic="bcn").policy_lr == SACConfig(critic="bcn").policy_lr == 3e-4
+    assert with_overrides(DDPGConfig(critic="bcn"), ["bcn.rule=paper-literal"]).policy_lr == 3e-4
+    assert with_overrides(DDPGConfig(critic="bcn"), ["bcn.actor_lr=2**-12"]).policy_lr == 2**-12
+    assert TD3Config().bcn.ensemble == SACConfig().bcn.ensemble == 1
+    assert with_overrides(DDPGConfig(), ["bcn.rule=paper-literal"]).bcn.ensemble == 1
+    assert with_overrides(TD3Config(), ["bcn.rule=default"]).bcn.ensemble == 1
+    # the ensemble is no rule field of 'default': Fig. 7's 5 BCNs keep the rule's name
+    assert with_overrides(DDPGConfig(), ["bcn.ensemble=5"]).bcn.rule == "default"
+    literal = with_overrides(DDPGConfig(), ["bcn.rule=paper-literal"])
+    assert with_overrides(literal, ["bcn.ensemble=5"]).bcn.rule == "custom"
+
+
+def test_the_actor_optimizer_uses_the_policy_learning_rate():
+    import numpy as np
+
+    from bcda.train import make_agent
+
+    for cfg, lr in ((DDPGConfig(critic="bcn"), 1e-4), (DDPGConfig(), 3e-4),
+                    (SACConfig(critic="bcn"), 3e-4)):
+        agent = make_agent(cfg, 3, 1, -np.ones(1), np.ones(1))
+        assert agent.actor_optimizer.param_groups[0]["lr"] == lr

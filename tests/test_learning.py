@@ -1,5 +1,6 @@
-"""Short runs that must learn: the MLP baselines solve InvertedPendulum-v5 within 30k steps,
-and the broad critic's default rule fits Q where the literal rule does not.
+"""Short runs that must learn: the MLP baselines and BCDA-DDPG (the broad critic's default
+rule) solve InvertedPendulum-v5 within 30k steps, and the default rule fits Q where the
+literal rule does not.
 
 A weak baseline would make every comparison in the book worthless (REFERENCE §6), so these
 run in CI. Each stops at its first evaluation at or above the threshold.
@@ -28,13 +29,21 @@ def test_mlp_baseline_solves_inverted_pendulum(algo, seed):
     assert best >= THRESHOLD, f"{algo} seed {seed}: best {best:.1f} by step {at}"
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_bcda_ddpg_default_rule_solves_inverted_pendulum(seed):
+    """Issue 3's learning criterion: an average evaluation return of 900 within 30,000 steps,
+    seeds 0 and 1 (measured: 1000 at 10,500 and 9,000 steps). It reaches, it does not hold:
+    see the book's diagnostics page."""
+    best, at = _reaches("ddpg", "bcn", seed)
+    assert best >= THRESHOLD, f"BCDA-DDPG seed {seed}: best {best:.1f} by step {at}"
+
 
 @pytest.mark.slow
 def test_default_rule_fits_q_where_the_literal_rule_does_not():
     """The diagnosed property behind the default rule (issue 3): on held-out replay samples
     of a fixed actor, the accumulated fit explains the TD targets, the literal per-minibatch
-    fit does not. (The end-to-end criterion, 900 on INP within 30k steps for seeds 0 and 1,
-    is not met yet; see the book's diagnostics page.)"""
+    fit does not (one BCN each: the property is of the fit, not of the ensemble)."""
     from bcda.diagnostics import study
 
     out = study(snapshot_step=8_000, updates=3_000, every=3_000, progress=False)

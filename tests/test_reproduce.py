@@ -49,6 +49,28 @@ def test_mlp_run_keys_ignore_broad_critic_settings():
     assert rp.config_key(bcn) != rp.config_key(with_overrides(bcn, ["bcn.lam=2**-20"]))
 
 
+def test_the_combination_of_a_single_bcn_is_not_in_its_key():
+    from bcda.config import DDPGConfig, with_overrides
+
+    one = with_overrides(DDPGConfig(critic="bcn"), ["bcn.ensemble=1"])
+    assert rp.config_key(one) == rp.config_key(with_overrides(one, ["bcn.ensemble_q=median"]))
+    pair = DDPGConfig(critic="bcn")
+    assert rp.config_key(pair) != rp.config_key(with_overrides(pair, ["bcn.ensemble_q=median"]))
+
+
+def test_a_stored_bcn_config_without_later_fields_keeps_its_key_and_its_behaviour():
+    from bcda.config import DDPGConfig, config_from_dict, with_overrides
+
+    old = with_overrides(DDPGConfig(critic="bcn"), ["bcn.ensemble=1", "bcn.actor_lr=none"])
+    d = old.to_dict()
+    del d["bcn"]["actor_lr"], d["bcn"]["ensemble_q"]  # as the first results stored them
+    back = config_from_dict(d)
+    assert back.bcn.actor_lr is None and back.policy_lr == 3e-4
+    assert rp.config_key(back) == rp.config_key(old)
+    assert rp.config_key(DDPGConfig(critic="bcn")) != rp.config_key(
+        with_overrides(DDPGConfig(critic="bcn"), ["bcn.actor_lr=none"]))
+
+
 def test_fields_added_later_enter_the_key_only_away_from_their_old_behaviour():
     from bcda.config import DDPGConfig, with_overrides
 
@@ -151,14 +173,15 @@ def test_rules_study_runs_by_name_only_and_its_table_reads_the_runs(tmp_path):
     assert "rules" not in rp.spec_names() and "rules" in rp.study_names()
     planned = rp.plan(["rules"], 300, 1, overrides=QUICK, tasks=["INP"])
     assert [r.label for r in planned["rules"]] == [
-        MLP_LABEL, "BCDA-DDPG (default)", "BCDA-DDPG (paper-literal)"]
+        MLP_LABEL, "BCDA-DDPG (default)", "BCDA-DDPG (one BCN, actor lr 3e-4)",
+        "BCDA-DDPG (paper-literal)"]
     todo, _ = rp.unique_todo(planned, tmp_path)
     rp.check_data_dir(tmp_path)
     assert all(r["status"] in ("ok", "diverged")
                for r in rp.execute(todo, tmp_path, workers=2, progress=False))
     t = rules_table(tmp_path, steps=300, seeds=1, overrides=QUICK)
     inp = t.loc["INP"]
-    assert (inp["seeds"] + inp["diverged"]).tolist() == [1, 1, 1]
+    assert (inp["seeds"] + inp["diverged"]).tolist() == [1, 1, 1, 1]
     assert inp["ms/step"].gt(0).all() and inp["critic ms/update"].gt(0).all()
     assert t.loc["REA", "seeds"].eq(0).all()  # not run: empty, not an error
 

@@ -47,30 +47,36 @@ diagnostics page, ``data/diagnostics/``):
   (``diagnose --ablation``) ranks the causes: the one-minibatch fit first, BLS's max
   scaling (nearly linear nodes, cond(A) ~3e7) second. InvertedPendulum, clean 50k runs:
   1 of 3 seeds reached 1000, one diverged.
-* ``default``: ridge on exponentially forgotten statistics of every minibatch
+* ``default`` (the fit): ridge on exponentially forgotten statistics of every minibatch
   (``fit="accumulate"``, forget 0.99: ~25,600 effective samples; the exact ridge solution
   of the weighted stack, tested), 10 windows of 10 feature nodes (the original BLS), a
   per-node standard deviation for the enhancement scaling, the actor ascending the
   Polyak-averaged target weights (``policy_weights="target"``: the online W is a fresh
   exact solve and moves every step; its average gives the actor a steadier gradient), and
   a solve every 4 fits (``solve_every=4``, statistics still updated on every fit: 30 %
-  less critic CPU). Held-out NMSE 0.035. InvertedPendulum, clean 50k runs: seeds 1 and 2
-  reach 1000 (at 8,500 and 17,500 steps), seed 0 peaks at 850, and none holds it; single
-  trials of neighbouring rules (online W, lam 10 or 100) fare alike (about half reach 900
-  within 30k). The issue's learning criterion (seeds 0 and 1) is not met.
-* Why the default does not keep what it learns (``data/diagnostics/inp_q_scale.json``,
-  probes every 2,500 steps that leave the run unchanged): end to end, its Q overestimates.
-  On InvertedPendulum (reward 1, gamma 0.99: no true Q exceeds 100) the mean Q on replay
-  samples passes 100 by 12,500 steps and reaches ~1,270 by 37,500 (seed 0), while the
-  held-out fit error stays 0.1-0.2 (it fits its own inflated targets) and ``||W||`` grows to
-  3-4e4; an MLP critic's Q stays below 60. Single-seed candidates, 30k steps: ``lam`` 100
-  or 1000 keep Q in scale but learn slowly (max return 506, 127); dropout 0.2 (Section
-  III-C) slows the inflation (Q 150 at 30k, ``||W||`` 3e3) and seed 0 reached 1000 at
-  17,000, but seed 1 peaked at 128; twin BCNs with the minimum target (TD3's clipped
-  double Q, which BCDA-TD3 and BCDA-SAC have) keep Q on the MLP's trajectory, and 3 of its
-  60 evaluations reached 900, but it held none (final return 85). Keeping Q in scale is therefore necessary for holding a good policy, but not
-  sufficient for finding one: the action gradient (next point) is the bottleneck.
-* Still open: how Q depends on the action. At the replay actions the default BCN's dQ/da
+  less critic CPU). Held-out NMSE 0.035 (one BCN, fixed actor).
+* One such BCN is not enough end to end: its Q overestimates
+  (``data/diagnostics/inp_q_scale.json``, probes every 2,500 steps that leave the run
+  unchanged). On InvertedPendulum (reward 1, gamma 0.99: no true Q exceeds 100) the mean Q
+  on replay samples passes 100 by 12,500 steps and reaches ~1,270 by 37,500 (seed 0), while
+  the held-out fit error stays 0.1-0.2 (it fits its own inflated targets) and ``||W||`` grows
+  to 3-4e4; an MLP critic's Q stays below 60. Clean 50k runs: seeds 1 and 2 reach 1000, seed 0
+  peaks at 850, none holds it. ``lam`` 100 or 1000 keep Q in scale but learn slowly; dropout
+  0.2 (Section III-C) solved seed 0, not seed 1; one BCN per twin with the minimum target
+  (``n_critics=2``, the actor on the first) solved seed 0 and diverged in scale on seed 1.
+* **BCDA-DDPG's default critic is therefore a pessimistic pair** (:class:`bcda.critics.BCNCritic`
+  with ``ensemble=2``, ``ensemble_q="min"``): two BCNs with independent random layers,
+  both fitted to the same targets, Q the minimum of the two for the targets *and* for the
+  actor (an ensemble of Section III-C, combined as TD3's clipped double Q, which the paper
+  uses for BCDA-TD3 and BCDA-SAC), trained against a slower actor (``actor_lr=1e-4``, the
+  actor's learning rate being unstated). InvertedPendulum, 30k steps: the pair alone reached
+  900 on seeds 0-3 (at 10,500, 9,000, 17,500, 14,500 steps; Q peaks 50-132, above 100 on
+  two seeds), the pair with the slower actor on seeds 0-2 (10,000, 14,000, 21,000; Q peaks
+  33-61, below the true bound). Neither holds 1000 for long (17, 2 and 4 of 60 evaluations at >= 900 for the
+  default). Cost: two BCN fits per update, ~19-21 ms against ~9 ms for one BCN and ~3.5 ms
+  for the MLP critic (INP). BCDA-TD3 and BCDA-SAC keep one BCN per twin and their
+  algorithm's actor learning rate (untested end to end).
+* Still open: how Q depends on the action. At the replay actions one default BCN's dQ/da
   agrees in sign with a jointly trained MLP critic no better than chance (cosine 0.04,
   fresh MLP 0.17-0.24). ``action_scale=3`` (input scaling of the action) raises it to
   0.13 in a fixed-actor probe, but did not learn faster end to end on the one seed tried,

@@ -182,13 +182,22 @@ DEFAULT_STEP_COST = {"ddpg": 0.0085, "td3": 0.0095, "sac": 0.016}
 
 
 def step_cost(config: Config, data: Path) -> float:
-    """Estimated CPU seconds per step: median of finished runs of this algo/critic/env."""
+    """Estimated CPU seconds per step: median of finished runs of this algo/critic/env.
+
+    A broad critic's runs are rescaled to this config's ensemble size: the critic phase of a
+    stored run with ``k`` BCNs per critic is multiplied by ``K / k`` (the ridge fits; the
+    actor's pass through the BCNs is left as stored). With no stored run of the task, the
+    algorithm's default cost (:data:`DEFAULT_STEP_COST`, an MLP run) is returned."""
     pattern = f"{ABBR.get(config.env_id, config.env_id)}-{config.algo}-{config.critic}-*.json"
+    K = config.bcn.ensemble if config.critic == "bcn" else 1
     costs = []
     for p in sorted((Path(data) / "runs").glob(pattern))[:10]:
         try:
             d = json.loads(p.read_text())
-            costs.append(d["timing"]["cpu_s"] / max(d["timing"]["steps_done"], 1))
+            t, steps = d["timing"], max(d["timing"]["steps_done"], 1)
+            k = d["config"]["bcn"]["ensemble"] if config.critic == "bcn" else 1
+            scaled = t["phases"]["critic"]["cpu_s"] * (K / k - 1)
+            costs.append((t["cpu_s"] + scaled) / steps)
         except (OSError, ValueError, KeyError):
             continue
     if costs:

@@ -22,6 +22,13 @@
 # samples. This page measures what that does to the critic, and what the `default` rule
 # (ridge on all minibatches so far, exponentially forgotten) changes.
 #
+# **The default critic of BCDA-DDPG** is a *pair* of such BCNs whose $Q$ is the minimum of
+# the two, for the targets and the actor alike, trained against an actor with learning rate
+# $10^{-4}$ (`bcn.ensemble=2`, `bcn.ensemble_q=min`, `bcn.actor_lr=1e-4`). The last two
+# sections show why: a single BCN overestimates $Q$ end to end, and the pair with the slower
+# actor keeps $Q$ in scale and reaches the learning criterion. The fixed-actor study fits one
+# BCN per rule: it measures the fit, which is the same for each member of the pair.
+#
 # **What we compute.** Two stored studies, both on InvertedPendulum-v5 (INP):
 #
 # 1. *Policy evaluation* (`python -m bcda diagnose`, `bcda.diagnostics.study`). MLP-DDPG
@@ -264,7 +271,9 @@ Markdown(text)
 # drew extra replay samples at each evaluation, so their trajectories differ from clean runs
 # of the same seed. The text under the table checks the learning criterion of the
 # broad-critic issue (with the `default` rule, seeds 0 and 1 both reach 900 within 30,000
-# steps) on the clean runs of the rules study instead.
+# steps) on the clean runs of the rules study instead. In this file `default` is the rule
+# with **one** BCN and the algorithm's actor learning rate (3e-4), the default before the
+# pair of the last sections; the criterion below is checked on today's default.
 
 # %% tags=["nbval-check-output"]
 print(trials["what"])
@@ -312,8 +321,9 @@ Markdown(
     f"{', '.join(map(str, criterion_seeds))} within {within_steps:,} steps, checked on the clean "
     f"runs of the rules study below) is **{'met' if met else 'NOT met'}**: "
     + "; ".join(reached_text) + ".\n\n"
-    f"**Cost.** A `default`-rule critic update took {dflt['critic_ms'].mean():.1f} ms in these "
-    f"trials, {trial_ratio:.1f}x the literal rule's. In the policy-evaluation study, "
+    f"**Cost.** A one-BCN `default`-rule critic update took {dflt['critic_ms'].mean():.1f} ms "
+    f"in these trials, {trial_ratio:.1f}x the literal rule's (the pair costs twice that: "
+    "see the table of the next section). In the policy-evaluation study, "
     f"measured in one process on the same buffer, the `default` rule costs "
     f"{cost_ratio:.1f}x the MLP critic's update.")
 
@@ -322,12 +332,13 @@ glue("diag_trials_criterion_met", met, display=False)
 glue("diag_trials_default_critic_ms", float(dflt["critic_ms"].mean()), display=False)
 
 # %% [markdown]
-# ## The Q-value scale during training: the single broad critic overestimates
+# ## The Q-value scale during training: one broad critic overestimates, a pessimistic pair does not
 #
 # The fixed-actor study above asks whether a rule can *fit* $Q$. End to end, the actor
 # ascends the critic it is trained against, and the critic bootstraps from its own
 # estimates at the actor's actions. This probe follows BCDA-DDPG on InvertedPendulum-v5
-# (seed 0; a candidate also on seed 1) and records the diagnostics every 2,500 steps on
+# (one BCN: seed 0, a candidate also on seed 1; the pair: seeds 0-3; today's default, the
+# pair with actor learning rate $10^{-4}$: seeds 0-2) and records the diagnostics every 2,500 steps on
 # held-out replay samples; the probe has its own random stream and leaves the run bitwise unchanged (the default row's
 # returns are checked against the clean rules-study run when the file is written). The
 # reward is 1 per step and $\gamma = 0.99$, so **no true $Q$ exceeds 100**.
@@ -372,7 +383,9 @@ for r in qs["trials"]:
                                        f"{len(r['returns'])}",
                  f"Q mean at {int(last['step']):,}": last["q_mean"],
                  "peak Q mean": p["q_mean"].max(), "W norm": last.get("w_norm", np.nan),
-                 "fit NMSE": last["fit_nmse"]})
+                 "fit NMSE": last["fit_nmse"],
+                 "critic ms/update": r.get("critic_ms", np.nan),
+                 "actor ms/update": r.get("actor_ms", np.nan)})
 qtable = pd.DataFrame(rows).set_index("trial")
 qtable["first step >= 900"] = qtable["first step >= 900"].astype("Int64")
 plots.save_table(qtable, out, "q_scale")
@@ -380,19 +393,33 @@ qtable.round(3)
 
 # %% tags=["nbval-check-output"]
 over = qtable["peak Q mean"]
+one, pair, dflt_rows = "one BCN s0", qtable.index.str.startswith("pair s"), \
+    qtable.index.str.startswith("pair, actor lr 1e-4")
+first = qtable["first step >= 900"]
+ms = pd.Series({r["label"]: r.get("critic_ms", np.nan) for r in qs["trials"]})
+glue("diag_pair_default_peak_q", float(over[dflt_rows].max()), display=False)
 Markdown(
-    f"With the `default` rule the mean $Q$ passes the largest possible true value (100) "
-    f"early and peaks at {over['default s0']:.0f}, {over['default s0'] / 100:.0f}x too "
-    "large, while the fit error stays small: the critic fits its own inflated targets well. This is the overestimation of bootstrapped, actor-maximised "
-    "Q-learning, grown by a linear-in-weights model whose output weights are large "
-    f"(W norm {qtable.loc['default s0', 'W norm']:.3g}). "
-    + (f"The MLP critic's $Q$ stays below 100 (peak {over['mlp s0']:.0f}). " if "mlp s0" in over
-       else "")
-    + "The other rows are single-seed candidates for a rule that keeps $Q$ in scale: a larger "
-    "ridge $\\lambda$, dropout 0.2 and twin BCNs with the minimum target (`n_critics=2`, "
-    "TD3's clipped double Q) each slow or stop the inflation, but none both keeps $Q$ in "
-    "scale and learns on both seeds tried. Keeping $Q$ in scale is necessary for holding a "
-    "good policy, not sufficient for finding one.")
+    f"With **one BCN** (the earlier default) the mean $Q$ passes the largest possible true "
+    f"value (100) early and peaks at {over[one]:.0f}, {over[one] / 100:.0f}x too large, while "
+    "the fit error stays small: the critic fits its own inflated targets well. This is the "
+    "overestimation of bootstrapped, actor-maximised Q-learning, grown by a "
+    f"linear-in-weights model whose output weights are large (W norm {qtable.loc[one, 'W norm']:.3g}). "
+    f"The MLP critic's $Q$ stays below 100 (peak {over['MLP critic s0']:.0f}). A larger "
+    "ridge $\\lambda$, dropout 0.2 and one BCN per twin with the minimum target "
+    "(`n_critics=2`, the actor on the first) each slow or stop the inflation, but none both "
+    "keeps $Q$ in scale and learns on both seeds tried (the twin run on seed 1, not stored, "
+    "had $Q$ near 950 at 22,500 steps and never passed 30).\n\n"
+    f"The **pair** (two BCNs, $Q$ their minimum for the targets *and* the actor) reached 900 on "
+    f"all {int(pair.sum())} seeds tried, at {', '.join(f'{int(x):,}' for x in first[pair])} "
+    f"steps, with $Q$ peaking at {over[pair].min():.0f}-{over[pair].max():.0f} (above the "
+    f"true bound on {int((over[pair] > 100).sum())} seeds). With the slower actor (learning rate $10^{{-4}}$, **today's default**) "
+    f"$Q$ stays below the bound (peak {over[dflt_rows].max():.0f}) and the {int(dflt_rows.sum())} "
+    f"seeds reached 900 at {', '.join(f'{int(x):,}' for x in first[dflt_rows])} steps. "
+    "Neither holds 1000 for long (the column of evaluations at or above 900): the broad "
+    "critic now finds a good policy on every seed tried, but keeps it less well than the "
+    f"MLP critic. A pair costs two BCN fits: {ms[dflt_rows].mean():.1f} ms per critic "
+    f"update against {ms[qtable.index.str.match(r'one BCN(,| s)')].mean():.1f} ms for one "
+    "BCN in these runs.")
 
 # %% [markdown]
 # ## Input scaling of the action: a fixed-actor probe

@@ -25,7 +25,8 @@
 #
 # **What we compute.** The spec `bcda/specs/fig7.toml`: BCDA-DDPG on
 # `InvertedPendulum-v5` with $\lambda = 2^{-20}$, (a) alone (the same runs as Fig. 6's
-# $2^{-20}$ arm) and (b) with `bcn.ensemble = 5` and `bcn.dropout = 0.2`, 5 seeds,
+# $2^{-20}$ arm: our default critic, a pair of BCNs whose $Q$ is their minimum) and (b)
+# with `bcn.ensemble = 5`, `bcn.ensemble_q = median` and `bcn.dropout = 0.2`, 5 seeds,
 # 100,000 steps. The reduction of variation is measured by `bcda.results.seed_variance`:
 # the across-seed variance of the evaluation return over the second half of training.
 # Its 95 % interval is a bootstrap over seeds, which shows whether five seeds can

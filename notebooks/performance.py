@@ -252,8 +252,9 @@ opt
 # stored thread CPU time where the run is in `data/`, else at the median cost per step of
 # stored runs of the same algorithm, critic and task (`bcda.reproduce.protocol_cost`, the
 # dry run's estimate). Broad-critic runs are priced from the rules study's 50k runs where
-# no protocol run exists yet, and the 5-BCN ensembles of Fig. 7 as single BCNs, so the BCDA
-# rows are low. The wall time assumes 2 workers kept busy on this 2-core machine.
+# no protocol run exists yet, their critic phase rescaled to the run's number of BCNs (the
+# default pair, Fig. 7's five); tasks with no stored broad-critic run are priced as an MLP
+# run, so those BCDA rows are low. The wall time assumes 2 workers kept busy on this 2-core machine.
 
 # %% tags=["nbval-check-output"]
 from bcda import reproduce

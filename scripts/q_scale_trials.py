@@ -9,8 +9,11 @@ those of the same run without the probe.
     python scripts/q_scale_trials.py collect OUT.jsonl ... data/diagnostics/inp_q_scale.json
 
 A queue line is ``seed|steps|override,override|label``, e.g. ``0|30000|bcn.dropout=0.2|dropout0.2``.
-The committed file's trials were: default (30k, its probes to 37.5k), lam 1000, MLP,
-lam 100, dropout 0.2 (seeds 0 and 1), n_critics=2; about 10 CPU minutes each.
+The committed file's trials: first (code afdfed5, one BCN per critic, actor lr 3e-4) one
+BCN (30k, its probes to 37.5k), lam 1000, MLP, lam 100, dropout 0.2 (seeds 0 and 1),
+n_critics=2; then (code bde819e) the pair of BCNs (``bcn.ensemble=2``: torch's median of
+two, the lower, i.e. the minimum; now ``bcn.ensemble_q=min``) on seeds 0-3, and the pair
+with ``actor_lr=1e-4`` on seeds 0-2 (now the default). About 10-15 CPU minutes each.
 """
 
 import json
@@ -36,7 +39,7 @@ def run(queue: str, out: str, every: int = 2500) -> None:
         ov = [o for o in ov.split(",") if o]
         cfg = with_overrides(DDPGConfig(env_id="InvertedPendulum-v5", critic="bcn",
                                         seed=int(seed), progress=False),
-                             [*ov, f"steps={steps}"])
+                             [*ov, f"steps={steps}"])  # overrides apply to today's defaults
         t, probes = time.time(), []
 
         def probe(p) -> bool:
@@ -67,9 +70,17 @@ def run(queue: str, out: str, every: int = 2500) -> None:
 
 
 def collect(inputs: list[str], out: str) -> None:
-    recs = [json.loads(line) for f in inputs for line in open(f) if line.strip()]
+    """Trials of ``run`` outputs (.jsonl, run at the current commit) and of earlier collected
+    files (.json, each trial keeping its own code version), in order, into ``out``."""
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip()
+    recs = []
+    for f in inputs:
+        if f.endswith(".json"):
+            old = json.load(open(f))
+            recs += [{"code": old.get("code"), **r} for r in old["trials"]]
+        else:
+            recs += [{"code": commit, **json.loads(line)} for line in open(f) if line.strip()]
     json.dump({"what": "BCDA-DDPG on InvertedPendulum-v5: every 2500 steps, "
                        "bcda.diagnostics.report on 1024 held-out replay samples (its own RNG; "
                        "the probe leaves the run's returns bitwise unchanged). q_mean is Q(s, a) "

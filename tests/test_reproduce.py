@@ -186,6 +186,20 @@ def test_rules_study_runs_by_name_only_and_its_table_reads_the_runs(tmp_path):
     assert t.loc["REA", "seeds"].eq(0).all()  # not run: empty, not an error
 
 
+def test_step_cost_of_a_broad_critic_scales_its_critic_phase_with_the_ensemble(tmp_path):
+    from bcda.config import DDPGConfig, with_overrides
+
+    one = with_overrides(DDPGConfig(critic="bcn"), ["bcn.ensemble=1"])
+    run = rp.Run("x", "one", one)
+    path = run.path(tmp_path)
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"config": one.to_dict(), "timing": {
+        "cpu_s": 100.0, "steps_done": 1000, "phases": {"critic": {"cpu_s": 40.0}}}}))
+    assert rp.step_cost(one, tmp_path) == pytest.approx(0.1)
+    five = with_overrides(one, ["bcn.ensemble=5"])
+    assert rp.step_cost(five, tmp_path) == pytest.approx((100 + 4 * 40) / 1000)
+
+
 def test_protocol_cost_uses_measured_time_where_a_run_is_stored(tmp_path):
     empty = rp.protocol_cost(tmp_path)
     assert len(empty) == empty["run"].nunique() == 150 and not empty["stored"].any()

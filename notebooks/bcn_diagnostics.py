@@ -393,33 +393,46 @@ qtable.round(3)
 
 # %% tags=["nbval-check-output"]
 over = qtable["peak Q mean"]
-one, pair, dflt_rows = "one BCN s0", qtable.index.str.startswith("pair s"), \
-    qtable.index.str.startswith("pair, actor lr 1e-4")
 first = qtable["first step >= 900"]
 ms = pd.Series({r["label"]: r.get("critic_ms", np.nan) for r in qs["trials"]})
-glue("diag_pair_default_peak_q", float(over[dflt_rows].max()), display=False)
-Markdown(
+one, mlp_row = "one BCN s0", "MLP critic s0"
+pair = qtable.index.str.startswith("pair s")
+dflt_rows = qtable.index.str.startswith("pair, actor lr 1e-4")
+one_rows = qtable.index.str.match(r"one BCN(,| s)")
+
+
+def at(rows) -> str:
+    return ", ".join("never" if pd.isna(x) else f"{int(x):,}" for x in first[rows])
+
+
+text = (
     f"With **one BCN** (the earlier default) the mean $Q$ passes the largest possible true "
     f"value (100) early and peaks at {over[one]:.0f}, {over[one] / 100:.0f}x too large, while "
     "the fit error stays small: the critic fits its own inflated targets well. This is the "
     "overestimation of bootstrapped, actor-maximised Q-learning, grown by a "
     f"linear-in-weights model whose output weights are large (W norm {qtable.loc[one, 'W norm']:.3g}). "
-    f"The MLP critic's $Q$ stays below 100 (peak {over['MLP critic s0']:.0f}). A larger "
-    "ridge $\\lambda$, dropout 0.2 and one BCN per twin with the minimum target "
+    + (f"The MLP critic's $Q$ stays below 100 (peak {over[mlp_row]:.0f}). " if mlp_row in over
+       else "")
+    + "A larger ridge $\\lambda$, dropout 0.2 and one BCN per twin with the minimum target "
     "(`n_critics=2`, the actor on the first) each slow or stop the inflation, but none both "
     "keeps $Q$ in scale and learns on both seeds tried (the twin run on seed 1, not stored, "
-    "had $Q$ near 950 at 22,500 steps and never passed 30).\n\n"
-    f"The **pair** (two BCNs, $Q$ their minimum for the targets *and* the actor) reached 900 on "
-    f"all {int(pair.sum())} seeds tried, at {', '.join(f'{int(x):,}' for x in first[pair])} "
-    f"steps, with $Q$ peaking at {over[pair].min():.0f}-{over[pair].max():.0f} (above the "
-    f"true bound on {int((over[pair] > 100).sum())} seeds). With the slower actor (learning rate $10^{{-4}}$, **today's default**) "
-    f"$Q$ stays below the bound (peak {over[dflt_rows].max():.0f}) and the {int(dflt_rows.sum())} "
-    f"seeds reached 900 at {', '.join(f'{int(x):,}' for x in first[dflt_rows])} steps. "
-    "Neither holds 1000 for long (the column of evaluations at or above 900): the broad "
-    "critic now finds a good policy on every seed tried, but keeps it less well than the "
-    f"MLP critic. A pair costs two BCN fits: {ms[dflt_rows].mean():.1f} ms per critic "
-    f"update against {ms[qtable.index.str.match(r'one BCN(,| s)')].mean():.1f} ms for one "
-    "BCN in these runs.")
+    "had $Q$ near 950 at 22,500 steps and never passed 30).")
+if pair.any():
+    text += (
+        f"\n\nThe **pair** (two BCNs, $Q$ their minimum for the targets *and* the actor) "
+        f"reached 900 on {int(first[pair].notna().sum())} of {int(pair.sum())} seeds tried, at "
+        f"{at(pair)} steps, with $Q$ peaking at {over[pair].min():.0f}-{over[pair].max():.0f} "
+        f"(above the true bound on {int((over[pair] > 100).sum())} seeds).")
+if dflt_rows.any():
+    text += (
+        f" With the slower actor (learning rate $10^{{-4}}$, **today's default**) $Q$ peaks at "
+        f"{over[dflt_rows].max():.0f} and {int(first[dflt_rows].notna().sum())} of "
+        f"{int(dflt_rows.sum())} seeds reached 900, at {at(dflt_rows)} steps. Neither holds "
+        "1000 for long (the column of evaluations at or above 900): the broad critic now "
+        "finds a good policy on every seed tried, but keeps it less well than the MLP critic. "
+        f"A pair costs two BCN fits: {ms[dflt_rows].mean():.1f} ms per critic update against "
+        f"{ms[one_rows].mean():.1f} ms for one BCN in these runs.")
+Markdown(text)
 
 # %% [markdown]
 # ## Input scaling of the action: a fixed-actor probe
@@ -442,8 +455,9 @@ probe_table if probe is not None else None
 # ## The rules at 50,000 steps, three seeds
 #
 # Issue 3's comparison (spec `bcda/specs/studies/rules.toml`, run with
-# `python -m bcda reproduce --only rules --steps 50000 --seeds 3`): MLP-DDPG, the `default`
-# rule and the `paper-literal` rule on INP, REA and HCH. `step to 90% of MLP final` is the
+# `python -m bcda reproduce --only rules --steps 50000 --seeds 3`): MLP-DDPG, BCDA-DDPG's
+# default (the pair of BCNs with the slower actor), the earlier default (one BCN, actor
+# learning rate 3e-4) and the `paper-literal` rule on INP, REA and HCH. `step to 90% of MLP final` is the
 # first evaluation at which the seed-mean curve reaches 90 % of MLP-DDPG's final return
 # (mean of its last 10 evaluations); empty if never. `ms/step` is thread CPU per
 # environment step, all phases. A row with fewer than 3 seeds is not complete yet.

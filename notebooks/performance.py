@@ -121,7 +121,7 @@ Markdown(
 #
 # One training step is one MuJoCo `env.step` plus one update (critic, actor, target; DDPG
 # updates the actor on every step). Each variant's update is timed on synthetic transitions
-# of the task's sizes, the three variants taking turns update by update; the env step is
+# of the task's sizes, the variants taking turns update by update; the env step is
 # timed on the real task with random actions. Evaluation and the loop's bookkeeping are
 # left out: they cost the same for every critic. `load` is the machine's 1-minute load
 # average when the benchmark started: on a loaded machine the milliseconds are inflated, the
@@ -149,7 +149,7 @@ for j, v in enumerate(variants):
     for col, phase in phases:
         ax.bar(x, sub[col], width * 0.95, bottom=bottom, color=colors[phase],
                label=phase if j == 0 else None, edgecolor="k", linewidth=0.3,
-               hatch=["", "//", ".."][j % 3])
+               hatch=["", "//", "..", "xx"][j % 4])
         bottom = [b + h for b, h in zip(bottom, sub[col])]
 ax.set_xticks(range(len(order)), order)
 ax.set_ylabel("thread CPU ms per training step")
@@ -168,14 +168,16 @@ ratio
 # %% tags=["nbval-check-output"]
 lit = ratio[ratio["variant"].str.contains("literal")]
 dft = ratio[ratio["variant"].str.contains("default")]
+one = ratio[ratio["variant"].str.contains("one BCN")]
 Markdown(
     f"**Table II's ratio does not hold on a CPU.** No variant reaches the paper's ratio on "
     f"any task ({int(ratio['meets paper'].sum())} of {len(ratio)} cells). The literal rule's "
     f"step costs {lit['ratio'].min():.2f}-{lit['ratio'].max():.2f} of DDPG's: its ridge fit "
     "costs about an MLP critic's Adam step, and the actor's update (the same deep actor, "
-    "back-propagated through the BCN instead of the MLP) costs the same. The default rule's "
-    f"step costs {dft['ratio'].min():.2f}-{dft['ratio'].max():.2f}: each fit adds a "
-    "$600 \\times 600$ float64 Gram matrix to its statistics. The paper's ratios "
+    "back-propagated through the BCN instead of the MLP) costs the same. One BCN of the "
+    f"default rule costs {one['ratio'].min():.2f}-{one['ratio'].max():.2f}: each fit adds a "
+    "$600 \\times 600$ float64 Gram matrix to its statistics. BCDA-DDPG's default critic, "
+    f"a pair of such BCNs, costs {dft['ratio'].min():.2f}-{dft['ratio'].max():.2f}. The paper's ratios "
     "(0.32-0.78) would need the critic update to be nearly free *and* the actor update to "
     "be cheaper than DDPG's; neither holds here.")
 

@@ -38,7 +38,8 @@ def test_step_costs_add_the_env_to_every_update_and_compare_with_table_ii():
     assert ((costs["arith_frac"] > 0) & (costs["arith_frac"] < 1)).all()
     assert ((costs["headroom"] > 0) & (costs["headroom"] < 1)).all()
     r = bench.step_ratios(costs)
-    assert len(r) == 2 and (r["paper ratio"] == 429.12 / 1324.22).all()  # Table II, INP
+    assert len(r) == len(bench.STEP_VARIANTS) - 1  # every broad-critic variant against DDPG
+    assert (r["paper ratio"] == 429.12 / 1324.22).all()  # Table II, INP
     np.testing.assert_allclose(r["ratio"], r["step_ms"] / r["DDPG step_ms"])
     assert (r["meets paper"] == (r["ratio"] <= r["paper ratio"])).all()
 

@@ -254,10 +254,14 @@ def _diagnostics_data(root):
     probes = lambda q: [{"step": s, "q_mean": q * s / 1e4, "w_norm": 10.0, "fit_nmse": 0.1}  # noqa: E731
                         for s in (7500, 10000)]
     qs = {"what": "synthetic probes", "trials": [
-        {"label": "default s0", "max": 850.0, "first900": None, "returns": [10.0, 850.0],
+        {"label": "one BCN s0", "max": 850.0, "first900": None, "returns": [10.0, 850.0],
          "probes": probes(500.0)},
-        {"label": "mlp s0", "max": 1000.0, "first900": 1000, "returns": [10.0, 1000.0],
-         "probes": probes(50.0)}]}
+        {"label": "MLP critic s0", "max": 1000.0, "first900": 1000, "returns": [10.0, 1000.0],
+         "probes": probes(50.0), "critic_ms": 3.0},
+        {"label": "pair s0", "max": 1000.0, "first900": None, "returns": [10.0, 850.0],
+         "probes": probes(120.0), "critic_ms": 18.0},
+        {"label": "pair, actor lr 1e-4 (default) s0", "max": 1000.0, "first900": 1000,
+         "returns": [10.0, 1000.0], "probes": probes(60.0), "critic_ms": 19.0}]}
     (d / "inp_q_scale.json").write_text(json.dumps(qs))
     return root
 

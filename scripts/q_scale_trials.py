@@ -74,19 +74,20 @@ def collect(inputs: list[str], out: str) -> None:
     files (.json, each trial keeping its own code version), in order, into ``out``."""
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip()
+    head = {"what": "BCDA-DDPG on InvertedPendulum-v5: every 2500 steps, "
+                    "bcda.diagnostics.report on 1024 held-out replay samples (its own RNG; the "
+                    "probe leaves the run's returns bitwise unchanged). q_mean is Q(s, a) at "
+                    "replay pairs; with reward 1 per step and gamma 0.99 no true Q exceeds 100.",
+            "runner": "scripts/q_scale_trials.py"}
     recs = []
     for f in inputs:
-        if f.endswith(".json"):
+        if f.endswith(".json"):  # an earlier collected file: its description and trials
             old = json.load(open(f))
+            head = {k: old[k] for k in head if k in old}
             recs += [{"code": old.get("code"), **r} for r in old["trials"]]
         else:
             recs += [{"code": commit, **json.loads(line)} for line in open(f) if line.strip()]
-    json.dump({"what": "BCDA-DDPG on InvertedPendulum-v5: every 2500 steps, "
-                       "bcda.diagnostics.report on 1024 held-out replay samples (its own RNG; "
-                       "the probe leaves the run's returns bitwise unchanged). q_mean is Q(s, a) "
-                       "at replay pairs; with reward 1 per step and gamma 0.99 no true Q "
-                       "exceeds 100.", "code": commit,
-               "runner": "scripts/q_scale_trials.py", "trials": recs}, open(out, "w"), indent=0)
+    json.dump({**head, "trials": recs}, open(out, "w"), indent=0)  # code: per trial
 
 
 if __name__ == "__main__":

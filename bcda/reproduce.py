@@ -179,6 +179,56 @@ def run_one(config_dict: dict[str, Any], path: str, key: str, log: str) -> dict[
 # Thread-CPU seconds per environment step, measured here (one thread, batch 256); used
 # until data/ holds runs of the same kind.
 DEFAULT_STEP_COST = {"ddpg": 0.0085, "td3": 0.0095, "sac": 0.016}
+BENCH_STEPS = Path("bench") / "steps_7tasks.csv"  # under data/: python -m bcda bench --steps
+
+
+def _stored_costs(pattern: str, data: Path, K: int, bcn: bool) -> list[float]:
+    """CPU seconds per step of up to 10 stored runs matching ``pattern``; a broad critic's
+    critic phase is rescaled from its stored ensemble size ``k`` to ``K``."""
+    costs = []
+    for p in sorted((Path(data) / "runs").glob(pattern))[:10]:
+        try:
+            d = json.loads(p.read_text())
+            t, steps = d["timing"], max(d["timing"]["steps_done"], 1)
+            k = d["config"]["bcn"]["ensemble"] if bcn else 1
+            scaled = t["phases"]["critic"]["cpu_s"] * (K / k - 1)
+            costs.append((t["cpu_s"] + scaled) / steps)
+        except (OSError, ValueError, KeyError):
+            continue
+    return costs
+
+
+def _bench_ms(data: Path, task: str) -> dict[str, float]:
+    """The committed 7-task benchmark's CPU ms per step of each DDPG variant on ``task``."""
+    path = Path(data) / BENCH_STEPS
+    if not path.exists():
+        return {}
+    import csv
+
+    with path.open() as f:
+        return {r["variant"]: float(r["step_ms"]) for r in csv.DictReader(f) if r["task"] == task}
+
+
+def bench_ratio(config: Config, data: Path) -> float | None:
+    """Per-step CPU of this config over the reference the defaults are priced at, from the
+    committed 7-task benchmark (``data/bench/steps_7tasks.csv``); ``None`` without one.
+
+    A broad critic: its variant's row over DDPG's on the same task. The benchmark measures
+    DDPG's variants only: a paper-literal BCN is read as its literal row, any other config
+    with one BCN in all its critics as its one-BCN row, and one with two or more (the
+    default pair, BCDA-TD3's twins) as the default row. An MLP critic: DDPG on the task over
+    DDPG on InvertedPendulum (the scale of :data:`DEFAULT_STEP_COST`)."""
+    task = ABBR.get(config.env_id, config.env_id)
+    rows = _bench_ms(data, task)
+    if not rows.get("DDPG"):
+        return None
+    if config.critic == "mlp":
+        ref = _bench_ms(data, "INP").get("DDPG")
+        return rows["DDPG"] / ref if ref else None
+    total = config.bcn.ensemble * getattr(config, "n_critics", 1)
+    label = ("BCDA-DDPG (paper-literal)" if config.bcn.rule == "paper-literal" else
+             "BCDA-DDPG (one BCN)" if total == 1 else "BCDA-DDPG (default)")
+    return rows[label] / rows["DDPG"] if label in rows else None
 
 
 def step_cost(config: Config, data: Path) -> float:
@@ -186,23 +236,25 @@ def step_cost(config: Config, data: Path) -> float:
 
     A broad critic's runs are rescaled to this config's ensemble size: the critic phase of a
     stored run with ``k`` BCNs per critic is multiplied by ``K / k`` (the ridge fits; the
-    actor's pass through the BCNs is left as stored). With no stored run of the task, the
-    algorithm's default cost (:data:`DEFAULT_STEP_COST`, an MLP run) is returned."""
-    pattern = f"{ABBR.get(config.env_id, config.env_id)}-{config.algo}-{config.critic}-*.json"
-    K = config.bcn.ensemble if config.critic == "bcn" else 1
-    costs = []
-    for p in sorted((Path(data) / "runs").glob(pattern))[:10]:
-        try:
-            d = json.loads(p.read_text())
-            t, steps = d["timing"], max(d["timing"]["steps_done"], 1)
-            k = d["config"]["bcn"]["ensemble"] if config.critic == "bcn" else 1
-            scaled = t["phases"]["critic"]["cpu_s"] * (K / k - 1)
-            costs.append((t["cpu_s"] + scaled) / steps)
-        except (OSError, ValueError, KeyError):
-            continue
+    actor's pass through the BCNs is left as stored). With no stored broad-critic run of the
+    task, the MLP estimate of the same algorithm and task is multiplied by the benchmark's
+    BCN/MLP ratio for the task (:func:`bench_ratio`). With no stored MLP run of the task,
+    the algorithm's default cost (:data:`DEFAULT_STEP_COST`, InvertedPendulum's scale) is
+    scaled by the benchmark's task ratio."""
+    bcn = config.critic == "bcn"
+    stem = f"{ABBR.get(config.env_id, config.env_id)}-{config.algo}"
+    K = config.bcn.ensemble if bcn else 1
+    costs = _stored_costs(f"{stem}-{config.critic}-*.json", data, K, bcn)
     if costs:
         return sorted(costs)[len(costs) // 2]
-    return DEFAULT_STEP_COST[config.algo]
+    mlp = _stored_costs(f"{stem}-mlp-*.json", data, 1, False)
+    if mlp:
+        base = sorted(mlp)[len(mlp) // 2]
+    else:
+        mlp_config = with_overrides(config, ["critic=mlp"]) if bcn else config
+        base = DEFAULT_STEP_COST[config.algo] * (bench_ratio(mlp_config, data) or 1.0)
+    ratio = bench_ratio(config, data) if bcn else None
+    return base * ratio if ratio else base
 
 
 def plan(names: Iterable[str], steps: int, seeds: int, critic: str | None = None,

@@ -255,8 +255,10 @@ opt
 # stored runs of the same algorithm, critic and task (`bcda.reproduce.protocol_cost`, the
 # dry run's estimate). Broad-critic runs are priced from the rules study's 50k runs where
 # no protocol run exists yet, their critic phase rescaled to the run's number of BCNs (the
-# default pair, Fig. 7's five); tasks with no stored broad-critic run are priced as an MLP
-# run, so those BCDA rows are low. The wall time assumes 2 workers kept busy on this 2-core machine.
+# default pair, Fig. 7's five); a task with no stored broad-critic run is priced at its MLP
+# cost times the benchmark's BCN/MLP per-step ratio for that task (the table above,
+# `data/bench/steps_7tasks.csv`). The wall time assumes 2 workers kept busy on this 2-core
+# machine.
 
 # %% tags=["nbval-check-output"]
 from bcda import reproduce
@@ -272,10 +274,13 @@ per_spec
 
 # %% tags=["nbval-check-output"]
 total = per_spec.loc["all"]
+by_critic = cost.groupby("critic")["cpu_s"].sum() / 3600
 Markdown(
     f"**The whole protocol is projected at {total['cpu_h']:.0f} CPU hours, about "
     f"{total['wall_h (2 workers)']:.0f} hours of wall time with 2 workers**, against our "
-    "target of under 8 hours: not met. Most of it is arithmetic of 256-256 networks that "
-    "both the MLP and the broad-critic variants pay (the deep actor), plus the default "
-    "rule's Gram updates. The opt-in fast paths above would cut the MLP updates by about a "
-    "fifth.")
+    f"target of under 8 hours: not met. The {int((cost['critic'] == 'bcn').sum())} "
+    f"broad-critic runs take {by_critic.get('bcn', 0):.0f} of those CPU hours and the "
+    f"{int((cost['critic'] == 'mlp').sum())} MLP runs {by_critic.get('mlp', 0):.0f}: a BCN "
+    "step costs more than an MLP step (the table above), mostly the default rule's float64 "
+    "Gram updates, two per step for the default pair. The opt-in fast paths above would cut "
+    "the MLP updates by about a fifth.")

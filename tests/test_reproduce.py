@@ -200,6 +200,33 @@ def test_step_cost_of_a_broad_critic_scales_its_critic_phase_with_the_ensemble(t
     assert rp.step_cost(five, tmp_path) == pytest.approx((100 + 4 * 40) / 1000)
 
 
+def test_step_cost_of_an_unrun_broad_critic_task_is_its_mlp_cost_times_the_bench_ratio(tmp_path):
+    from bcda.config import DDPGConfig, with_overrides
+
+    mlp = DDPGConfig(env_id="Ant-v5")
+    run = rp.Run("x", "mlp", mlp)
+    path = run.path(tmp_path)
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"config": mlp.to_dict(), "timing": {
+        "cpu_s": 10.0, "steps_done": 1000, "phases": {"critic": {"cpu_s": 4.0}}}}))
+    pair = DDPGConfig(env_id="Ant-v5", critic="bcn")
+    one = with_overrides(pair, ["bcn.ensemble=1"])
+    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.01)  # no benchmark: the MLP cost
+    bench = tmp_path / rp.BENCH_STEPS
+    bench.parent.mkdir(parents=True)
+    bench.write_text("task,variant,step_ms\nANT,DDPG,10\nANT,BCDA-DDPG (default),30\n"
+                     "ANT,BCDA-DDPG (one BCN),18\nHCH,DDPG,1\n")
+    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.03)
+    assert rp.step_cost(one, tmp_path) == pytest.approx(0.018)
+    hch = DDPGConfig(env_id="HalfCheetah-v5", critic="bcn")  # no rows: the default MLP cost
+    assert rp.step_cost(hch, tmp_path) == pytest.approx(rp.DEFAULT_STEP_COST["ddpg"])
+    with bench.open("a") as f:  # an unrun MLP task: the default scaled by the task's DDPG row
+        f.write("INP,DDPG,0.5\nHCH,BCDA-DDPG (default),3\n")
+    assert rp.step_cost(DDPGConfig(env_id="HalfCheetah-v5"), tmp_path) == pytest.approx(
+        2 * rp.DEFAULT_STEP_COST["ddpg"])
+    assert rp.step_cost(hch, tmp_path) == pytest.approx(6 * rp.DEFAULT_STEP_COST["ddpg"])
+
+
 def test_protocol_cost_uses_measured_time_where_a_run_is_stored(tmp_path):
     empty = rp.protocol_cost(tmp_path)
     assert len(empty) == empty["run"].nunique() == 150 and not empty["stored"].any()

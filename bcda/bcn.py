@@ -81,6 +81,13 @@ diagnostics page, ``data/diagnostics/``):
   fresh MLP 0.17-0.24). ``action_scale=3`` (input scaling of the action) raises it to
   0.13 in a fixed-actor probe, but did not learn faster end to end on the one seed tried,
   so it is not the default.
+* Issue 3's three-task study (spec ``rules``: 50k steps, 3 seeds; the diagnostics page):
+  the default pair matches MLP-DDPG's best on InvertedPendulum (seed-mean 1000, final 518
+  against 1000) and learns neither Reacher (best -10.5 against -3.4: no better than the
+  untrained actor, final -61) nor HalfCheetah (best -1.2 against 2,139). No broad-critic
+  variant reaches 90 % of MLP-DDPG's final return on Reacher or HalfCheetah. On Reacher the
+  actor's control cost grows to 12x the MLP critic's actor's in 16k steps
+  (``scripts/rea_actions.py``): the broad critic's Q does not penalise large actions.
 """
 
 from __future__ import annotations

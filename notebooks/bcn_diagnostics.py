@@ -327,10 +327,6 @@ Markdown(
     f"measured in one process on the same buffer, the `default` rule costs "
     f"{cost_ratio:.1f}x the MLP critic's update.")
 
-# %% tags=["nbval-check-output"]
-glue("diag_trials_criterion_met", met, display=False)
-glue("diag_trials_default_critic_ms", float(dflt["critic_ms"].mean()), display=False)
-
 # %% [markdown]
 # ## The Q-value scale during training: one broad critic overestimates, a pessimistic pair does not
 #
@@ -468,3 +464,58 @@ from bcda.studies import rules_table
 rules = rules_table(nbparams.data_path(data_dir))
 plots.save_table(rules, out, "rules_table")
 rules.round(2)
+
+# %% tags=["nbval-check-output"]
+def _summary(task):
+    sub = rules.loc[task]
+    mlp, best = sub.loc["DDPG (MLP)"], sub.drop(index="DDPG (MLP)")
+    hit = best["step to 90% of MLP final"].notna()
+    return (f"**{task}**: MLP-DDPG's best seed-mean return is {mlp['max average return']:,.1f} "
+            f"(final {mlp['final return']:,.1f}); the broad-critic variants' best is "
+            + ", ".join(f"{v} {r['max average return']:,.1f} (final {r['final return']:,.1f}, "
+                        f"{int(r['seeds'])} seeds)" for v, r in best.iterrows()
+                        if r["seeds"] > 0)
+            + (f"; {int(hit.sum())} of them {'reaches' if hit.sum() == 1 else 'reach'} 90 % of MLP-DDPG's final return."
+               if hit.any() else "; none reaches 90 % of MLP-DDPG's final return."))
+
+
+Markdown("\n\n".join(_summary(t) for t in rules.index.get_level_values("task").unique()))
+
+# %% [markdown]
+# ## Reacher: the actor's actions grow under a broad critic
+#
+# On Reacher every broad-critic variant ends *below* the return of its untrained actor
+# (the table above). Reacher's reward is the negative distance of the fingertip to the
+# target minus the control cost $\sum_i a_i^2$ per step (50 steps an episode). This probe
+# (`scripts/rea_actions.py`, seed 0, 16,000 steps) applies the deterministic actor to the
+# last 5,000 replay states at every evaluation and records the mean control cost and the
+# share of action components beyond 0.95.
+
+# %% tags=["nbval-check-output"]
+acts = json.loads((data / "rea_actions.json").read_text())
+rea = pd.concat({c: pd.DataFrame(rows).set_index("step") for c, rows in acts["runs"].items()},
+                axis=1)
+rea.columns = rea.columns.set_names(["critic", ""])
+fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+for c, label in (("mlp", "DDPG (MLP critic)"), ("bcn", "BCDA-DDPG (default pair)")):
+    axes[0].plot(rea.index, rea[(c, "return")], marker="o", label=label)
+    axes[1].plot(rea.index, rea[(c, "mean_sq_action")], marker="o", label=label)
+axes[0].set(xlabel="step", ylabel="evaluation return", title="Reacher-v5, seed 0")
+axes[1].set(xlabel="step", ylabel=r"mean $\sum a_i^2$ on replay states",
+            title="control cost per step")
+axes[0].legend()
+fig.tight_layout()
+plots.save_figure(fig, out, "rea_actions")
+plt.show()
+last = rea.iloc[-1]
+Markdown(
+    f"After {rea.index[-1]:,} steps the MLP critic's actor pays a control cost of "
+    f"{last[('mlp', 'mean_sq_action')]:.3f} per step (return {last[('mlp', 'return')]:.1f}); "
+    f"the pair's actor pays {last[('bcn', 'mean_sq_action')]:.3f}, "
+    f"{last[('bcn', 'mean_sq_action')] / last[('mlp', 'mean_sq_action')]:.0f}x as much "
+    f"(return {last[('bcn', 'return')]:.1f}), with "
+    f"{last[('bcn', 'share_saturated')]:.0%} of its action components beyond 0.95. "
+    f"About {50 * last[('bcn', 'mean_sq_action')]:.0f} of its episode's "
+    f"{-last[('bcn', 'return')]:.0f} points of loss are control cost: the actor ascends a "
+    "broad critic whose $Q$ does not penalise large actions the way the true return does, "
+    "which is the action-dependence weakness the gradient cosine above points at.")

@@ -5,11 +5,15 @@ paper makes in words. We measure it on the stored runs of its spec and bootstrap
 seeds (each arm resampled on its own). One row per task or setting:
 
 * ``ours``: the measured quantity (a difference, a ratio), ``ci_lo`` / ``ci_hi`` its 95 %
-  percentile-bootstrap interval;
+  percentile-bootstrap interval (two or more seeds per arm). They are computed on the runs
+  stored so far, so a row with runs missing already shows a provisional value;
+* ``runs``: stored / expected runs of both arms; ``diverged``: the diverged runs of the
+  claimed arm and of the baseline ("1/0"). A diverged run is stored but left out of the
+  statistics (its curve ends where it diverged);
 * ``verdict``: ``yes`` (the interval is on the claimed side), ``no`` (on the other side),
   ``tie`` (the interval straddles the no-effect value: five seeds do not separate the
-  arms), ``missing`` (a run is not stored yet) or ``partly`` (Table II: faster, but not by
-  the paper's factor).
+  arms), ``missing`` (a run is not stored yet, or fewer than two runs of an arm are ok) or
+  ``partly`` (Table II: faster, but not by the paper's factor).
 
 :func:`summary` folds the rows of a claim into one verdict: **holds** (every row yes),
 **does not hold** (no row yes), **partly holds** (some rows yes), **not measured** (a row
@@ -125,24 +129,28 @@ class _Cells:
         self.runs = self.res.runs()
         self.seeds = seeds
 
+    def _ok(self, df: pd.DataFrame, task: str, variant: str) -> pd.DataFrame:
+        return df[(df["task"] == task) & (df["variant"] == variant) & (df["status"] == "ok")] \
+            if len(df) else df
+
     def matrix(self, task: str, variant: str) -> np.ndarray | None:
-        c = self.curves
-        sub = c[(c["task"] == task) & (c["variant"] == variant) & (c["status"] == "ok")] \
-            if len(c) else c
-        if sub["seed"].nunique() < self.seeds:
-            return None
-        return seed_matrix(sub)[1]
+        """The stored ok runs' curves (None if there is none)."""
+        sub = self._ok(self.curves, task, variant)
+        return seed_matrix(sub)[1] if len(sub) else None
 
     def cpu(self, task: str, variant: str) -> np.ndarray | None:
-        r = self.runs
-        sub = r[(r["task"] == task) & (r["variant"] == variant) & (r["status"] == "ok")] \
-            if len(r) else r
-        return sub["cpu_s"].to_numpy()[:, None] if len(sub) >= self.seeds else None
+        sub = self._ok(self.runs, task, variant)
+        return sub["cpu_s"].to_numpy()[:, None] if len(sub) else None
 
-    def stored(self, task: str, variants: list[str]) -> str:
-        exp = [r for r in self.res.expected if r.label in variants and _task(r) == task]
-        have = sum(r.path(self.res.data).exists() for r in exp)
-        return f"{have}/{len(exp)}"
+    def stored(self, task: str, variant: str) -> tuple[int, int]:
+        """Runs of a cell stored (ok or diverged), and expected."""
+        exp = [r for r in self.res.expected if r.label == variant and _task(r) == task]
+        return sum(r.path(self.res.data).exists() for r in exp), len(exp)
+
+    def diverged(self, task: str, variant: str) -> int:
+        r = self.runs
+        return int(((r["task"] == task) & (r["variant"] == variant)
+                    & (r["status"] != "ok")).sum()) if len(r) else 0
 
 
 def _task(r) -> str:
@@ -156,18 +164,23 @@ def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: 
          matrices: Callable | None = None) -> dict:
     get = matrices or cells.matrix
     ma, mb = get(task, a), get(task, b)
+    (ha, ea), (hb, eb) = cells.stored(task, a), cells.stored(task, b)
     row = {"claim": claim, "setting": setting, "statistic": stat_name, "paper": paper,
-           "ours": np.nan, "ci_lo": np.nan, "ci_hi": np.nan, "runs": cells.stored(task, [a, b]),
+           "ours": np.nan, "ci_lo": np.nan, "ci_hi": np.nan, "runs": f"{ha + hb}/{ea + eb}",
+           "diverged": f"{cells.diverged(task, a)}/{cells.diverged(task, b)}",
            "verdict": "missing"}
     if ma is None or mb is None:
         return row
     v, lo, hi = two_sample(ma, mb, stat, op, n_boot)
+    row.update(ours=v, ci_lo=lo, ci_hi=hi)
+    if ha < ea or hb < eb:  # provisional: the verdict waits for every run
+        return row
     null = 0.0 if op == "diff" else 1.0
     verdict = _verdict(lo, hi, null, better)
     if claim == "time-ddpg" and verdict in ("yes", "tie"):
         verdict = "yes" if np.isfinite(paper) and hi <= paper else \
             "partly" if hi < 1 else "tie"
-    row.update(ours=v, ci_lo=lo, ci_hi=hi, verdict=verdict)
+    row["verdict"] = verdict
     return row
 
 
@@ -184,7 +197,7 @@ def _step_rows(path: Path, tasks) -> list[dict]:
             row = {"claim": "time-step", "setting": f"{t} ({rule} rule)",
                    "statistic": "step CPU, BCDA / DDPG", "paper": PAPER_TIME_RATIO[t],
                    "ours": np.nan, "ci_lo": np.nan, "ci_hi": np.nan, "runs": "bench",
-                   "verdict": "missing"}
+                   "diverged": "", "verdict": "missing"}
             r = None if ratios is None else ratios[
                 (ratios["task"] == t) & ratios["variant"].str.contains(f"({rule})", regex=False)]
             if r is not None and len(r):

@@ -25,8 +25,10 @@
 # interval lies on the side the paper claims, *no* when it lies on the other side, *tie*
 # when it straddles "no effect" (five seeds do not separate the arms), *partly* (Table II
 # only) when BCDA is faster but not by the paper's factor, *missing* while a run is not
-# stored. Per claim: **holds** if every row is yes, **partly holds** if some are,
-# **does not hold** if none is, **not measured** while any row is missing.
+# stored. A row with runs missing already shows `ours` (and its interval, from two seeds
+# per arm) on the runs stored so far: a provisional value, without a verdict. Per claim:
+# **holds** if every row is yes, **partly holds** if some are, **does not hold** if none
+# is, **not measured** while any row is missing.
 #
 # The intervals are percentile bootstraps over seeds, each arm resampled on its own.
 
@@ -75,7 +77,8 @@ verdicts.set_index("claim")
 #
 # `paper` is the paper's own value of the statistic where its tables give one (Table II's
 # time ratio, Table III's variance ratio). `runs` counts the stored runs of the two arms
-# against the protocol's.
+# against the protocol's; `diverged` the diverged runs of the claimed arm and of the
+# baseline, which are stored but left out of the statistics.
 
 # %% tags=["nbval-check-output"]
 plots.save_table(card, out, "scorecard")

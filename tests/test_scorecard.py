@@ -83,3 +83,36 @@ def test_per_step_rows_read_the_benchmark_against_table_ii(tmp_path):
     assert got("HUM (default rule)")["verdict"] == "partly"  # below 1, above the paper's 0.78
     assert got("HUM (paper-literal rule)")["verdict"] == "no"
     assert got("ANT (default rule)")["verdict"] == "missing"  # not in the file
+
+
+class _FakeCells:
+    """Two arms with chosen matrices, stored counts and diverged counts."""
+
+    def __init__(self, arms):
+        self.arms = arms  # variant -> (matrix or None, stored, expected, diverged)
+
+    def matrix(self, task, v):
+        return self.arms[v][0]
+
+    def stored(self, task, v):
+        return self.arms[v][1:3]
+
+    def diverged(self, task, v):
+        return self.arms[v][3]
+
+
+def test_a_row_is_provisional_until_every_run_is_stored_and_leaves_out_diverged_runs():
+    good, base = _arm(10.0, n_seeds=4, seed=1), _arm(0.0, seed=2)
+    row = lambda cells: sc._row("speed-ddpg", "INP", "x", cells, "INP", "A", "B",  # noqa: E731
+                                sc.final_return, "diff", "higher", 300)
+    partial = row(_FakeCells({"A": (good[:1], 1, 5, 0), "B": (base, 5, 5, 0)}))
+    assert partial["ours"] == pytest.approx(sc.final_return(good[:1]) - sc.final_return(base))
+    assert np.isnan(partial["ci_lo"]) and partial["verdict"] == "missing"
+    assert partial["runs"] == "6/10"
+    two = row(_FakeCells({"A": (good[:2], 2, 5, 0), "B": (base, 5, 5, 0)}))
+    assert two["ci_lo"] > 0 and two["verdict"] == "missing"  # an interval, but no verdict yet
+    # all five stored, one diverged: the verdict is reached on the four ok runs
+    done = row(_FakeCells({"A": (good, 5, 5, 1), "B": (base, 5, 5, 0)}))
+    assert done["verdict"] == "yes" and done["diverged"] == "1/0" and done["runs"] == "10/10"
+    none = row(_FakeCells({"A": (None, 0, 5, 0), "B": (base, 5, 5, 0)}))
+    assert np.isnan(none["ours"]) and none["verdict"] == "missing"

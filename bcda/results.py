@@ -257,7 +257,10 @@ def max_average_reward(m: np.ndarray) -> float:
 
 
 def seed_variance(m: np.ndarray) -> float:
-    """Table III: mean over the second half of evaluations of the across-seed variance."""
+    """Table III: mean over the second half of evaluations of the across-seed variance
+    (undefined, NaN, for a single seed)."""
+    if m.shape[0] < 2:
+        return float("nan")
     half = m[:, m.shape[1] // 2:]
     return float(np.mean(np.var(half, axis=0, ddof=1)))
 

@@ -116,3 +116,14 @@ def test_a_row_is_provisional_until_every_run_is_stored_and_leaves_out_diverged_
     assert done["verdict"] == "yes" and done["diverged"] == "1/0" and done["runs"] == "10/10"
     none = row(_FakeCells({"A": (None, 0, 5, 0), "B": (base, 5, 5, 0)}))
     assert np.isnan(none["ours"]) and none["verdict"] == "missing"
+
+
+def test_seed_variance_of_one_seed_is_undefined_without_a_warning():
+    import warnings
+
+    from bcda.results import seed_variance
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.isnan(seed_variance(_arm(1.0, n_seeds=1)))
+    assert seed_variance(np.array([[0.0, 0.0, 1.0, 3.0], [0.0, 0.0, 3.0, 1.0]])) == pytest.approx(2.0)

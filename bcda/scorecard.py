@@ -127,7 +127,6 @@ class _Cells:
         self.res = SpecResults(spec, data, steps, seeds)
         self.curves = self.res.curves()
         self.runs = self.res.runs()
-        self.seeds = seeds
 
     def _ok(self, df: pd.DataFrame, task: str, variant: str) -> pd.DataFrame:
         return df[(df["task"] == task) & (df["variant"] == variant) & (df["status"] == "ok")] \

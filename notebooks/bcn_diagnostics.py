@@ -491,31 +491,41 @@ Markdown("\n\n".join(_summary(t) for t in rules.index.get_level_values("task").u
 # last 5,000 replay states at every evaluation and records the mean control cost and the
 # share of action components beyond 0.95.
 
+# %%
+acts_path = data / "rea_actions.json"
+acts = json.loads(acts_path.read_text()) if acts_path.is_file() else None
+if acts is None:
+    print(f"no probe file ({acts_path}): it is written by scripts/rea_actions.py "
+          "(about 11 CPU minutes)")
+else:
+    rea = pd.concat({c: pd.DataFrame(rows).set_index("step") for c, rows in acts["runs"].items()},
+                    axis=1)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    for c, label in (("mlp", "DDPG (MLP critic)"), ("bcn", "BCDA-DDPG (default pair)")):
+        axes[0].plot(rea.index, rea[(c, "return")], marker="o", label=label)
+        axes[1].plot(rea.index, rea[(c, "mean_sq_action")], marker="o", label=label)
+    axes[0].set(xlabel="step", ylabel="evaluation return", title="Reacher-v5, seed 0")
+    axes[1].set(xlabel="step", ylabel=r"mean $\sum a_i^2$ on replay states",
+                title="control cost per step")
+    axes[0].legend()
+    fig.tight_layout()
+    plots.save_figure(fig, out, "rea_actions")
+    plt.show()
+
 # %% tags=["nbval-check-output"]
-acts = json.loads((data / "rea_actions.json").read_text())
-rea = pd.concat({c: pd.DataFrame(rows).set_index("step") for c, rows in acts["runs"].items()},
-                axis=1)
-rea.columns = rea.columns.set_names(["critic", ""])
-fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
-for c, label in (("mlp", "DDPG (MLP critic)"), ("bcn", "BCDA-DDPG (default pair)")):
-    axes[0].plot(rea.index, rea[(c, "return")], marker="o", label=label)
-    axes[1].plot(rea.index, rea[(c, "mean_sq_action")], marker="o", label=label)
-axes[0].set(xlabel="step", ylabel="evaluation return", title="Reacher-v5, seed 0")
-axes[1].set(xlabel="step", ylabel=r"mean $\sum a_i^2$ on replay states",
-            title="control cost per step")
-axes[0].legend()
-fig.tight_layout()
-plots.save_figure(fig, out, "rea_actions")
-plt.show()
-last = rea.iloc[-1]
-Markdown(
-    f"After {rea.index[-1]:,} steps the MLP critic's actor pays a control cost of "
-    f"{last[('mlp', 'mean_sq_action')]:.3f} per step (return {last[('mlp', 'return')]:.1f}); "
-    f"the pair's actor pays {last[('bcn', 'mean_sq_action')]:.3f}, "
-    f"{last[('bcn', 'mean_sq_action')] / last[('mlp', 'mean_sq_action')]:.0f}x as much "
-    f"(return {last[('bcn', 'return')]:.1f}), with "
-    f"{last[('bcn', 'share_saturated')]:.0%} of its action components beyond 0.95. "
-    f"About {50 * last[('bcn', 'mean_sq_action')]:.0f} of its episode's "
-    f"{-last[('bcn', 'return')]:.0f} points of loss are control cost: the actor ascends a "
-    "broad critic whose $Q$ does not penalise large actions the way the true return does, "
-    "which is the action-dependence weakness the gradient cosine above points at.")
+if acts is not None:
+    last = rea.iloc[-1]
+    text = (
+        f"After {rea.index[-1]:,} steps the MLP critic's actor pays a control cost of "
+        f"{last[('mlp', 'mean_sq_action')]:.3f} per step (return {last[('mlp', 'return')]:.1f}); "
+        f"the pair's actor pays {last[('bcn', 'mean_sq_action')]:.3f}, "
+        f"{last[('bcn', 'mean_sq_action')] / last[('mlp', 'mean_sq_action')]:.0f}x as much "
+        f"(return {last[('bcn', 'return')]:.1f}), with "
+        f"{last[('bcn', 'share_saturated')]:.0%} of its action components beyond 0.95. "
+        f"About {50 * last[('bcn', 'mean_sq_action')]:.0f} of its episode's "
+        f"{-last[('bcn', 'return')]:.0f} points of loss are control cost: the actor ascends a "
+        "broad critic whose $Q$ does not penalise large actions the way the true return does, "
+        "which is the action-dependence weakness the gradient cosine above points at.")
+else:
+    text = "The Reacher probe is not stored."
+Markdown(text)

@@ -44,6 +44,7 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 
 import matplotlib.pyplot as plt
 import pandas as pd
+from myst_nb import glue
 
 from bcda import nbparams, plots
 
@@ -169,6 +170,9 @@ ratio
 lit = ratio[ratio["variant"].str.contains("literal")]
 dft = ratio[ratio["variant"].str.contains("default")]
 one = ratio[ratio["variant"].str.contains("one BCN")]
+for tag, sub in (("literal", lit), ("default", dft), ("one", one)):  # quoted on other pages
+    glue(f"perf_ratio_{tag}_min", float(sub["ratio"].min()), display=False)
+    glue(f"perf_ratio_{tag}_max", float(sub["ratio"].max()), display=False)
 Markdown(
     f"**Table II's ratio does not hold on a CPU.** No variant reaches the paper's ratio on "
     f"any task ({int(ratio['meets paper'].sum())} of {len(ratio)} cells). The literal rule's "
@@ -216,6 +220,8 @@ sb3.round(3)
 
 # %% tags=["nbval-check-output"]
 n_steps = int(sb3_runs["steps"].iloc[0])
+glue("perf_sb3_speedup_min", float(sb3["speed-up"].min()), display=False)
+glue("perf_sb3_speedup_max", float(sb3["speed-up"].max()), display=False)
 Markdown(
     f"**Throughput target not met.** Ours runs at {sb3['speed-up'].min():.2f}-"
     f"{sb3['speed-up'].max():.2f}x SB3's steps per second ({int(sb3['meets target'].sum())} "
@@ -275,6 +281,14 @@ per_spec
 # %% tags=["nbval-check-output"]
 total = per_spec.loc["all"]
 by_critic = cost.groupby("critic")["cpu_s"].sum() / 3600
+for key, value in {"cpu_h": total["cpu_h"], "wall_h": total["wall_h (2 workers)"],
+                   "left_h": cost.loc[~cost["stored"], "cpu_s"].sum() / 3600,
+                   "stored": int(cost["stored"].sum()), "runs": len(cost),
+                   "bcn_runs": int((cost["critic"] == "bcn").sum()),
+                   "bcn_h": by_critic.get("bcn", 0.0),
+                   "mlp_runs": int((cost["critic"] == "mlp").sum()),
+                   "mlp_h": by_critic.get("mlp", 0.0)}.items():
+    glue(f"perf_protocol_{key}", float(value), display=False)  # the reproduce and status pages
 Markdown(
     f"**The whole protocol is projected at {total['cpu_h']:.0f} CPU hours, about "
     f"{total['wall_h (2 workers)']:.0f} hours of wall time with 2 workers**, against our "

@@ -9,6 +9,8 @@ atomically and carrying a checksum of its content.
 
 from __future__ import annotations
 
+import csv
+import functools
 import glob
 import hashlib
 import json
@@ -19,7 +21,7 @@ import time
 import tomllib
 import warnings
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -182,20 +184,48 @@ DEFAULT_STEP_COST = {"ddpg": 0.0085, "td3": 0.0095, "sac": 0.016}
 BENCH_STEPS = Path("bench") / "steps_7tasks.csv"  # under data/: python -m bcda bench --steps
 
 
-def _stored_costs(pattern: str, data: Path, K: int, bcn: bool) -> list[float]:
-    """CPU seconds per step of up to 10 stored runs matching ``pattern``; a broad critic's
-    critic phase is rescaled from its stored ensemble size ``k`` to ``K``."""
+# Fields of a broad critic that set its cost per step (its nodes, its fit, its IL); a run's
+# ensemble size is rescaled instead (see :func:`step_cost`), lam and the like cost nothing.
+COST_SHAPE = ("rule", "feature_nodes", "windows", "enhancement_nodes", "fit", "solve_every",
+              "precision", "il", "il_step", "il_feature_nodes", "il_enhancement_nodes")
+
+
+def _shape(bcn: dict[str, Any]) -> tuple:
+    return tuple(bcn.get(k) for k in COST_SHAPE)
+
+
+def _median(xs: list[float]) -> float:
+    return sorted(xs)[len(xs) // 2]
+
+
+def _stored_costs(pattern: str, data: Path, K: int, bcn: bool,
+                  shape: tuple | None = None) -> list[float]:
+    """CPU seconds per step of up to 10 stored runs matching ``pattern`` (and, given
+    ``shape``, a broad critic of that :data:`COST_SHAPE`); a broad critic's critic phase is
+    rescaled from its stored ensemble size ``k`` to ``K``."""
     costs = []
-    for p in sorted((Path(data) / "runs").glob(pattern))[:10]:
+    for p in sorted((Path(data) / "runs").glob(pattern)):
         try:
             d = json.loads(p.read_text())
+            if shape is not None and _shape(d["config"]["bcn"]) != shape:
+                continue
             t, steps = d["timing"], max(d["timing"]["steps_done"], 1)
             k = d["config"]["bcn"]["ensemble"] if bcn else 1
             scaled = t["phases"]["critic"]["cpu_s"] * (K / k - 1)
             costs.append((t["cpu_s"] + scaled) / steps)
         except (OSError, ValueError, KeyError):
             continue
+        if len(costs) == 10:
+            break
     return costs
+
+
+@functools.lru_cache(maxsize=8)
+def _bench_rows(path: Path, mtime_ns: int) -> tuple[tuple[str, str, float], ...]:
+    """(task, variant, step_ms) of a benchmark CSV; cached per file version (a dry run asks
+    for it once per planned run)."""
+    with path.open() as f:
+        return tuple((r["task"], r["variant"], float(r["step_ms"])) for r in csv.DictReader(f))
 
 
 def _bench_ms(data: Path, task: str) -> dict[str, float]:
@@ -203,10 +233,8 @@ def _bench_ms(data: Path, task: str) -> dict[str, float]:
     path = Path(data) / BENCH_STEPS
     if not path.exists():
         return {}
-    import csv
-
-    with path.open() as f:
-        return {r["variant"]: float(r["step_ms"]) for r in csv.DictReader(f) if r["task"] == task}
+    rows = _bench_rows(path, path.stat().st_mtime_ns)
+    return {variant: ms for t, variant, ms in rows if t == task}
 
 
 def bench_ratio(config: Config, data: Path) -> float | None:
@@ -234,7 +262,9 @@ def bench_ratio(config: Config, data: Path) -> float | None:
 def step_cost(config: Config, data: Path) -> float:
     """Estimated CPU seconds per step: median of finished runs of this algo/critic/env.
 
-    A broad critic's runs are rescaled to this config's ensemble size: the critic phase of a
+    A broad critic is priced from stored runs of its :data:`COST_SHAPE` (same nodes, fit and
+    incremental learning) where there are any, else from any broad-critic run of the task
+    (e.g. Fig. 8's IL schemes before one of them is stored). Its runs are rescaled to this config's ensemble size: the critic phase of a
     stored run with ``k`` BCNs per critic is multiplied by ``K / k`` (the ridge fits; the
     actor's pass through the BCNs is left as stored). With no stored broad-critic run of the
     task, the MLP estimate of the same algorithm and task is multiplied by the benchmark's
@@ -244,12 +274,14 @@ def step_cost(config: Config, data: Path) -> float:
     bcn = config.critic == "bcn"
     stem = f"{ABBR.get(config.env_id, config.env_id)}-{config.algo}"
     K = config.bcn.ensemble if bcn else 1
-    costs = _stored_costs(f"{stem}-{config.critic}-*.json", data, K, bcn)
+    pattern = f"{stem}-{config.critic}-*.json"
+    costs = bcn and _stored_costs(pattern, data, K, bcn, _shape(asdict(config.bcn)))
+    costs = costs or _stored_costs(pattern, data, K, bcn)
     if costs:
-        return sorted(costs)[len(costs) // 2]
+        return _median(costs)
     mlp = _stored_costs(f"{stem}-mlp-*.json", data, 1, False)
     if mlp:
-        base = sorted(mlp)[len(mlp) // 2]
+        base = _median(mlp)
     else:
         mlp_config = with_overrides(config, ["critic=mlp"]) if bcn else config
         base = DEFAULT_STEP_COST[config.algo] * (bench_ratio(mlp_config, data) or 1.0)

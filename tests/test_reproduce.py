@@ -200,6 +200,27 @@ def test_step_cost_of_a_broad_critic_scales_its_critic_phase_with_the_ensemble(t
     assert rp.step_cost(five, tmp_path) == pytest.approx((100 + 4 * 40) / 1000)
 
 
+def test_step_cost_of_a_broad_critic_prefers_stored_runs_of_its_shape(tmp_path):
+    from bcda.config import DDPGConfig, with_overrides
+
+    pair = DDPGConfig(env_id="Reacher-v5", critic="bcn")
+    il = with_overrides(pair, ["bcn.il=fixed", "bcn.il_enhancement_nodes=300"])
+    for i, (config, cpu_s) in enumerate([(il, 300.0), (il, 310.0), (il, 320.0)]):
+        path = rp.Run("x", f"il{i}", with_overrides(config, [f"seed={i}"])).path(tmp_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"config": with_overrides(config, [f"seed={i}"]).to_dict(),
+                                    "timing": {"cpu_s": cpu_s, "steps_done": 1000,
+                                               "phases": {"critic": {"cpu_s": 1.0}}}}))
+    # no pair stored: priced from the task's IL runs (the median), not from nothing
+    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.31)
+    lam = with_overrides(pair, ["bcn.lam=2**-20"])  # lam does not change the shape
+    path = rp.Run("x", "pair", lam).path(tmp_path)
+    path.write_text(json.dumps({"config": lam.to_dict(), "timing": {
+        "cpu_s": 100.0, "steps_done": 1000, "phases": {"critic": {"cpu_s": 1.0}}}}))
+    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.1)  # its own shape, though outvoted
+    assert rp.step_cost(il, tmp_path) == pytest.approx(0.31)
+
+
 def test_step_cost_of_an_unrun_broad_critic_task_is_its_mlp_cost_times_the_bench_ratio(tmp_path):
     from bcda.config import DDPGConfig, with_overrides
 

@@ -102,8 +102,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--options", type=Path, default=None, metavar="CSV",
                    help="instead: the opt-in fast paths (fused Adam, bfloat16) against float32, "
                         "MLP-critic DDPG/TD3/SAC updates at --task's sizes, into this CSV")
-    b.add_argument("--sb3-steps", default="20000", help="--sb3: environment steps per run")
-    b.add_argument("--sb3-seeds", default="1", help="--sb3: seeds 0..N-1 per cell")
+    b.add_argument("--sb3-full", type=Path, default=None, metavar="CSV",
+                   help="instead: SB3's learning curves at the protocol's length (resumable: "
+                        "cells in CSV are kept), to compare returns with our stored runs")
+    b.add_argument("--sb3-steps", default=None,
+                   help="--sb3, --sb3-full: environment steps per run (20000, 100000)")
+    b.add_argument("--sb3-seeds", default=None, help="--sb3, --sb3-full: seeds 0..N-1 (1, 3)")
+    b.add_argument("--sb3-tasks", default="INP,HCH", help="--sb3-full: tasks")
+    b.add_argument("--sb3-algos", default="ddpg", help="--sb3-full: algorithms")
     return p
 
 
@@ -179,9 +185,30 @@ def _bench_modes(args: argparse.Namespace) -> dict:
     def sb3():
         from .sb3bench import compare, summary
 
-        f = compare(seeds=range(_posint("sb3-seeds", args.sb3_seeds)),
-                    steps=_posint("sb3-steps", args.sb3_steps))
+        f = compare(seeds=range(_posint("sb3-seeds", args.sb3_seeds or "1")),
+                    steps=_posint("sb3-steps", args.sb3_steps or "20000"))
         return f, [summary(f)]
+
+    def sb3_full():
+        from .envs import TASKS
+        from .results import DATA
+        from .sb3bench import full_length, full_length_table, stored_curves
+
+        algos = [a.strip().lower() for a in args.sb3_algos.split(",") if a.strip()]
+        bad = [a for a in algos if a not in ("ddpg", "td3", "sac")]
+        if bad or not algos:
+            raise ConfigError(f"--sb3-algos: expected ddpg, td3 or sac, got {args.sb3_algos!r}")
+        tasks = [t.strip().upper() for t in args.sb3_tasks.split(",") if t.strip()]
+        for t in tasks:
+            if t not in TASKS:
+                raise ConfigError(f"--sb3-tasks: unknown task {t!r} (one of {', '.join(TASKS)})")
+        f = full_length(args.sb3_full, tasks, algos,
+                        range(_posint("sb3-seeds", args.sb3_seeds or "3")),
+                        _posint("sb3-steps", args.sb3_steps or "100000"), overrides=args.set)
+        if args.set:  # our stored runs are the protocol's: nothing to compare with
+            print("--set given: no comparison with the stored protocol runs")
+            return f, []
+        return f, [full_length_table(f, stored_curves(DATA, tasks, algos, int(f["steps"].max())))]
 
     def steps():
         f = bench.step_costs(batch_size=batch(), reps=reps(), overrides=args.set)
@@ -191,7 +218,8 @@ def _bench_modes(args: argparse.Namespace) -> dict:
         f = bench.scaling(args.task, reps=reps())
         return f, [f]
 
-    return {"options": options, "sb3": sb3, "steps": steps, "scaling": scaling}
+    return {"options": options, "sb3": sb3, "sb3_full": sb3_full, "steps": steps,
+            "scaling": scaling}
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

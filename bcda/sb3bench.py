@@ -16,13 +16,14 @@ deterministic episodes of the same evaluation envs (:class:`bcda.envs.VectorEval
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Iterable
 
 import numpy as np
 import pandas as pd
 import torch
 
-from .config import CONFIGS, Config, with_overrides
+from .config import CONFIGS, Config, ConfigError, with_overrides
 from .envs import TASKS, VectorEval, make_env
 from .train import train
 
@@ -102,3 +103,128 @@ def summary(frame: pd.DataFrame) -> pd.DataFrame:
         out[f"{impl} return"] = ret[("mean", impl)]
         out[f"{impl} return std"] = ret[("std", impl)]
     return out.reset_index()
+
+
+# ------------------------------------------------------------------ full-length returns
+# Which spec holds our stored protocol runs of each algorithm, and its MLP variant's label.
+OURS = {"ddpg": ("fig3", "DDPG"), "td3": ("fig4", "TD3"), "sac": ("fig5", "SAC")}
+LATE_FROM = 0.5  # "late return": the mean over common evaluations after this fraction of steps
+
+
+def run_sb3_curve(cfg: Config) -> pd.DataFrame:
+    """SB3's version of ``cfg`` (an MLP-critic config) trained for ``cfg.steps`` steps, its
+    deterministic policy evaluated every ``cfg.eval_every`` steps as :func:`bcda.train.train`
+    evaluates ours: one :class:`~bcda.envs.VectorEval` of ``cfg.eval_episodes`` envs seeded
+    ``seed + 10000``, whose later episodes continue each env's random stream. Rows: step,
+    return; ``cpu_s`` is the training's thread CPU time, evaluation excluded."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    torch.set_num_threads(1)
+    env = make_env(cfg.env_id)
+    model = _sb3_model(cfg, env)
+    evaluator = VectorEval(cfg.env_id, cfg.eval_episodes, seed=cfg.seed + 10_000)
+    rows, eval_cpu = [], [0.0]
+
+    class Evaluate(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % cfg.eval_every == 0:
+                t = time.thread_time()
+                rets = evaluator(lambda o: model.predict(o, deterministic=True)[0])
+                rows.append({"step": self.num_timesteps, "return": float(rets.mean())})
+                eval_cpu[0] += time.thread_time() - t
+            return True
+
+    t = time.thread_time()
+    model.learn(total_timesteps=cfg.steps, callback=Evaluate())
+    cpu = time.thread_time() - t - eval_cpu[0]
+    evaluator.close()
+    env.close()
+    out = pd.DataFrame(rows)
+    out["cpu_s"] = cpu
+    return out
+
+
+def full_length(out: Path, tasks: Iterable[str] = ("INP", "HCH"),
+                algos: Iterable[str] = ("ddpg",), seeds: Iterable[int] = (0, 1, 2),
+                steps: int = 100_000, eval_every: int = 5000,
+                overrides: list[str] | None = None) -> pd.DataFrame:
+    """SB3's curves at the protocol's length, for comparison with our stored protocol runs
+    (:func:`full_length_table`). Resumable: a (task, algo, seed) already in ``out`` is
+    skipped, and ``out`` is rewritten atomically after each run, so an interrupted call
+    loses at most the run in progress. ``overrides`` (``KEY=VALUE``) as in :func:`compare`;
+    they win over ``steps`` and ``eval_every``.
+    Returns the whole file's frame."""
+    from .train import atomic_write
+
+    out = Path(out)
+    frame = pd.read_csv(out) if out.exists() else pd.DataFrame(
+        columns=["task", "algo", "seed", "steps", "step", "return", "cpu_s"])
+    done = set(zip(frame["task"], frame["algo"], frame["seed"]))
+    for task in tasks:
+        for algo in algos:
+            for seed in seeds:
+                if (task, algo, seed) in done:
+                    continue
+                cfg = with_overrides(CONFIGS[algo](
+                    env_id=TASKS.get(task, task), critic="mlp", seed=seed, progress=False),
+                    [f"steps={steps}", f"eval_every={eval_every}", *(overrides or [])])
+                if cfg.steps % cfg.eval_every:
+                    raise ConfigError(f"eval_every={cfg.eval_every} does not divide "
+                                      f"steps={cfg.steps}: the last step would go unevaluated")
+                curve = run_sb3_curve(cfg)
+                curve.insert(0, "steps", steps)
+                for col, value in (("seed", seed), ("algo", algo), ("task", task)):
+                    curve.insert(0, col, value)
+                frame = pd.concat([frame, curve], ignore_index=True)
+                atomic_write(out, frame.to_csv(index=False))
+                print(f"SB3 {algo} {task} seed {seed}: final return {curve['return'].iloc[-1]:.1f}, "
+                      f"{curve['cpu_s'].iloc[0]:.0f} s CPU -> {out}", flush=True)
+    return frame
+
+
+def _late(curves: pd.DataFrame, steps: int, every: int) -> pd.Series:
+    """Per seed: the mean return over evaluations at multiples of ``every`` after
+    ``LATE_FROM * steps`` (the steps both sides evaluate at)."""
+    late = curves[(curves["step"] > LATE_FROM * steps) & (curves["step"] % every == 0)]
+    return late.groupby("seed")["return"].mean()
+
+
+def stored_curves(data: Path, tasks: Iterable[str], algos: Iterable[str],
+                  steps: int = 100_000) -> pd.DataFrame:
+    """Our stored protocol runs with an MLP critic (the specs of :data:`OURS`), ok runs only:
+    task, algo, seed, step, return."""
+    from .results import SpecResults
+
+    frames = []
+    for algo in algos:
+        spec, label = OURS[algo]
+        c = SpecResults(spec, data, steps=steps, tasks=list(tasks)).curves()
+        c = c[(c["variant"] == label) & (c["status"] == "ok")]
+        frames.append(c.assign(algo=algo)[["task", "algo", "seed", "step", "return"]])
+    return pd.concat(frames, ignore_index=True)
+
+
+def full_length_table(sb3: pd.DataFrame, ours: pd.DataFrame) -> pd.DataFrame:
+    """Per task and algo: our runs (:func:`stored_curves`) against SB3's at the same length.
+    ``final``: the last evaluation (5 episodes) at the last step; ``late``: the mean over the
+    evaluations both sides make in the second half (:data:`LATE_FROM`). Each as mean and
+    standard deviation over seeds; ``late diff / sd`` is the difference of the means over the
+    root-mean-square of the two seed standard deviations: within the seed spread when its
+    magnitude is at most 1."""
+    rows = []
+    for (task, algo), s in sb3.groupby(["task", "algo"], sort=False):
+        steps = int(s["steps"].iloc[0])
+        every = int(np.diff(np.unique(s["step"])).min())
+        o = ours[(ours["task"] == task) & (ours["algo"] == algo)]
+        row = {"task": task, "algo": algo, "steps": steps}
+        for impl, c in (("ours", o), ("sb3", s)):
+            final = c[c["step"] == steps].groupby("seed")["return"].mean()
+            late = _late(c, steps, every)
+            row.update({f"{impl} seeds": len(final), f"{impl} final": final.mean(),
+                        f"{impl} final sd": final.std(), f"{impl} late": late.mean(),
+                        f"{impl} late sd": late.std()})
+        spread = np.sqrt((row["ours late sd"] ** 2 + row["sb3 late sd"] ** 2) / 2)
+        row["late diff / sd"] = (row["ours late"] - row["sb3 late"]) / spread
+        row["within seed spread"] = bool(abs(row["late diff / sd"]) <= 1)
+        rows.append(row)
+    return pd.DataFrame(rows)

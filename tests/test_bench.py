@@ -1,6 +1,7 @@
 """The benchmark: every phase timed, the scaling curves mark the BCN's own ridge form."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from bcda import bench
@@ -79,3 +80,38 @@ def test_bench_cli_writes_the_csv_of_the_mode_asked_for(tmp_path):
     assert p.stdout.strip().endswith(f"wrote {out}")
     f = pd.read_csv(out)
     assert len(f) == 3 * len(bench.SPEED_OPTIONS) and set(f["option"]) == set(bench.SPEED_OPTIONS)
+
+
+def test_sb3_full_length_is_resumable_and_evaluates_on_schedule(tmp_path, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    from bcda import sb3bench
+
+    out = tmp_path / "full.csv"
+    kw = dict(tasks=("INP",), algos=("ddpg",), steps=400, eval_every=200,
+              overrides=["learning_starts=300", "batch_size=32", "eval_episodes=2"])
+    f = sb3bench.full_length(out, seeds=(0,), **kw)
+    assert list(f["step"]) == [200, 400] and (f["cpu_s"] > 0).all()
+    monkeypatch.setattr(sb3bench, "run_sb3_curve", lambda cfg: 1 / 0)  # nothing is rerun
+    again = sb3bench.full_length(out, seeds=(0,), **kw)
+    pd.testing.assert_frame_equal(again, pd.read_csv(out))
+    assert len(again) == 2
+
+
+def test_sb3_full_length_table_compares_final_and_late_returns():
+    from bcda import sb3bench
+
+    def curves(returns_by_seed):
+        return pd.DataFrame([{"task": "INP", "algo": "ddpg", "seed": s, "steps": 100,
+                              "step": step, "return": r}
+                             for s, rs in returns_by_seed.items()
+                             for step, r in zip((25, 50, 75, 100), rs)])
+
+    ours = curves({0: [0, 0, 10, 20], 1: [0, 0, 30, 40]})  # late: 15 and 35
+    sb3 = curves({0: [0, 0, 5, 15], 1: [0, 0, 25, 35], 2: [0, 0, 45, 55]})  # 10, 30, 50
+    t = sb3bench.full_length_table(sb3, ours).iloc[0]
+    assert (t["ours seeds"], t["sb3 seeds"]) == (2, 3)
+    assert t["ours final"] == 30 and t["sb3 final"] == 35
+    assert t["ours late"] == 25 and t["sb3 late"] == 30
+    sd = np.sqrt((np.std([15, 35], ddof=1) ** 2 + np.std([10, 30, 50], ddof=1) ** 2) / 2)
+    assert t["late diff / sd"] == pytest.approx(-5 / sd)
+    assert t["within seed spread"]

@@ -35,6 +35,7 @@ out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/perfor
 scaling_file = "scaling_HCH.csv"  # the scaling curves in <data_dir>/bench/
 steps_file = "steps_7tasks.csv"  # the per-task training-step costs in <data_dir>/bench/
 sb3_file = "sb3.csv"  # ours against Stable-Baselines3 in <data_dir>/bench/
+sb3_full_file = "sb3_full.csv"  # SB3's curves at the protocol's length in <data_dir>/bench/
 options_file = "options_HCH.csv"  # the opt-in fast paths in <data_dir>/bench/
 
 # %%
@@ -231,7 +232,67 @@ Markdown(
     "fifth. The returns compare runs of "
     f"{n_steps:,} steps ({n_steps - 5000:,} of them learning) on "
     f"{sb3_runs['seed'].nunique()} seed(s): they show both sides train, not that they "
-    "reach the same return; that needs full-length runs over several seeds.")
+    "reach the same return; the next section compares returns at the protocol's length.")
+
+# %% [markdown]
+# ### Returns at the protocol's length
+#
+# SB3's DDPG trained for the protocol's 100,000 steps, its deterministic policy evaluated
+# every 5,000 steps exactly as ours is (the same 5 evaluation envs, seeded `seed + 10000`),
+# against our stored Fig. 3 DDPG runs (evaluated every 500 steps; the table uses the steps
+# both evaluate at). `final` is the evaluation at 100,000 steps; `late` is the mean over
+# the 10 evaluations at 55,000-100,000 steps, less noisy. `late diff / sd` is the
+# difference of the means over the root-mean-square of the two seed standard deviations;
+# the returns are "equal within the seed spread" when its magnitude is at most 1
+# (`bcda.sb3bench.full_length_table`). Rerun: `python -m bcda bench --sb3-full
+# data/bench/sb3_full.csv --sb3-tasks INP --sb3-seeds 3` (about 14 CPU minutes per seed
+# on INP; cells already in the file are kept).
+
+# %% tags=["nbval-check-output"]
+path, sb3_full = read_bench(sb3_full_file, "sb3-full")
+full_tasks = list(dict.fromkeys(sb3_full["task"]))
+full_algos = list(dict.fromkeys(sb3_full["algo"]))
+full_steps = int(sb3_full["steps"].max())
+ours_full = sb3bench.stored_curves(nbparams.data_path(data_dir), full_tasks, full_algos,
+                                   full_steps)
+full = sb3bench.full_length_table(sb3_full, ours_full)
+plots.save_table(full, out, "performance_sb3_full")
+print(f"read {nbparams.shown(path)}: {len(sb3_full.groupby(['task', 'algo', 'seed']))} SB3 "
+      f"runs of {full_steps:,} steps")
+full.round(2)
+
+# %%
+every = int(sb3_full["step"].diff().where(lambda d: d > 0).min())
+fig, axes = plt.subplots(1, len(full), figsize=(5.2 * len(full), 3.4), squeeze=False)
+for ax, (_, row) in zip(axes[0], full.iterrows()):
+    for name, c, color in (("ours", ours_full, "C0"), ("SB3", sb3_full, "C3")):
+        c = c[(c["task"] == row["task"]) & (c["algo"] == row["algo"]) & (c["step"] % every == 0)]
+        m = c.groupby("step")["return"].agg(["mean", "std"])
+        n = c["seed"].nunique()
+        ax.plot(m.index, m["mean"], color=color, label=f"{name} ({n} seeds)")
+        ax.fill_between(m.index, m["mean"] - m["std"].fillna(0) / 2,
+                        m["mean"] + m["std"].fillna(0) / 2, color=color, alpha=0.2)
+    ax.set_title(f"{row['algo'].upper()} on {row['task']}: every {every:,} steps")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("evaluation return")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+fig.tight_layout()
+plots.save_figure(fig, out, "performance_sb3_full")
+plt.show()
+
+# %% tags=["nbval-check-output"]
+for _, row in full.iterrows():
+    glue(f"perf_sb3_full_{row['algo']}_{row['task']}_ratio", float(row["late diff / sd"]),
+         display=False)
+Markdown(" ".join(
+    f"**{r['algo'].upper()} on {r['task']}: "
+    f"{'equal within the seed spread' if r['within seed spread'] else 'not equal'}.** "
+    f"Late return: ours {r['ours late']:.0f} (sd {r['ours late sd']:.0f}, "
+    f"{int(r['ours seeds'])} seeds), SB3 {r['sb3 late']:.0f} (sd {r['sb3 late sd']:.0f}, "
+    f"{int(r['sb3 seeds'])} seeds); the difference is {abs(r['late diff / sd']):.2f} seed "
+    "standard deviations."
+    for _, r in full.iterrows()))
 
 # %% [markdown]
 # ### The opt-in fast paths

@@ -264,9 +264,10 @@ def step_cost(config: Config, data: Path) -> float:
 
     A broad critic is priced from stored runs of its :data:`COST_SHAPE` (same nodes, fit and
     incremental learning) where there are any, else from any broad-critic run of the task
-    (e.g. Fig. 8's IL schemes before one of them is stored). Its runs are rescaled to this config's ensemble size: the critic phase of a
-    stored run with ``k`` BCNs per critic is multiplied by ``K / k`` (the ridge fits; the
-    actor's pass through the BCNs is left as stored). With no stored broad-critic run of the
+    (e.g. Fig. 8's IL schemes before one of them is stored). Its runs are rescaled to this
+    config's ensemble size: the critic phase of a stored run with ``k`` BCNs per critic is
+    multiplied by ``K / k`` (the ridge fits; the actor's pass through the BCNs is left as
+    stored). With no stored broad-critic run of the
     task, the MLP estimate of the same algorithm and task is multiplied by the benchmark's
     BCN/MLP ratio for the task (:func:`bench_ratio`). With no stored MLP run of the task,
     the algorithm's default cost (:data:`DEFAULT_STEP_COST`, InvertedPendulum's scale) is

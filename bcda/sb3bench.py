@@ -172,7 +172,7 @@ def full_length(out: Path, tasks: Iterable[str] = ("INP", "HCH"),
                     raise ConfigError(f"eval_every={cfg.eval_every} does not divide "
                                       f"steps={cfg.steps}: the last step would go unevaluated")
                 curve = run_sb3_curve(cfg)
-                curve.insert(0, "steps", steps)
+                curve.insert(0, "steps", cfg.steps)
                 for col, value in (("seed", seed), ("algo", algo), ("task", task)):
                     curve.insert(0, col, value)
                 frame = pd.concat([frame, curve], ignore_index=True)

@@ -18,7 +18,7 @@ import torch
 
 from .config import CONFIGS, with_overrides
 from .train import make_agent
-from .utils import PhaseTimer, ReplayBuffer
+from .utils import PhaseTimer, ReplayBuffer, keep_freed_memory
 
 DIMS = {"INP": (4, 1), "HCH": (17, 6), "HUM": (348, 17)}  # (obs, act) of Gymnasium -v5
 
@@ -52,6 +52,7 @@ def bench_updates(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac
     """Thread-CPU milliseconds per update phase; rows: algo, critic, phase, ms (mean),
     median_ms."""
     torch.set_num_threads(1)
+    keep_freed_memory()  # as bcda.train: the runs' malloc setting
     obs_dim, act_dim = DIMS[task]
     low, high = -np.ones(act_dim), np.ones(act_dim)
     buf = _buffer(obs_dim, act_dim)
@@ -109,6 +110,7 @@ def scaling(task: str = "HCH", nodes: Iterable[int] = (100, 250, 500, 1000, 2000
     from .critics import MLPCritic
 
     torch.set_num_threads(1)
+    keep_freed_memory()  # as bcda.train: the runs' malloc setting
     obs_dim, act_dim = DIMS[task]
     d = obs_dim + act_dim
     rows: list[dict] = []
@@ -203,13 +205,15 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
     Rows: task, variant, obs_dim, act_dim, env_ms, critic_ms, actor_ms, target_ms,
     update_ms, step_ms (means), load (1-minute load average at the start), arith_frac (share of the update in dense products and ridge
     factorisations, under torch.profiler), headroom (share of the step outside the env and
-    that arithmetic: what faster Python could still remove), mujoco_steps_per_s.
+    that arithmetic: what faster Python could still remove), mujoco_steps_per_s, allocator
+    (:func:`bcda.utils.keep_freed_memory`).
     """
     from .envs import make_env
 
     import os
 
     torch.set_num_threads(1)
+    allocator = keep_freed_memory()  # as bcda.train
     variants = variants or STEP_VARIANTS
     load = os.getloadavg()[0]
     rows = []
@@ -236,7 +240,7 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
                          "update_ms": update, "step_ms": step, "load": load,
                          "arith_frac": frac,
                          "headroom": (update * (1 - frac)) / step,
-                         "mujoco_steps_per_s": 1000 / env_ms})
+                         "mujoco_steps_per_s": 1000 / env_ms, "allocator": allocator})
     return pd.DataFrame(rows)
 
 
@@ -272,6 +276,7 @@ def speed_options(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac
     :data:`SPEED_OPTIONS`, interleaved update by update. Rows: task, algo, option, ms (mean
     of critic + actor + target), speedup (float32 ms over this option's)."""
     torch.set_num_threads(1)
+    keep_freed_memory()  # as bcda.train: the runs' malloc setting
     obs_dim, act_dim = DIMS[task]
     low, high = -np.ones(act_dim), np.ones(act_dim)
     buf = _buffer(obs_dim, act_dim)
@@ -285,3 +290,79 @@ def speed_options(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac
     base = frame[frame["option"] == "float32"].set_index("algo")["ms"]
     frame["speedup"] = [base[a] / ms for a, ms in zip(frame["algo"], frame["ms"])]
     return frame
+
+
+ALLOCATOR_VARIANTS = {"DDPG": ["critic=mlp"], "BCDA-DDPG (default)": ["critic=bcn"]}
+
+
+def _allocator_child(task: str, reps: int, warmup: int) -> None:
+    """In a fresh process: the allocator in force (``BCDA_KEEP_FREED_MEMORY``), then the
+    interleaved DDPG updates of :data:`ALLOCATOR_VARIANTS`, one JSON row per variant on
+    stdout with its page faults and system CPU per update."""
+    import json
+    import resource
+    import time
+
+    torch.set_num_threads(1)
+    allocator = keep_freed_memory()
+    obs_dim, act_dim = DIMS[task]
+    low, high = -np.ones(act_dim), np.ones(act_dim)
+    buf = _buffer(obs_dim, act_dim)
+    agents = {name: make_agent(with_overrides(CONFIGS["ddpg"](), ov), obs_dim, act_dim, low, high)
+              for name, ov in ALLOCATOR_VARIANTS.items()}
+    for name, agent in agents.items():  # warm up, then time each variant in turn
+        for i in range(warmup):
+            agent.update(buf.sample(256), 2 * i + 2, PhaseTimer())
+    for name, agent in agents.items():
+        timer = PhaseTimer()
+        r0, t0 = resource.getrusage(resource.RUSAGE_THREAD), time.thread_time()
+        for i in range(reps):
+            agent.update(buf.sample(256), 2 * i + 2, timer)
+        r1, t1 = resource.getrusage(resource.RUSAGE_THREAD), time.thread_time()
+        print(json.dumps({"task": task, "variant": name, "allocator": allocator,
+                          "update_ms": 1000 * (t1 - t0) / reps,
+                          "sys_ms": 1000 * (r1.ru_stime - r0.ru_stime) / reps,
+                          "faults": (r1.ru_minflt - r0.ru_minflt) / reps}))
+
+
+def allocator_ab(tasks: Iterable[str] = ("INP", "HCH", "HUM"), rounds: int = 3,
+                 reps: int = 100, warmup: int = 10) -> pd.DataFrame:
+    """What :func:`bcda.utils.keep_freed_memory` saves: DDPG and BCDA-DDPG updates timed in
+    fresh processes with glibc's default malloc and with freed memory kept, alternating
+    (the order swapped every round) so both settings share the machine's drift. The
+    setting is process-wide and irreversible, so it cannot be interleaved in one process.
+
+    Rows: task, variant, allocator, round, update_ms (thread CPU per update, mean of
+    ``reps``), sys_ms (its system part: page faults, mostly), faults (minor page faults per
+    update)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    rows = []
+    for rnd in range(rounds):
+        for task in tasks:
+            for flag in (("0", "1") if rnd % 2 == 0 else ("1", "0")):
+                code = (f"from bcda.bench import _allocator_child; "
+                        f"_allocator_child({task!r}, {reps}, {warmup})")
+                out = subprocess.run([sys.executable, "-c", code], check=True, text=True,
+                                     capture_output=True,
+                                     env={**os.environ, "BCDA_KEEP_FREED_MEMORY": flag})
+                rows += [{**json.loads(line), "round": rnd} for line in out.stdout.splitlines()
+                         if line.startswith("{")]
+    return pd.DataFrame(rows)
+
+
+def allocator_summary(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per task and variant: median update ms, system ms and page faults under each
+    allocator setting, and the speed-up of keeping freed memory (default ms / kept ms)."""
+    med = frame.groupby(["task", "variant", "allocator"], sort=False)[
+        ["update_ms", "sys_ms", "faults"]].median().unstack("allocator")
+    out = pd.DataFrame({
+        "default ms": med[("update_ms", "default")], "kept ms": med[("update_ms", "keep freed")],
+        "default sys ms": med[("sys_ms", "default")], "kept sys ms": med[("sys_ms", "keep freed")],
+        "default faults": med[("faults", "default")], "kept faults": med[("faults", "keep freed")],
+    })
+    out["speed-up"] = out["default ms"] / out["kept ms"]
+    return out.reset_index()

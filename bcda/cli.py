@@ -102,6 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--options", type=Path, default=None, metavar="CSV",
                    help="instead: the opt-in fast paths (fused Adam, bfloat16) against float32, "
                         "MLP-critic DDPG/TD3/SAC updates at --task's sizes, into this CSV")
+    b.add_argument("--allocator", type=Path, default=None, metavar="CSV",
+                   help="instead: DDPG and BCDA-DDPG updates with glibc's default malloc and "
+                        "with freed memory kept (utils.keep_freed_memory), in alternating "
+                        "fresh processes, on INP, HCH and HUM, into this CSV")
     b.add_argument("--sb3-full", type=Path, default=None, metavar="CSV",
                    help="instead: SB3's learning curves at the protocol's length (resumable: "
                         "cells in CSV are kept), to compare returns with our stored runs")
@@ -218,7 +222,11 @@ def _bench_modes(args: argparse.Namespace) -> dict:
         f = bench.scaling(args.task, reps=reps())
         return f, [f]
 
-    return {"options": options, "sb3": sb3, "sb3_full": sb3_full, "steps": steps,
+    def allocator():
+        f = bench.allocator_ab(reps=reps())
+        return f, [bench.allocator_summary(f)]
+
+    return {"options": options, "allocator": allocator, "sb3": sb3, "sb3_full": sb3_full, "steps": steps,
             "scaling": scaling}
 
 

@@ -7,7 +7,10 @@ Statistics (Section III-B, Tables I-III):
 * **max average reward** (Table I): the maximum over evaluations of the seed-mean curve
   (raw evaluations, not smoothed);
 * **training time** (Table II): the mean over seeds of a run's thread CPU seconds (wall
-  seconds are kept too);
+  seconds are kept too). Each run records the malloc setting it was timed under
+  (``allocator``, :func:`bcda.utils.keep_freed_memory`; "default" for runs stored before
+  it): keeping freed memory makes a broad-critic run ~10 % cheaper and an MLP run about
+  as cheap, so :func:`bcda.plots.time_stats` names the settings behind every mean;
 * **reward variance among seeds** (Table III): for each evaluation step in the second half
   of training, the variance (ddof=1) across seeds of the evaluation return; averaged over
   those steps. The paper does not define it; this is our definition.
@@ -200,6 +203,7 @@ class SpecResults:
                 "task": _abbr(r), "variant": r.label, "seed": r.config.seed,
                 "status": d["status"], "diverged_step": d["diverged_step"],
                 "cpu_s": t["cpu_s"], "wall_s": t["wall_s"], "steps_done": t["steps_done"],
+                "allocator": t.get("allocator", "default"),  # not recorded: glibc's default
                 **{f"{p}_cpu_s": v["cpu_s"] for p, v in t["phases"].items()},
                 **{f"{p}_calls": v["calls"] for p, v in t["phases"].items()},
                 "final_return": d["returns"][-1] if d["returns"] else np.nan,
@@ -297,5 +301,7 @@ def provenance_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) ->
             **{pkg: distinct(lambda p, k=pkg: p["versions"].get(k)) for pkg in
                ("torch", "numpy", "gymnasium", "mujoco")},
             "machines": distinct(lambda p: f"{p['machine']['cpu']} x{p['machine']['cores']}"),
+            "allocator": ", ".join(sorted({d["timing"].get("allocator", "default")
+                                           for d in res.raw.values()})) or "-",
         })
     return pd.DataFrame(rows).set_index("spec")

@@ -26,6 +26,7 @@ import torch
 from .config import CONFIGS, Config, ConfigError, with_overrides
 from .envs import TASKS, VectorEval, make_env
 from .train import train
+from .utils import keep_freed_memory
 
 
 def _sb3_model(cfg: Config, env):
@@ -51,6 +52,7 @@ def _sb3_model(cfg: Config, env):
 def run_sb3(cfg: Config) -> dict[str, float]:
     """Train SB3's version of ``cfg`` (an MLP-critic config) and evaluate it once."""
     torch.set_num_threads(1)
+    keep_freed_memory()  # as bcda.train does for ours, so both run under the same malloc
     env = make_env(cfg.env_id)
     model = _sb3_model(cfg, env)
     t = time.thread_time()
@@ -120,6 +122,7 @@ def run_sb3_curve(cfg: Config) -> pd.DataFrame:
     from stable_baselines3.common.callbacks import BaseCallback
 
     torch.set_num_threads(1)
+    keep_freed_memory()  # as bcda.train does for ours
     env = make_env(cfg.env_id)
     model = _sb3_model(cfg, env)
     evaluator = VectorEval(cfg.env_id, cfg.eval_episodes, seed=cfg.seed + 10_000)

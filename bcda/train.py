@@ -36,7 +36,7 @@ from .config import Config, SACConfig
 from .envs import VectorEval, make_env
 from .sac import SAC
 from .td3 import TD3
-from .utils import PhaseTimer, ReplayBuffer, seed_everything
+from .utils import PhaseTimer, ReplayBuffer, keep_freed_memory, seed_everything
 
 SCHEMA = 1
 CODE_VERSION = 1
@@ -178,6 +178,7 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> Run
     log, or inspect the agent and its replay buffer (see :mod:`bcda.diagnostics`).
     """
     torch.set_num_threads(config.threads)
+    allocator = keep_freed_memory()
     seed_everything(config.seed)
     env = make_env(config.env_id)
     evaluator = VectorEval(config.env_id, config.eval_episodes, seed=config.seed + 10_000)
@@ -240,5 +241,6 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> Run
         "cpu_s": time.thread_time() - cpu0,
         "wall_s": time.perf_counter() - wall0,
         "steps_done": step,
+        "allocator": allocator,  # utils.keep_freed_memory; absent in runs stored before it
     }
     return result

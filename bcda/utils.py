@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import os
 import random
 import time
 from collections import defaultdict
@@ -69,6 +72,35 @@ class PhaseTimer:
 
     def summary(self) -> dict[str, dict[str, float]]:
         return {p: {"cpu_s": self.seconds[p], "calls": self.calls[p]} for p in sorted(self.seconds)}
+
+
+KEEP_FREED = 1 << 30
+"""glibc's mmap and trim thresholds under :func:`keep_freed_memory` (bytes)."""
+
+
+def keep_freed_memory() -> str:
+    """Let glibc's malloc keep freed memory for reuse instead of returning it to the system.
+
+    A broad-critic update allocates and frees several float64 blocks of 1-3 MB per step
+    (the Gram matrix ``A^T A``, its copy, the Cholesky factor). Above glibc's mmap
+    threshold each such block is a fresh ``mmap``, and every page of it faults on first
+    touch: ~1,200 page faults and ~2 ms of system time per BCDA-DDPG update on
+    HalfCheetah. Raising the mmap and trim thresholds to :data:`KEEP_FREED` serves the
+    blocks from the heap again. Only where memory comes from changes, never a number
+    (``tests/test_train.py`` checks a run is bit-identical either way). Process-wide and
+    irreversible; set ``BCDA_KEEP_FREED_MEMORY=0`` to leave malloc alone. Returns the
+    setting in force, recorded in every run's ``timing["allocator"]``: "keep freed" or
+    "default" (opted out, or not glibc).
+    """
+    if os.environ.get("BCDA_KEEP_FREED_MEMORY", "1") == "0":
+        return "default"
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's malloc.h
+        ok = libc.mallopt(M_MMAP_THRESHOLD, KEEP_FREED) and libc.mallopt(M_TRIM_THRESHOLD, KEEP_FREED)
+    except (OSError, AttributeError):
+        return "default"
+    return "keep freed" if ok else "default"
 
 
 def seed_everything(seed: int) -> None:

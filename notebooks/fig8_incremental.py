@@ -105,7 +105,9 @@ table["not_ok"] = [int(cpu.loc[v, "not_ok"]) if v in cpu.index else 0 for v in v
 plots.save_table(table, p.out, "fig8_schemes")
 best = table["max average reward"].dropna()
 if len(best):
-    print(f"highest max average reward: {best.idxmax()} (paper: Scheme-3)")
+    top = best[best == best.max()].index.tolist()
+    print(f"highest max average reward: {top[0]} (paper: Scheme-3)" if len(top) == 1 else
+          f"highest max average reward: a tie of {', '.join(top)} (paper: Scheme-3)")
 else:
     print("no stored run: no ranking (paper: Scheme-3 highest)")
 table

@@ -66,7 +66,12 @@ sel = nbparams.load(p)
 # ## Ours against the paper
 #
 # Seconds per run. `ok` counts the runs behind each mean. A diverged run stops early, so
-# its time is left out and counted in `not_ok`.
+# its time is left out and counted in `not_ok`. `malloc` names the allocator setting the
+# runs were timed under: since `bcda.utils.keep_freed_memory` (runs stored after
+# 2026-12-13), glibc keeps freed memory for reuse. That makes a broad-critic step about
+# 8 % cheaper and an MLP step about as cheap (the allocator A/B on the [performance
+# page](performance.ipynb)). A ratio of a "keep freed" BCDA mean to a "default" DDPG mean
+# therefore flatters BCDA by up to that much.
 
 # %% tags=["nbval-check-output"]
 variants = [v.label for v in p.spec.variants]
@@ -80,6 +85,9 @@ for v in variants:
     table2[f"{v} s sd (ours)"] = sd[v].round(2)
     table2[f"{v} ok"] = ok[v].fillna(0).astype(int)
     table2[f"{v} not_ok"] = not_ok[v].fillna(0).astype(int)
+    timed = t[t["variant"] == v].set_index("task")["allocator"]
+    table2[f"{v} malloc"] = [timed.get(task, "") if isinstance(timed.get(task), str) else ""
+                             for task in table2.index]
 plots.save_table(table2, p.out, "table2")
 table2
 

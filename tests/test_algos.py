@@ -1,6 +1,7 @@
 """Every algorithm x critic pair runs, is deterministic for a seed, and writes its result."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -51,6 +52,26 @@ def test_cli_writes_curve_and_run_json(tmp_path):
     lines = (out / "curve.csv").read_text().splitlines()
     assert lines[0] == "step,return,return_std" and len(lines) == 4
     assert bcda.RunResult.load(out).returns == run["returns"]
+
+
+def test_keeping_freed_memory_changes_no_number(tmp_path):
+    """utils.keep_freed_memory only changes where malloc gets memory: a BCDA-DDPG run is
+    bit-identical with it and without it (BCDA_KEEP_FREED_MEMORY=0), and each run records
+    which allocator setting timed it."""
+    runs = {}
+    for flag in ("1", "0"):
+        out = tmp_path / flag
+        cmd = [sys.executable, "-m", "bcda", "train", "--env", "INP", "--algo", "ddpg",
+               "--critic", "bcn", "--steps", "300", "--out", str(out), "--no-progress",
+               "--set", "learning_starts=100", "--set", "batch_size=64",
+               "--set", "eval_every=100", "--set", "eval_episodes=2"]
+        env = {**os.environ, "BCDA_KEEP_FREED_MEMORY": flag}
+        subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
+        runs[flag] = json.loads((out / "run.json").read_text())
+    assert runs["1"]["timing"]["allocator"] == "keep freed"
+    assert runs["0"]["timing"]["allocator"] == "default"
+    assert runs["1"]["returns"] == runs["0"]["returns"]
+    assert runs["1"]["returns_std"] == runs["0"]["returns_std"]
 
 
 @pytest.mark.parametrize("args,msg", [

@@ -66,6 +66,19 @@ def test_speed_options_time_every_fast_path_against_float32():
     np.testing.assert_allclose(f["speedup"], f["ms"].iloc[0] / f["ms"])
 
 
+def test_keeping_freed_memory_removes_the_broad_critics_page_faults():
+    """The A/B runs both settings in fresh processes; with glibc's default malloc a
+    BCDA-DDPG update page-faults hundreds of times (its 1-3 MB float64 blocks are mmapped
+    and trimmed anew), with freed memory kept almost never."""
+    f = bench.allocator_ab(tasks=("INP",), rounds=1, reps=8, warmup=10)
+    assert len(f) == 4 and set(f["allocator"]) == {"default", "keep freed"}
+    bcn = f[f["variant"] == "BCDA-DDPG (default)"].set_index("allocator")
+    assert bcn.loc["default", "faults"] > 100
+    assert bcn.loc["keep freed", "faults"] < bcn.loc["default", "faults"] / 20
+    s = bench.allocator_summary(f)
+    np.testing.assert_allclose(s["speed-up"], s["default ms"] / s["kept ms"])
+
+
 def test_bench_cli_writes_the_csv_of_the_mode_asked_for(tmp_path):
     import subprocess
     import sys

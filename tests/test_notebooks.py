@@ -146,6 +146,17 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     matplotlib.pyplot.close(fig)
 
 
+def test_time_stats_name_the_malloc_settings_behind_each_mean():
+    runs = pd.DataFrame({"task": "INP", "variant": ["A", "A", "A", "B"],
+                         "status": ["ok", "ok", "diverged", "ok"], "cpu_s": [10.0, 20.0, 1.0, 5.0],
+                         "allocator": ["default", "keep freed", "keep freed", "keep freed"]})
+    t = plots.time_stats(runs).set_index("variant")
+    assert t.loc["A", "mean"] == 15.0 and t.loc["A", "allocator"] == "default, keep freed"
+    assert t.loc["B", "allocator"] == "keep freed"
+    older = plots.time_stats(runs.drop(columns="allocator")).set_index("variant")
+    assert older.loc["A", "allocator"] == "default"  # runs stored before the setting
+
+
 def test_side_by_side_puts_ours_next_to_the_paper():
     ours = pd.DataFrame({"DDPG": [999.0]}, index=pd.Index(["INP"], name="task"))
     t = plots.side_by_side(ours, plots.PAPER_TABLE1.loc[["INP", "DIN"]], ["DDPG"])

@@ -37,6 +37,7 @@ steps_file = "steps_7tasks.csv"  # the per-task training-step costs in <data_dir
 sb3_file = "sb3.csv"  # ours against Stable-Baselines3 in <data_dir>/bench/
 sb3_full_file = "sb3_full.csv"  # SB3's curves at the protocol's length in <data_dir>/bench/
 options_file = "options_HCH.csv"  # the opt-in fast paths in <data_dir>/bench/
+allocator_file = "allocator.csv"  # glibc's malloc, default against keeping freed memory
 
 # %%
 import warnings
@@ -313,6 +314,48 @@ opt = options.pivot_table(index="option", columns="algo", values="speedup").loc[
     list(dict.fromkeys(options["option"]))].round(3)
 plots.save_table(opt, out, "performance_options")
 opt
+
+# %% [markdown]
+# ### Page faults: keeping freed memory
+#
+# A broad-critic update allocates and frees float64 blocks of 1-3 MB several times per step:
+# the Gram matrix $A^\top A$, its copy for the solve, the Cholesky factor. With glibc's
+# default settings each such block is a fresh `mmap` (or the heap is trimmed between
+# steps), and every page of it faults on first touch. Since 2026-12-13 every run and
+# benchmark calls `bcda.utils.keep_freed_memory`, which raises malloc's mmap and trim
+# thresholds so the blocks are reused from the heap. Only where memory comes from changes,
+# never a number: a test trains the same run both ways and compares the returns bit for
+# bit. Each run records the setting (`timing["allocator"]`); runs stored before it ran
+# under the default. Below, DDPG and BCDA-DDPG updates in fresh processes, alternating
+# the two settings over 3 rounds (the setting is process-wide, so it cannot be interleaved
+# update by update); medians over rounds. Rerun: `python -m bcda bench --allocator
+# data/bench/allocator.csv --reps 100`.
+
+# %% tags=["nbval-check-output"]
+from bcda import bench
+
+path, alloc = read_bench(allocator_file, "allocator")
+print(f"read {nbparams.shown(path)}: {alloc['round'].nunique()} rounds")
+alloc_table = bench.allocator_summary(alloc).set_index(["task", "variant"]).round(2)
+plots.save_table(alloc_table, out, "performance_allocator")
+bcn_rows = alloc_table.xs("BCDA-DDPG (default)", level="variant")
+glue("perf_alloc_faults_min", float(bcn_rows["default faults"].min()), display=False)
+glue("perf_alloc_sys_max", float(bcn_rows["default sys ms"].max()), display=False)
+alloc_table
+
+# %%
+share = 100 * bcn_rows["default sys ms"] / bcn_rows["default ms"]
+Markdown(
+    f"**Keeping freed memory removes the broad critic's page faults**: "
+    f"{bcn_rows['default faults'].min():.0f}-{bcn_rows['default faults'].max():.0f} per "
+    f"BCDA-DDPG update with the default malloc, {bcn_rows['kept faults'].max():.0f} or fewer "
+    f"with it. With them go {bcn_rows['default sys ms'].min():.1f}-"
+    f"{bcn_rows['default sys ms'].max():.1f} ms of system time per update. The MLP "
+    "critic's update hardly faults either way, so its cost does not change. The speed-up "
+    f"column is {bcn_rows['speed-up'].min():.2f}-{bcn_rows['speed-up'].max():.2f} for the "
+    "broad critic. It is noisy because this A/B ran while two training runs shared the "
+    f"machine's two cores. The saved system time is the robust part: {share.min():.0f}-"
+    f"{share.max():.0f} % of a default update.")
 
 # %% [markdown]
 # ## The whole protocol: projected cost

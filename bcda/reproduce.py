@@ -21,7 +21,7 @@ import time
 import tomllib
 import warnings
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -259,6 +259,32 @@ def bench_ratio(config: Config, data: Path) -> float | None:
     return rows[label] / rows["DDPG"] if label in rows else None
 
 
+def measured_ratio(config: Config, data: Path) -> float | None:
+    """A broad critic's measured cost over its MLP algorithm's, carried over from the other
+    tasks where both are stored: per such task, the median BCN run (of this config's
+    :data:`COST_SHAPE`, rescaled to its ensemble size) over the median MLP run of the same
+    algorithm, times the benchmark's ratio here over its ratio there (:func:`bench_ratio`,
+    when it has both tasks); the median over those tasks. ``None`` where no other task has
+    both. E.g. BCDA-TD3 on Humanoid is priced from BCDA-TD3/TD3 measured on HalfCheetah
+    (2.0), not from the benchmark's DDPG pair (3.0): the benchmark measures DDPG only."""
+    task = ABBR.get(config.env_id, config.env_id)
+    shape = _shape(asdict(config.bcn))
+    here = bench_ratio(config, data)
+    ratios = []
+    for other, env_id in TASKS.items():
+        if other == task:
+            continue
+        bcn = _stored_costs(f"{other}-{config.algo}-bcn-*.json", data, config.bcn.ensemble,
+                            True, shape)
+        mlp = _stored_costs(f"{other}-{config.algo}-mlp-*.json", data, 1, False)
+        if not (bcn and mlp):
+            continue
+        r = _median(bcn) / _median(mlp)
+        there = bench_ratio(replace(config, env_id=env_id), data)
+        ratios.append(r * here / there if here and there else r)
+    return _median(ratios) if ratios else None
+
+
 def step_cost(config: Config, data: Path) -> float:
     """Estimated CPU seconds per step: median of finished runs of this algo/critic/env.
 
@@ -268,8 +294,9 @@ def step_cost(config: Config, data: Path) -> float:
     config's ensemble size: the critic phase of a stored run with ``k`` BCNs per critic is
     multiplied by ``K / k`` (the ridge fits; the actor's pass through the BCNs is left as
     stored). With no stored broad-critic run of the
-    task, the MLP estimate of the same algorithm and task is multiplied by the benchmark's
-    BCN/MLP ratio for the task (:func:`bench_ratio`). With no stored MLP run of the task,
+    task, the MLP estimate of the same algorithm and task is multiplied by the BCN/MLP
+    ratio measured on other tasks (:func:`measured_ratio`), else by the benchmark's ratio
+    for the task (:func:`bench_ratio`). With no stored MLP run of the task,
     the algorithm's default cost (:data:`DEFAULT_STEP_COST`, InvertedPendulum's scale) is
     scaled by the benchmark's task ratio."""
     bcn = config.critic == "bcn"
@@ -286,7 +313,7 @@ def step_cost(config: Config, data: Path) -> float:
     else:
         mlp_config = with_overrides(config, ["critic=mlp"]) if bcn else config
         base = DEFAULT_STEP_COST[config.algo] * (bench_ratio(mlp_config, data) or 1.0)
-    ratio = bench_ratio(config, data) if bcn else None
+    ratio = (measured_ratio(config, data) or bench_ratio(config, data)) if bcn else None
     return base * ratio if ratio else base
 
 

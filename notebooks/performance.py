@@ -365,10 +365,11 @@ Markdown(
 # stored runs of the same algorithm, critic and task (`bcda.reproduce.protocol_cost`, the
 # dry run's estimate). Broad-critic runs are priced from the rules study's 50k runs where
 # no protocol run exists yet, their critic phase rescaled to the run's number of BCNs (the
-# default pair, Fig. 7's five); a task with no stored broad-critic run is priced at its MLP
-# cost times the benchmark's BCN/MLP per-step ratio for that task (the table above,
-# `data/bench/steps_7tasks.csv`). The wall time assumes 2 workers kept busy on this 2-core
-# machine.
+# default pair, Fig. 7's five). A task with no stored broad-critic run of the algorithm is
+# priced at its MLP cost times the BCN/MLP ratio the algorithm's stored runs show on other
+# tasks (`bcda.reproduce.measured_ratio`), else times the benchmark's BCN/MLP per-step
+# ratio for that task (the table above, `data/bench/steps_7tasks.csv`). The wall time
+# assumes 2 workers kept busy on this 2-core machine.
 
 # %% tags=["nbval-check-output"]
 from bcda import reproduce

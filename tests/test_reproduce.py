@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -246,6 +247,31 @@ def test_step_cost_of_an_unrun_broad_critic_task_is_its_mlp_cost_times_the_bench
     assert rp.step_cost(DDPGConfig(env_id="HalfCheetah-v5"), tmp_path) == pytest.approx(
         2 * rp.DEFAULT_STEP_COST["ddpg"])
     assert rp.step_cost(hch, tmp_path) == pytest.approx(6 * rp.DEFAULT_STEP_COST["ddpg"])
+
+
+def test_step_cost_of_an_unrun_broad_critic_carries_its_algorithms_measured_ratio(tmp_path):
+    from bcda.config import TD3Config
+
+    def store(config, cpu_s, name):
+        path = rp.Run("x", name, config).path(tmp_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"config": config.to_dict(), "timing": {
+            "cpu_s": cpu_s, "steps_done": 1000, "phases": {"critic": {"cpu_s": 1.0}}}}))
+
+    store(TD3Config(env_id="HalfCheetah-v5"), 10.0, "hch-mlp")
+    store(TD3Config(env_id="HalfCheetah-v5", critic="bcn"), 20.0, "hch-bcn")
+    store(TD3Config(env_id="Humanoid-v5"), 15.0, "hum-mlp")
+    hum = TD3Config(env_id="Humanoid-v5", critic="bcn")
+    assert rp.measured_ratio(hum, tmp_path) == pytest.approx(2.0)
+    assert rp.step_cost(hum, tmp_path) == pytest.approx(0.030)  # 15 ms x 2, no benchmark
+    bench = tmp_path / rp.BENCH_STEPS  # the benchmark's DDPG pair: 3x on HCH, 3.3x on HUM
+    bench.parent.mkdir(parents=True)
+    bench.write_text("task,variant,step_ms\nHCH,DDPG,10\nHCH,BCDA-DDPG (default),30\n"
+                     "HUM,DDPG,10\nHUM,BCDA-DDPG (default),33\n")
+    assert rp.step_cost(hum, tmp_path) == pytest.approx(0.015 * 2.0 * 3.3 / 3.0)
+    il = TD3Config(env_id="Humanoid-v5", critic="bcn", bcn=replace(hum.bcn, il="fixed", il_enhancement_nodes=100))
+    assert rp.measured_ratio(il, tmp_path) is None  # no stored run of its shape elsewhere
+    assert rp.step_cost(il, tmp_path) == pytest.approx(0.015 * 3.3)
 
 
 def test_protocol_cost_uses_measured_time_where_a_run_is_stored(tmp_path):

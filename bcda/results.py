@@ -305,3 +305,31 @@ def provenance_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) ->
                                            for d in res.raw.values()})) or "-",
         })
     return pd.DataFrame(rows).set_index("spec")
+
+
+def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
+    """Measured cost of the stored protocol runs, per task and variant (the first spec that
+    plans a run names it; a run two specs share is counted once): runs, mean thread-CPU
+    hours per run, thread-CPU ms per step, and the malloc settings they ran under."""
+    from .reproduce import spec_names
+
+    seen: dict[str, dict[str, Any]] = {}
+    for name in spec_names():
+        res = SpecResults(name, data, steps, seeds)
+        for r in res.expected:
+            d = res.raw.get(r.key)
+            if d is None or r.key in seen:
+                continue
+            t = d["timing"]
+            seen[r.key] = {"task": _abbr(r), "variant": f"{name}: {r.label}",
+                           "status": d["status"], "cpu_h": t["cpu_s"] / 3600,
+                           "ms_step": 1000 * t["cpu_s"] / max(t["steps_done"], 1),
+                           "allocator": t.get("allocator", "default")}
+    cols = ["task", "variant", "runs", "cpu_h", "ms_step", "allocator"]
+    if not seen:
+        return pd.DataFrame(columns=cols)
+    f = pd.DataFrame(seen.values())
+    out = f.groupby(["task", "variant"], sort=False).agg(
+        runs=("cpu_h", "size"), cpu_h=("cpu_h", "mean"), ms_step=("ms_step", "mean"),
+        allocator=("allocator", lambda a: ", ".join(sorted(set(a)))))
+    return out.reset_index()[cols]

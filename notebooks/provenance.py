@@ -24,7 +24,7 @@
 #
 # This page lists, per spec (one per figure of the paper): how many of the protocol's runs
 # are stored, how many diverged, the CPU hours they took, and the distinct commits,
-# versions and machines behind them.
+# versions and machines behind them; then what a stored run costs, per task and variant.
 
 # %% tags=["parameters"]
 data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
@@ -54,3 +54,21 @@ table
 # In all, {glue:text}`prov_stored` result files of the {glue:text}`prov_expected` planned
 # cells are stored, from {glue:text}`prov_cpu_h:.1f` CPU hours of training. A run shared by
 # two specs (e.g. fig6's `lam=2**-30` is fig3's INP BCDA-DDPG) is counted in both.
+
+# %% [markdown]
+# ## What a run costs
+#
+# The stored runs' thread CPU time, per task and variant (`bcda.results.cost_table`; a run
+# two specs share is counted once, under the first). One thread per run; `ms_step` is the
+# CPU time of a whole run, evaluations included, over its steps. `allocator` is the
+# malloc setting the runs were timed under (see the
+# {doc}`performance <performance>` page): "default" runs were stored before
+# `bcda.utils.keep_freed_memory`.
+
+# %% tags=["nbval-check-output"]
+from bcda.results import cost_table
+
+costs = cost_table(nbparams.data_path(data_dir), nbparams.steps_count(steps),
+                   nbparams.seeds_count(seeds)).round({"cpu_h": 2, "ms_step": 1})
+plots.save_table(costs, nbparams.out_path(out_dir, "provenance"), "costs")
+costs

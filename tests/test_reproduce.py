@@ -285,3 +285,26 @@ def test_protocol_cost_uses_measured_time_where_a_run_is_stored(tmp_path):
     cost = rp.protocol_cost(tmp_path).set_index("run")
     assert cost.loc[first.name, "stored"] and cost.loc[first.name, "cpu_s"] == 123.0
     assert cost["stored"].sum() == 1
+
+
+def test_cost_table_counts_a_run_two_specs_share_once_and_names_its_malloc(tmp_path):
+    from bcda.results import cost_table
+    from bcda.train import RunResult, provenance
+
+    planned = rp.plan(["fig3", "fig6"], 100_000, 1)
+    shared = next(r for r in planned["fig6"] if r.label == "lam=2**-30")  # fig3's INP BCDA
+    mlp = next(r for r in planned["fig3"] if r.name.startswith("INP-ddpg-mlp"))
+    for run, cpu_s, alloc in ((shared, 3600.0, "keep freed"), (mlp, 720.0, None)):
+        timing = {"cpu_s": cpu_s, "wall_s": cpu_s, "steps_done": 100_000,
+                  "phases": {"critic": {"cpu_s": 1.0, "calls": 1}}}
+        if alloc:
+            timing["allocator"] = alloc
+        res = RunResult(config=run.config.to_dict(), steps=[100_000], returns=[1.0],
+                        returns_std=[0.0], timing=timing, provenance=provenance())
+        rp.write_result(run.path(tmp_path), res, run.key)
+    t = cost_table(tmp_path, seeds=1).set_index(["task", "variant"])
+    assert len(t) == 2 and t["runs"].tolist() == [1, 1]
+    assert t.loc[("INP", "fig3: BCDA-DDPG"), "cpu_h"] == 1.0
+    assert t.loc[("INP", "fig3: BCDA-DDPG"), "allocator"] == "keep freed"
+    assert t.loc[("INP", "fig3: DDPG"), "ms_step"] == pytest.approx(7.2)
+    assert t.loc[("INP", "fig3: DDPG"), "allocator"] == "default"

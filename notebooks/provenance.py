@@ -66,9 +66,17 @@ table
 # `bcda.utils.keep_freed_memory`.
 
 # %% tags=["nbval-check-output"]
+import re
+
 from bcda.results import cost_table
 
 costs = cost_table(nbparams.data_path(data_dir), nbparams.steps_count(steps),
                    nbparams.seeds_count(seeds)).round({"cpu_h": 2, "ms_step": 1})
 plots.save_table(costs, nbparams.out_path(out_dir, "provenance"), "costs")
+for _, row in costs.iterrows():  # e.g. prov_ms_HCH_fig4_BCDA_TD3 (the reproduce page)
+    glue(f"prov_ms_{row['task']}_{re.sub(r'[^A-Za-z0-9]+', '_', row['variant']).strip('_')}",
+         float(row["ms_step"]), display=False)
+ddpg = costs[costs["variant"] == "fig3: DDPG"]
+glue("prov_ddpg_h_min", float(ddpg["cpu_h"].min()) if len(ddpg) else float("nan"), display=False)
+glue("prov_ddpg_h_max", float(ddpg["cpu_h"].max()) if len(ddpg) else float("nan"), display=False)
 costs

@@ -286,6 +286,9 @@ plt.show()
 for _, row in full.iterrows():
     glue(f"perf_sb3_full_{row['algo']}_{row['task']}_ratio", float(row["late diff / sd"]),
          display=False)
+    glue(f"perf_sb3_full_{row['algo']}_{row['task']}_verdict",  # a word, for the status page
+         "equal within the seed spread" if row["within seed spread"] else
+         "not equal within the seed spread", display=False)
 Markdown(" ".join(
     f"**{r['algo'].upper()} on {r['task']}: "
     f"{'equal within the seed spread' if r['within seed spread'] else 'not equal'}.** "

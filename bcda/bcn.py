@@ -193,6 +193,19 @@ def ridge_add_columns(state: RidgeState, H: Tensor) -> tuple[Tensor, RidgeState 
     return W, RidgeState(state.x, A_new, Y, lam, state.form, chol)
 
 
+def lower_gram(A: Tensor, blocks: int = 4) -> Tensor:
+    """``A^T A`` correct on and below the diagonal only (``bcn.fused``), in ``blocks`` block
+    rows: (blocks + 1) / (2 blocks) of the full product's arithmetic. The blocks above the
+    diagonal stay zero (within the diagonal blocks the upper part is filled too): read it
+    with ``tril`` or a Cholesky factorisation of the lower triangle."""
+    L = A.shape[1]
+    G = torch.zeros(L, L, dtype=A.dtype)
+    edges = [round(i * L / blocks) for i in range(blocks + 1)]
+    for r0, r1 in zip(edges[:-1], edges[1:]):
+        G[r0:r1, :r1] = A[:, r0:r1].T @ A[:, :r1]
+    return G
+
+
 # --------------------------------------------------------------------------- nodes
 def _uniform(shape: tuple[int, ...], gen: torch.Generator) -> Tensor:
     return 2 * torch.rand(shape, generator=gen, dtype=DTYPE) - 1
@@ -339,7 +352,22 @@ class BroadFeatures(nn.Module):
 
     def _windows(self, x: Tensor) -> list[Tensor]:
         xs = (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
-        return [w(xs) for w in self.windows]
+        if not self.cfg.fused:
+            return [w(xs) for w in self.windows]
+        # bcn.fused: every window's Eq. (3) in one product, then split into the windows
+        W, widths = self._fused_weight(x.dtype)
+        z = _aug(xs) @ W
+        return list(torch.split(_tanh(z) if self.cfg.feature_act == "tanh" else z, widths, 1))
+
+    def _fused_weight(self, dtype: torch.dtype) -> tuple[Tensor, list[int]]:
+        """The windows' weights side by side, cast once per dtype and number of windows."""
+        key = (dtype, len(self.windows))
+        cache = self.__dict__.setdefault("_fused", {})
+        if key not in cache:
+            cache.clear()
+            cache[key] = (torch.cat([w.weight for w in self.windows], 1).to(dtype),
+                          [w.weight.shape[1] for w in self.windows])
+        return cache[key]
 
     def forward(self, x: Tensor) -> Tensor:
         """A = [Z | H] for inputs x (N, d), in ``bcn.precision``, differentiable in x."""
@@ -419,16 +447,19 @@ class BCN(nn.Module):
         """Ridge on exponentially forgotten statistics of every batch seen:
         ``G <- f G + A^T A``, ``b <- f b + A^T y``, ``W = (G + lam I)^{-1} b``."""
         f = 0.0 if reset or self.gram is None else self.cfg.forget
-        self.gram = A.T @ A if f == 0 else self.gram.mul_(f).add_(A.T @ A)
+        AtA = lower_gram(A) if self.cfg.fused else A.T @ A
+        self.gram = AtA if f == 0 else self.gram.mul_(f).add_(AtA)
         self.rhs = A.T @ y if f == 0 else self.rhs.mul_(f).add_(A.T @ y)
         self.fits += 1
         if not reset and f != 0 and (self.fits - 1) % self.cfg.solve_every != 0:
             return self.weight  # bcn.solve_every: keep W until the next solve
         M = self.gram.clone()
         M.diagonal().add_(self.cfg.lam)
-        chol, info = torch.linalg.cholesky_ex(M)
+        chol, info = torch.linalg.cholesky_ex(M)  # reads the lower triangle only
         if int(info) == 0:
             return torch.cholesky_solve(self.rhs, chol)
+        if self.cfg.fused:  # the fallback reads all of M: mirror the lower triangle
+            M = M.tril() + M.tril(-1).T
         return torch.linalg.lstsq(M, self.rhs, driver="gelsd").solution
 
     def soft_update(self, tau: float) -> None:

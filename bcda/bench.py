@@ -292,6 +292,33 @@ def speed_options(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac
     return frame
 
 
+def fused_options(tasks: Iterable[str] = ("INP", "HCH", "HUM"), batch_size: int = 256,
+                  reps: int = 100, warmup: int = 10) -> pd.DataFrame:
+    """Per-update thread-CPU ms of BCDA-DDPG (its default pair) with and without the opt-in
+    ``bcn.fused`` fast path, interleaved update by update, at each task's sizes. Rows: task,
+    option, critic_ms, actor_ms, ms (all phases), speedup (reference ms over this option's)."""
+    torch.set_num_threads(1)
+    keep_freed_memory()  # as bcda.train: the runs' malloc setting
+    rows = []
+    for task in tasks:
+        obs_dim, act_dim = DIMS[task]
+        low, high = -np.ones(act_dim), np.ones(act_dim)
+        buf = _buffer(obs_dim, act_dim)
+        agents = {o: make_agent(with_overrides(CONFIGS["ddpg"](critic="bcn", batch_size=batch_size),
+                                               [f"bcn.fused={str(o == 'fused').lower()}"]),
+                                obs_dim, act_dim, low, high) for o in ("reference", "fused")}
+        sums = _interleaved(agents, buf, batch_size, reps, warmup)
+        for o, t in sums.items():
+            rows.append({"task": task, "option": o,
+                         "critic_ms": 1000 * t.seconds["critic"] / reps,
+                         "actor_ms": 1000 * t.seconds["actor"] / reps,
+                         "ms": 1000 * sum(t.seconds.values()) / reps})
+    frame = pd.DataFrame(rows)
+    base = frame[frame["option"] == "reference"].set_index("task")["ms"]
+    frame["speedup"] = [base[t] / ms for t, ms in zip(frame["task"], frame["ms"])]
+    return frame
+
+
 ALLOCATOR_VARIANTS = {"DDPG": ["critic=mlp"], "BCDA-DDPG (default)": ["critic=bcn"]}
 
 

@@ -102,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--options", type=Path, default=None, metavar="CSV",
                    help="instead: the opt-in fast paths (fused Adam, bfloat16) against float32, "
                         "MLP-critic DDPG/TD3/SAC updates at --task's sizes, into this CSV")
+    b.add_argument("--fused", type=Path, default=None, metavar="CSV",
+                   help="instead: BCDA-DDPG updates with and without the opt-in bcn.fused fast "
+                        "path, interleaved, on INP, HCH and HUM, into this CSV")
     b.add_argument("--allocator", type=Path, default=None, metavar="CSV",
                    help="instead: DDPG and BCDA-DDPG updates with glibc's default malloc and "
                         "with freed memory kept (utils.keep_freed_memory), in alternating "
@@ -226,7 +229,11 @@ def _bench_modes(args: argparse.Namespace) -> dict:
         f = bench.allocator_ab(reps=reps())
         return f, [bench.allocator_summary(f)]
 
-    return {"options": options, "allocator": allocator, "sb3": sb3, "sb3_full": sb3_full, "steps": steps,
+    def fused():
+        f = bench.fused_options(batch_size=batch(), reps=reps())
+        return f, [f]
+
+    return {"options": options, "fused": fused, "allocator": allocator, "sb3": sb3, "sb3_full": sb3_full, "steps": steps,
             "scaling": scaling}
 
 

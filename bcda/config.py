@@ -167,6 +167,10 @@ class BCNConfig:
     """'validation' IL: fits between checks of the held-out loss."""
     il_max_events: int = 3
     """'validation' IL: most node additions in one run."""
+    fused: bool = False
+    """Opt-in fast path, the same maths rounded differently: all feature windows in one
+    matrix product, and only the lower triangle of the Gram matrix (all the Cholesky solve
+    reads) for fit='accumulate'. Off by default: the stored runs were computed without it."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "lam", parse_lam(self.lam))
@@ -190,6 +194,7 @@ class BCNConfig:
                                parse_float("bcn.actor_lr", self.actor_lr, positive=True))
         _check(self.ensemble_q in ("min", "median"), "bcn.ensemble_q", "'min' or 'median'",
                self.ensemble_q)
+        _check(isinstance(self.fused, bool), "bcn.fused", "true or false", self.fused)
         d = self.dropout
         _check(isinstance(d, (int, float)) and not isinstance(d, bool) and 0 <= d < 1,
                "bcn.dropout", "a rate in [0, 1)", d)
@@ -215,7 +220,7 @@ class BCNConfig:
                    (self.il_feature_nodes, self.il_enhancement_nodes))
 
 
-BCN_ADDED_LATER: dict[str, Any] = {"actor_lr": None}
+BCN_ADDED_LATER: dict[str, Any] = {"actor_lr": None, "fused": False}
 """BCN fields added after results were first stored, with the behaviour those results had:
 a stored config without the field is read with this value, and at this value the field
 stays out of the run key (:func:`bcda.reproduce.config_key`)."""

@@ -38,6 +38,7 @@ sb3_file = "sb3.csv"  # ours against Stable-Baselines3 in <data_dir>/bench/
 sb3_full_file = "sb3_full.csv"  # SB3's curves at the protocol's length in <data_dir>/bench/
 options_file = "options_HCH.csv"  # the opt-in fast paths in <data_dir>/bench/
 allocator_file = "allocator.csv"  # glibc's malloc, default against keeping freed memory
+fused_file = "bcn_fused.csv"  # the broad critic's opt-in fused path against the reference
 
 # %%
 import warnings
@@ -317,6 +318,30 @@ opt = options.pivot_table(index="option", columns="algo", values="speedup").loc[
     list(dict.fromkeys(options["option"]))].round(3)
 plots.save_table(opt, out, "performance_options")
 opt
+
+# %% [markdown]
+# **The broad critic's fused path** (`bcn.fused=true`, opt-in) computes all ten feature
+# windows of Eq. (3) in one matrix product instead of ten, and of the Gram matrix
+# $A^\top A$ of the accumulated ridge statistics only the block rows on and below the
+# diagonal (the Cholesky factorisation reads nothing else): 5/8 of the arithmetic. The maths
+# is the same, rounded differently. A test runs a reference BCN and a fused one through
+# accumulated fits, periodic solves and an incremental-learning event, and checks that
+# they agree: Q, output weights and $\partial Q / \partial x$ within $10^{-4}$. It is not
+# the default, because the stored broad-critic runs were computed without it and its key
+# differs. Per-update thread CPU of BCDA-DDPG's default pair, interleaved. Rerun:
+# `python -m bcda bench --fused data/bench/bcn_fused.csv --reps 100`.
+
+# %% tags=["nbval-check-output"]
+path, fused = read_bench(fused_file, "fused")
+print(f"read {nbparams.shown(path)}")
+fused_table = fused.pivot_table(index="task", columns="option", values="ms", sort=False)[
+    ["reference", "fused"]]
+fused_table["speed-up"] = fused_table["reference"] / fused_table["fused"]
+fused_table = fused_table.round(3)
+plots.save_table(fused_table, out, "performance_fused")
+glue("perf_fused_min", float(fused_table["speed-up"].min()), display=False)
+glue("perf_fused_max", float(fused_table["speed-up"].max()), display=False)
+fused_table
 
 # %% [markdown]
 # ### Page faults: keeping freed memory

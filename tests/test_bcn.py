@@ -309,3 +309,46 @@ def test_action_scale_stretches_only_the_action_inputs():
     z = (x - net.features.mean) / net.features.std
     torch.testing.assert_close(z.std(0), torch.tensor([1.0, 1.0, 1.0, 3.0, 3.0], dtype=F64),
                                rtol=1e-9, atol=1e-9)
+
+
+def test_lower_gram_is_the_gram_matrix_on_and_below_the_diagonal():
+    from bcda.bcn import lower_gram
+
+    A = torch.randn(256, 605, dtype=F64)
+    for blocks in (1, 3, 4):
+        torch.testing.assert_close(lower_gram(A, blocks).tril(), (A.T @ A).tril(),
+                                   rtol=1e-12, atol=1e-10)
+
+
+def test_fused_fast_path_matches_the_reference_bcn_in_q_weights_and_gradient():
+    """bcn.fused: one product for all windows and a lower-triangle Gram change the rounding
+    only: after a run of accumulated fits (with the periodic solves and an IL event that
+    adds a window), Q, the output weights and dQ/dx agree with the reference path."""
+    x, y = _data(256, 6)
+    nets = {f: BCN(6, BCNConfig(fused=f, lam=2**-20, ensemble=1), torch.Generator().manual_seed(3))
+            for f in (False, True)}
+    g = torch.Generator().manual_seed(5)
+    for i in range(12):
+        idx = torch.randint(0, 256, (128,), generator=g)
+        for net in nets.values():
+            net.fit(x[idx], y[idx])
+            if i == 6:
+                net.grow(5, 50)
+    ref, fast = nets[False], nets[True]
+    assert fast.features.width == ref.features.width == 655
+    assert not torch.equal(ref.gram, fast.gram)  # the fast path does take another route
+    scale = ref.weight.abs().max().item()
+    torch.testing.assert_close(fast.weight, ref.weight, rtol=1e-4, atol=1e-4 * scale)
+    torch.testing.assert_close(fast(x), ref(x), rtol=1e-4, atol=1e-4)
+    xa = {f: x[:64].float().clone().requires_grad_(True) for f in nets}
+    grads = {f: torch.autograd.grad(net(xa[f]).sum(), xa[f])[0] for f, net in nets.items()}
+    assert (grads[True] - grads[False]).norm() / grads[False].norm() < 1e-4
+
+
+def test_the_fused_switch_stays_out_of_the_keys_of_the_stored_runs():
+    from bcda.config import DDPGConfig, with_overrides
+    from bcda.reproduce import config_key
+
+    plain = DDPGConfig(critic="bcn")
+    assert config_key(plain) == config_key(with_overrides(plain, ["bcn.fused=false"]))
+    assert config_key(plain) != config_key(with_overrides(plain, ["bcn.fused=true"]))

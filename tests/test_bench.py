@@ -128,3 +128,10 @@ def test_sb3_full_length_table_compares_final_and_late_returns():
     sd = np.sqrt((np.std([15, 35], ddof=1) ** 2 + np.std([10, 30, 50], ddof=1) ** 2) / 2)
     assert t["late diff / sd"] == pytest.approx(-5 / sd)
     assert t["within seed spread"]
+
+
+def test_fused_options_time_the_fast_path_against_the_reference_pair():
+    f = bench.fused_options(tasks=("INP",), batch_size=32, reps=3, warmup=1)
+    assert list(f["option"]) == ["reference", "fused"] and (f["ms"] > 0).all()
+    assert f.loc[f["option"] == "reference", "speedup"].item() == 1.0
+    np.testing.assert_allclose(f["speedup"], f["ms"].iloc[0] / f["ms"])

@@ -392,8 +392,11 @@ def dry_run(planned: dict[str, list[Run]], data: Path) -> str:
         lines.append(f"{name}: {len(runs)} runs, {have} in {data}, "
                      f"~{hours:.1f} CPU h for the rest")
         for r in runs:
-            mark = "done" if r.path(data).exists() else "todo"
-            lines.append(f"  [{mark}] {r.label:<45} {r.name}")
+            if r.path(data).exists():
+                lines.append(f"  [done] {r.label:<45} {r.name}")
+            else:  # with its estimated cost, so the plan says how long each missing run takes
+                hours = step_cost(r.config, data) * r.config.steps / 3600
+                lines.append(f"  [todo] {r.label:<45} {r.name}  ~{hours:.2f} CPU h")
     todo, total = unique_todo(planned, data)
     hours = sum(step_cost(r.config, data) * r.config.steps for r in todo) / 3600
     lines.append(f"distinct runs: {total}, ~{hours:.1f} CPU h left")

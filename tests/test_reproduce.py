@@ -93,6 +93,8 @@ def test_dry_run_prints_the_plan():
     assert p.returncode == 0
     assert p.stdout.strip().splitlines()[-1] == "to run: 20 of 20"
     assert "CPU h" in p.stdout
+    todo = [line for line in p.stdout.splitlines() if line.strip().startswith("[todo]")]
+    assert len(todo) == 25 and all(line.endswith(" CPU h") for line in todo)  # 5 shared
 
 
 def test_unwritable_data_dir_fails_before_any_run(tmp_path):

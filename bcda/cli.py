@@ -115,6 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--sb3-steps", default=None,
                    help="--sb3, --sb3-full: environment steps per run (20000, 100000)")
     b.add_argument("--sb3-seeds", default=None, help="--sb3, --sb3-full: seeds 0..N-1 (1, 3)")
+    b.add_argument("--sb3-fast", action="store_true",
+                   help="--sb3: also time ours with the opt-in fast paths (bfloat16, fused Adam)")
     b.add_argument("--sb3-tasks", default="INP,HCH", help="--sb3-full: tasks")
     b.add_argument("--sb3-algos", default="ddpg", help="--sb3-full: algorithms")
     return p
@@ -193,7 +195,7 @@ def _bench_modes(args: argparse.Namespace) -> dict:
         from .sb3bench import compare, summary
 
         f = compare(seeds=range(_posint("sb3-seeds", args.sb3_seeds or "1")),
-                    steps=_posint("sb3-steps", args.sb3_steps or "20000"))
+                    steps=_posint("sb3-steps", args.sb3_steps or "20000"), fast=args.sb3_fast)
         return f, [summary(f)]
 
     def sb3_full():

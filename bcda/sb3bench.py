@@ -72,11 +72,16 @@ def run_ours(cfg: Config) -> dict[str, float]:
     return {"cpu_s": cpu, "final_return": r.returns[-1] if r.returns else float("nan")}
 
 
+FAST = ["precision=bfloat16", "fused_adam=true"]
+"""Our opt-in fast paths (bench --options), as the ``bcda-fast`` side of :func:`compare`."""
+
+
 def compare(tasks: Iterable[str] = ("HCH", "INP"), algos: Iterable[str] = ("ddpg", "td3", "sac"),
             seeds: Iterable[int] = (0,), steps: int = 10_000,
-            overrides: list[str] | None = None) -> pd.DataFrame:
+            overrides: list[str] | None = None, fast: bool = False) -> pd.DataFrame:
     """One row per (task, algo, seed, impl): cpu_s, steps_per_s, final_return.
-    ``overrides`` (``KEY=VALUE``) apply to both sides, e.g. ``learning_starts=1000``."""
+    ``overrides`` (``KEY=VALUE``) apply to both sides, e.g. ``learning_starts=1000``.
+    ``fast`` adds ours under :data:`FAST` (impl ``bcda-fast``), run in turn with the others."""
     rows = []
     for task in tasks:
         for algo in algos:
@@ -84,8 +89,11 @@ def compare(tasks: Iterable[str] = ("HCH", "INP"), algos: Iterable[str] = ("ddpg
                 cfg = with_overrides(CONFIGS[algo](
                     env_id=TASKS.get(task, task), critic="mlp", seed=seed, progress=False),
                     [*(overrides or []), f"steps={steps}", f"eval_every={steps}"])
-                for impl, fn in (("bcda", run_ours), ("sb3", run_sb3)):
-                    out = fn(cfg)
+                sides = [("bcda", run_ours, cfg), ("sb3", run_sb3, cfg)]
+                if fast:
+                    sides.append(("bcda-fast", run_ours, with_overrides(cfg, FAST)))
+                for impl, fn, c in sides:
+                    out = fn(c)
                     rows.append({"task": task, "algo": algo, "seed": seed, "impl": impl,
                                  "steps": steps, **out, "steps_per_s": steps / out["cpu_s"]})
     return pd.DataFrame(rows)
@@ -104,6 +112,10 @@ def summary(frame: pd.DataFrame) -> pd.DataFrame:
     for impl in ("bcda", "sb3"):
         out[f"{impl} return"] = ret[("mean", impl)]
         out[f"{impl} return std"] = ret[("std", impl)]
+    if "bcda-fast" in wide:  # compare(fast=True): the opt-in fast paths too
+        out["fast steps/s"] = wide["bcda-fast"]
+        out["fast speed-up"] = out["fast steps/s"] / out["sb3 steps/s"]
+        out["fast meets target"] = out["fast speed-up"] >= out["target"]
     return out.reset_index()
 
 

@@ -209,7 +209,8 @@ head
 # SB3 2.9.2's DDPG, TD3 and SAC against ours with matched settings (256-256 networks,
 # batch 256, learning rate 3e-4, 5000 random steps, the same seeds and evaluation envs),
 # one torch thread each, training steps per second of thread CPU time (evaluation
-# excluded). Rerun: `python -m bcda bench --sb3 data/bench/sb3.csv --sb3-steps 10000`.
+# excluded). Rerun: `python -m bcda bench --sb3 data/bench/sb3.csv --sb3-steps 10000
+# --sb3-fast` (`--sb3-fast` adds ours with the opt-in fast paths, in the same run).
 
 # %% tags=["nbval-check-output"]
 from bcda import sb3bench
@@ -225,13 +226,21 @@ sb3.round(3)
 n_steps = int(sb3_runs["steps"].iloc[0])
 glue("perf_sb3_speedup_min", float(sb3["speed-up"].min()), display=False)
 glue("perf_sb3_speedup_max", float(sb3["speed-up"].max()), display=False)
+fast = "fast speed-up" in sb3  # bench --sb3-fast: ours with bfloat16 and fused Adam as well
+for end, f in (("min", min), ("max", max)):
+    glue(f"perf_sb3_fast_speedup_{end}", float(f(sb3["fast speed-up"])) if fast else float("nan"),
+         display=False)
+fast_text = (f" With the opt-in fast paths (`precision=bfloat16`, `fused_adam=true`, timed in "
+             f"the same benchmark run) ours runs at {sb3['fast speed-up'].min():.2f}-"
+             f"{sb3['fast speed-up'].max():.2f}x, and {int(sb3['fast meets target'].sum())} of "
+             f"{len(sb3)} cells reach the target." if fast else "")
 Markdown(
     f"**Throughput target not met.** Ours runs at {sb3['speed-up'].min():.2f}-"
     f"{sb3['speed-up'].max():.2f}x SB3's steps per second ({int(sb3['meets target'].sum())} "
-    f"of {len(sb3)} cells reach the target of 2x for DDPG and TD3, 1.5x for SAC). Both "
-    "spend most of a training step in the same 256-256 matrix products, which no amount of "
-    "Python trimming removes; the opt-in fast paths below cut the update by about a "
-    "fifth. The returns compare runs of "
+    f"of {len(sb3)} cells reach the target of 2x for DDPG and TD3, 1.5x for SAC).{fast_text} "
+    "Both spend most of a training step in the same 256-256 matrix products, which no "
+    "amount of Python trimming removes; the opt-in fast paths below cut the update by about "
+    "a fifth. The returns compare runs of "
     f"{n_steps:,} steps ({n_steps - 5000:,} of them learning) on "
     f"{sb3_runs['seed'].nunique()} seed(s): they show both sides train, not that they "
     "reach the same return; the next section compares returns at the protocol's length.")

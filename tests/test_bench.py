@@ -49,13 +49,15 @@ def test_sb3_comparison_runs_both_implementations_on_matched_settings():
     pytest.importorskip("stable_baselines3")
     from bcda import sb3bench
 
-    f = sb3bench.compare(tasks=("INP",), algos=("td3",), steps=400,
+    f = sb3bench.compare(tasks=("INP",), algos=("td3",), steps=400, fast=True,
                          overrides=["learning_starts=300", "batch_size=32", "eval_episodes=2"])
-    assert sorted(f["impl"]) == ["bcda", "sb3"]
+    assert sorted(f["impl"]) == ["bcda", "bcda-fast", "sb3"]
     assert (f["steps_per_s"] > 0).all() and np.isfinite(f["final_return"]).all()
     s = sb3bench.summary(f)
     assert s["target"].item() == 2.0
     assert s["speed-up"].item() == s["bcda steps/s"].item() / s["sb3 steps/s"].item()
+    assert s["fast speed-up"].item() == s["fast steps/s"].item() / s["sb3 steps/s"].item()
+    assert "fast steps/s" not in sb3bench.summary(f[f["impl"] != "bcda-fast"])
 
 
 def test_speed_options_time_every_fast_path_against_float32():

@@ -304,8 +304,8 @@ def fused_options(tasks: Iterable[str] = ("INP", "HCH", "HUM"), batch_size: int 
         obs_dim, act_dim = DIMS[task]
         low, high = -np.ones(act_dim), np.ones(act_dim)
         buf = _buffer(obs_dim, act_dim)
-        agents = {o: make_agent(with_overrides(CONFIGS["ddpg"](critic="bcn", batch_size=batch_size),
-                                               [f"bcn.fused={str(o == 'fused').lower()}"]),
+        base_cfg = CONFIGS["ddpg"](critic="bcn", batch_size=batch_size)
+        agents = {o: make_agent(with_overrides(base_cfg, {"bcn.fused": o == "fused"}),
                                 obs_dim, act_dim, low, high) for o in ("reference", "fused")}
         sums = _interleaved(agents, buf, batch_size, reps, warmup)
         for o, t in sums.items():
@@ -324,8 +324,9 @@ ALLOCATOR_VARIANTS = {"DDPG": ["critic=mlp"], "BCDA-DDPG (default)": ["critic=bc
 
 def _allocator_child(task: str, reps: int, warmup: int) -> None:
     """In a fresh process: the allocator in force (``BCDA_KEEP_FREED_MEMORY``), then the
-    interleaved DDPG updates of :data:`ALLOCATOR_VARIANTS`, one JSON row per variant on
-    stdout with its page faults and system CPU per update."""
+    DDPG updates of each of :data:`ALLOCATOR_VARIANTS` in turn (page faults and system time
+    are counted per thread, so the variants cannot share one window): one JSON row per
+    variant on stdout."""
     import json
     import resource
     import time

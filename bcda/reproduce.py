@@ -187,11 +187,11 @@ BENCH_STEPS = Path("bench") / "steps_7tasks.csv"  # under data/: python -m bcda 
 # Fields of a broad critic that set its cost per step (its nodes, its fit, its IL); a run's
 # ensemble size is rescaled instead (see :func:`step_cost`), lam and the like cost nothing.
 COST_SHAPE = ("rule", "feature_nodes", "windows", "enhancement_nodes", "fit", "solve_every",
-              "precision", "il", "il_step", "il_feature_nodes", "il_enhancement_nodes")
+              "precision", "il", "il_step", "il_feature_nodes", "il_enhancement_nodes", "fused")
 
 
 def _shape(bcn: dict[str, Any]) -> tuple:
-    return tuple(bcn.get(k) for k in COST_SHAPE)
+    return tuple(bcn.get(k, BCN_ADDED_LATER.get(k)) for k in COST_SHAPE)
 
 
 def _median(xs: list[float]) -> float:

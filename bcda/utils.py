@@ -87,7 +87,7 @@ def keep_freed_memory() -> str:
     touch: ~1,200 page faults and ~2 ms of system time per BCDA-DDPG update on
     HalfCheetah. Raising the mmap and trim thresholds to :data:`KEEP_FREED` serves the
     blocks from the heap again. Only where memory comes from changes, never a number
-    (``tests/test_train.py`` checks a run is bit-identical either way). Process-wide and
+    (``tests/test_algos.py`` checks a run is bit-identical either way). Process-wide and
     irreversible; set ``BCDA_KEEP_FREED_MEMORY=0`` to leave malloc alone. Returns the
     setting in force, recorded in every run's ``timing["allocator"]``: "keep freed" or
     "default" (opted out, or not glibc).
@@ -97,7 +97,8 @@ def keep_freed_memory() -> str:
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
         M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's malloc.h
-        ok = libc.mallopt(M_MMAP_THRESHOLD, KEEP_FREED) and libc.mallopt(M_TRIM_THRESHOLD, KEEP_FREED)
+        ok = (libc.mallopt(M_MMAP_THRESHOLD, KEEP_FREED)
+              and libc.mallopt(M_TRIM_THRESHOLD, KEEP_FREED))
     except (OSError, AttributeError):
         return "default"
     return "keep freed" if ok else "default"

@@ -89,29 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="config override for every variant, e.g. bcn.fit=accumulate")
     b.add_argument("--out", type=Path, default=None, metavar="CSV",
                    help="also write the per-phase table to this CSV (the book reads data/bench/)")
-    b.add_argument("--scaling", type=Path, default=None, metavar="CSV",
-                   help="instead: the scaling curves (BCN fit vs nodes and batch, primal and "
-                        "dual; MLP step vs width) into this CSV")
-    b.add_argument("--steps", type=Path, default=None, metavar="CSV",
-                   help="instead: the cost of one DDPG training step (env + update) on each of "
-                        "the 7 tasks, MLP vs BCN default vs paper-literal, into this CSV; "
-                        "prints the BCDA/DDPG ratios against the paper's Table II")
-    b.add_argument("--sb3", type=Path, default=None, metavar="CSV",
-                   help="instead: ours against Stable-Baselines3 (DDPG, TD3, SAC on HCH and "
-                        "INP, matched settings, one thread): steps/s and final return")
-    b.add_argument("--options", type=Path, default=None, metavar="CSV",
-                   help="instead: the opt-in fast paths (fused Adam, bfloat16) against float32, "
-                        "MLP-critic DDPG/TD3/SAC updates at --task's sizes, into this CSV")
-    b.add_argument("--fused", type=Path, default=None, metavar="CSV",
-                   help="instead: BCDA-DDPG updates with and without the opt-in bcn.fused fast "
-                        "path, interleaved, on INP, HCH and HUM, into this CSV")
-    b.add_argument("--allocator", type=Path, default=None, metavar="CSV",
-                   help="instead: DDPG and BCDA-DDPG updates with glibc's default malloc and "
-                        "with freed memory kept (utils.keep_freed_memory), in alternating "
-                        "fresh processes, on INP, HCH and HUM, into this CSV")
-    b.add_argument("--sb3-full", type=Path, default=None, metavar="CSV",
-                   help="instead: SB3's learning curves at the protocol's length (resumable: "
-                        "cells in CSV are kept), to compare returns with our stored runs")
+    for flag, text in BENCH_MODES.items():
+        b.add_argument(f"--{flag}", type=Path, default=None, metavar="CSV",
+                       help=f"instead: {text}")
     b.add_argument("--sb3-steps", default=None,
                    help="--sb3, --sb3-full: environment steps per run (20000, 100000)")
     b.add_argument("--sb3-seeds", default=None, help="--sb3, --sb3-full: seeds 0..N-1 (1, 3)")
@@ -120,6 +100,26 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--sb3-tasks", default="INP,HCH", help="--sb3-full: tasks")
     b.add_argument("--sb3-algos", default="ddpg", help="--sb3-full: algorithms")
     return p
+
+
+BENCH_MODES = {  # bench --FLAG CSV: what each mode writes instead (see _bench_modes)
+    "scaling": ('the scaling curves (BCN fit vs nodes and batch, primal and dual; MLP step vs '
+                'width) into this CSV'),
+    "steps": ('the cost of one DDPG training step (env + update) on each of the 7 tasks, MLP vs'
+              ' BCN default vs paper-literal, into this CSV; prints the BCDA/DDPG ratios '
+              "against the paper's Table II"),
+    "sb3": ('ours against Stable-Baselines3 (DDPG, TD3, SAC on HCH and INP, matched settings,'
+            ' one thread): steps/s and final return'),
+    "options": ('the opt-in fast paths (fused Adam, bfloat16) against float32, MLP-critic '
+                "DDPG/TD3/SAC updates at --task's sizes, into this CSV"),
+    "fused": ('BCDA-DDPG updates with and without the opt-in bcn.fused fast path, interleaved, '
+              'on INP, HCH and HUM, into this CSV'),
+    "allocator": ("DDPG and BCDA-DDPG updates with glibc's default malloc and with freed memory "
+                  'kept (utils.keep_freed_memory), in alternating fresh processes, on INP, HCH and '
+                  'HUM, into this CSV'),
+    "sb3-full": ("SB3's learning curves at the protocol's length (resumable: cells in CSV are "
+                 'kept), to compare returns with our stored runs'),
+}
 
 
 def _posint(name: str, text: str) -> int:

@@ -137,3 +137,12 @@ def test_fused_options_time_the_fast_path_against_the_reference_pair():
     assert list(f["option"]) == ["reference", "fused"] and (f["ms"] > 0).all()
     assert f.loc[f["option"] == "reference", "speedup"].item() == 1.0
     np.testing.assert_allclose(f["speedup"], f["ms"].iloc[0] / f["ms"])
+
+
+def test_every_bench_mode_flag_has_a_runner_and_every_runner_a_flag():
+    import argparse
+
+    from bcda import cli
+
+    args = argparse.Namespace(batch_size="256", reps="100")
+    assert {f.replace("-", "_") for f in cli.BENCH_MODES} == set(cli._bench_modes(args))

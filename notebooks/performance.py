@@ -380,7 +380,7 @@ glue("perf_alloc_faults_min", float(bcn_rows["default faults"].min()), display=F
 glue("perf_alloc_sys_max", float(bcn_rows["default sys ms"].max()), display=False)
 alloc_table
 
-# %%
+# %% tags=["nbval-check-output"]
 share = 100 * bcn_rows["default sys ms"] / bcn_rows["default ms"]
 Markdown(
     f"**Keeping freed memory removes the broad critic's page faults**: "

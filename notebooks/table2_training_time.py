@@ -68,10 +68,10 @@ sel = nbparams.load(p)
 # Seconds per run. `ok` counts the runs behind each mean. A diverged run stops early, so
 # its time is left out and counted in `not_ok`. `malloc` names the allocator setting the
 # runs were timed under: since `bcda.utils.keep_freed_memory` (runs stored after
-# 2026-12-13), glibc keeps freed memory for reuse. That makes a broad-critic step about
-# 8 % cheaper and an MLP step about as cheap (the allocator A/B on the [performance
-# page](performance.ipynb)). A ratio of a "keep freed" BCDA mean to a "default" DDPG mean
-# therefore flatters BCDA by up to that much.
+# 2026-12-13), glibc keeps freed memory for reuse. That removes the system time of a
+# broad-critic step's page faults and leaves an MLP step about as cheap (the allocator A/B
+# on the [performance page](performance.ipynb) gives the share). A ratio of a "keep freed"
+# BCDA mean to a "default" DDPG mean therefore flatters BCDA by up to that share.
 
 # %% tags=["nbval-check-output"]
 variants = [v.label for v in p.spec.variants]

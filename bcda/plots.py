@@ -23,7 +23,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from .nbparams import shown
-from .results import band, bootstrap_ci, seed_matrix
+from .results import band, bootstrap_ci, distinct, seed_matrix
 
 # ------------------------------------------------------------------ the paper's numbers
 # Table I: maximum average reward over 5 trials (caption says 10,000 steps, text 100,000).
@@ -188,20 +188,20 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s") -> pd.DataFrame:
     ``runs`` is :meth:`bcda.results.SpecResults.runs`; the mean is Table II's statistic.
     Diverged runs stop early, so their time is left out (and counted in ``not_ok``).
     ``allocator`` lists the malloc settings the ok runs were timed under
-    (:func:`bcda.utils.keep_freed_memory`); two cells timed under different settings do
-    not compare to better than about 10 %.
+    (:func:`bcda.utils.keep_freed_memory`): a broad-critic cell timed under "default"
+    carries the page-fault system time the other setting removes (5-8 % of an update,
+    ``bench --allocator``).
     """
     cols = ["task", "variant", "mean", "sd", "ok", "not_ok", "allocator"]
     if not len(runs):
         return pd.DataFrame(columns=cols)
     g = runs.groupby(["task", "variant"], sort=False)
+    if "allocator" not in runs:  # frames of runs stored before the setting was recorded
+        runs = runs.assign(allocator="default")
     ok_runs = runs[runs["status"] == "ok"].groupby(["task", "variant"], sort=False)
     ok = ok_runs[column]
-    alloc = runs["allocator"] if "allocator" in runs else pd.Series("default", runs.index)
     out = pd.DataFrame({"mean": ok.mean(), "sd": ok.std(ddof=1), "ok": ok.size(),
-                        "allocator": alloc[runs["status"] == "ok"].groupby(
-                            [runs["task"], runs["variant"]], sort=False).agg(
-                            lambda a: ", ".join(sorted(set(a))))})
+                        "allocator": ok_runs["allocator"].agg(distinct)})
     out = out.reindex(g.size().index)
     out["ok"] = out["ok"].fillna(0).astype(int)
     out["not_ok"] = g.size() - out["ok"]

@@ -9,8 +9,9 @@ Statistics (Section III-B, Tables I-III):
 * **training time** (Table II): the mean over seeds of a run's thread CPU seconds (wall
   seconds are kept too). Each run records the malloc setting it was timed under
   (``allocator``, :func:`bcda.utils.keep_freed_memory`; "default" for runs stored before
-  it): keeping freed memory makes a broad-critic run ~10 % cheaper and an MLP run about
-  as cheap, so :func:`bcda.plots.time_stats` names the settings behind every mean;
+  it): keeping freed memory removes a broad-critic update's page-fault system time (5-8 %
+  of an update, ``bench --allocator``) and leaves an MLP update about as cheap, so
+  :func:`bcda.plots.time_stats` names the settings behind every mean;
 * **reward variance among seeds** (Table III): for each evaluation step in the second half
   of training, the variance (ddof=1) across seeds of the evaluation return; averaged over
   those steps. The paper does not define it; this is our definition.
@@ -203,7 +204,7 @@ class SpecResults:
                 "task": _abbr(r), "variant": r.label, "seed": r.config.seed,
                 "status": d["status"], "diverged_step": d["diverged_step"],
                 "cpu_s": t["cpu_s"], "wall_s": t["wall_s"], "steps_done": t["steps_done"],
-                "allocator": t.get("allocator", "default"),  # not recorded: glibc's default
+                "allocator": allocator(d),
                 **{f"{p}_cpu_s": v["cpu_s"] for p, v in t["phases"].items()},
                 **{f"{p}_calls": v["calls"] for p, v in t["phases"].items()},
                 "final_return": d["returns"][-1] if d["returns"] else np.nan,
@@ -289,22 +290,32 @@ def provenance_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) ->
         res = SpecResults(name, data, steps, seeds)
         prov = [d["provenance"] for d in res.raw.values()]
 
-        def distinct(f) -> str:
-            return ", ".join(sorted({str(f(p)) for p in prov})) or "-"
+        def each(f) -> str:
+            return distinct(f(p) for p in prov) or "-"
 
         rows.append({
             "spec": name, "stored": len(res.raw), "expected": len(res.expected),
             "diverged": sum(d["status"] != "ok" for d in res.raw.values()),
             "CPU h": round(sum(d["timing"]["cpu_s"] for d in res.raw.values()) / 3600, 2),
-            "commits": distinct(lambda p: p["git_commit"][:7] + ("+dirty" if p.get("git_dirty") else "")),
-            "code version": distinct(lambda p: p["code_version"]),
-            **{pkg: distinct(lambda p, k=pkg: p["versions"].get(k)) for pkg in
+            "commits": each(lambda p: p["git_commit"][:7] + ("+dirty" if p.get("git_dirty") else "")),
+            "code version": each(lambda p: p["code_version"]),
+            **{pkg: each(lambda p, k=pkg: p["versions"].get(k)) for pkg in
                ("torch", "numpy", "gymnasium", "mujoco")},
-            "machines": distinct(lambda p: f"{p['machine']['cpu']} x{p['machine']['cores']}"),
-            "allocator": ", ".join(sorted({d["timing"].get("allocator", "default")
-                                           for d in res.raw.values()})) or "-",
+            "machines": each(lambda p: f"{p['machine']['cpu']} x{p['machine']['cores']}"),
+            "allocator": distinct(allocator(d) for d in res.raw.values()) or "-",
         })
     return pd.DataFrame(rows).set_index("spec")
+
+
+def distinct(values) -> str:
+    """The distinct values, sorted and comma-joined (e.g. the malloc settings of a cell)."""
+    return ", ".join(sorted({str(v) for v in values}))
+
+
+def allocator(result: dict[str, Any]) -> str:
+    """The malloc setting a stored run was timed under (:func:`bcda.utils.keep_freed_memory`);
+    "default" for runs stored before it was recorded (they ran under glibc's default)."""
+    return result["timing"].get("allocator", "default")
 
 
 def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
@@ -322,14 +333,14 @@ def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.Da
                 continue
             t = d["timing"]
             seen[r.key] = {"task": _abbr(r), "variant": f"{name}: {r.label}",
-                           "status": d["status"], "cpu_h": t["cpu_s"] / 3600,
+                           "cpu_h": t["cpu_s"] / 3600,
                            "ms_step": 1000 * t["cpu_s"] / max(t["steps_done"], 1),
-                           "allocator": t.get("allocator", "default")}
+                           "allocator": allocator(d)}
     cols = ["task", "variant", "runs", "cpu_h", "ms_step", "allocator"]
     if not seen:
         return pd.DataFrame(columns=cols)
     f = pd.DataFrame(seen.values())
     out = f.groupby(["task", "variant"], sort=False).agg(
         runs=("cpu_h", "size"), cpu_h=("cpu_h", "mean"), ms_step=("ms_step", "mean"),
-        allocator=("allocator", lambda a: ", ".join(sorted(set(a)))))
+        allocator=("allocator", distinct))
     return out.reset_index()[cols]

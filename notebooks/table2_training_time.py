@@ -86,8 +86,7 @@ for v in variants:
     table2[f"{v} ok"] = ok[v].fillna(0).astype(int)
     table2[f"{v} not_ok"] = not_ok[v].fillna(0).astype(int)
     timed = t[t["variant"] == v].set_index("task")["allocator"]
-    table2[f"{v} malloc"] = [timed.get(task, "") if isinstance(timed.get(task), str) else ""
-                             for task in table2.index]
+    table2[f"{v} malloc"] = timed.reindex(table2.index).fillna("")
 plots.save_table(table2, p.out, "table2")
 table2
 

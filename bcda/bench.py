@@ -294,8 +294,8 @@ def speed_options(task: str = "HCH", algos: Iterable[str] = ("ddpg", "td3", "sac
 
 def fused_options(tasks: Iterable[str] = ("INP", "HCH", "HUM"), batch_size: int = 256,
                   reps: int = 100, warmup: int = 10) -> pd.DataFrame:
-    """Per-update thread-CPU ms of BCDA-DDPG (its default pair) with and without the opt-in
-    ``bcn.fused`` fast path, interleaved update by update, at each task's sizes. Rows: task,
+    """Per-update thread-CPU ms of BCDA-DDPG (its default pair) on the reference path and on
+    the ``bcn.fused`` fast path (the default), interleaved update by update, at each task's sizes. Rows: task,
     option, critic_ms, actor_ms, ms (all phases), speedup (reference ms over this option's)."""
     torch.set_num_threads(1)
     keep_freed_memory()  # as bcda.train: the runs' malloc setting

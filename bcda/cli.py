@@ -112,8 +112,8 @@ BENCH_MODES = {  # bench --FLAG CSV: what each mode writes instead (see _bench_m
             ' one thread): steps/s and final return'),
     "options": ('the opt-in fast paths (fused Adam, bfloat16) against float32, MLP-critic '
                 "DDPG/TD3/SAC updates at --task's sizes, into this CSV"),
-    "fused": ('BCDA-DDPG updates with and without the opt-in bcn.fused fast path, interleaved, '
-              'on INP, HCH and HUM, into this CSV'),
+    "fused": ('BCDA-DDPG updates on the reference path and on the bcn.fused fast path (the '
+              'default), interleaved, on INP, HCH and HUM, into this CSV'),
     "allocator": ("DDPG and BCDA-DDPG updates with glibc's default malloc and with freed memory "
                   'kept (utils.keep_freed_memory), in alternating fresh processes, on INP, HCH and '
                   'HUM, into this CSV'),

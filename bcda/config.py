@@ -167,10 +167,12 @@ class BCNConfig:
     """'validation' IL: fits between checks of the held-out loss."""
     il_max_events: int = 3
     """'validation' IL: most node additions in one run."""
-    fused: bool = False
-    """Opt-in fast path, the same maths rounded differently: all feature windows in one
-    matrix product, and only the lower triangle of the Gram matrix (all the Cholesky solve
-    reads) for fit='accumulate'. Off by default: the stored runs were computed without it."""
+    fused: bool = True
+    """Fast path, the same maths rounded differently: all feature windows in one matrix
+    product, and only the lower triangle of the Gram matrix (all the Cholesky solve reads)
+    for fit='accumulate'. ``False``: the straightforward reference path. Like ``threads``
+    it changes the rounding only, so it stays out of the run key
+    (:data:`bcda.reproduce.ROUNDING_ONLY`); runs stored before it read as ``False``."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "lam", parse_lam(self.lam))
@@ -223,7 +225,7 @@ class BCNConfig:
 BCN_ADDED_LATER: dict[str, Any] = {"actor_lr": None, "fused": False}
 """BCN fields added after results were first stored, with the behaviour those results had:
 a stored config without the field is read with this value, and at this value the field
-stays out of the run key (:func:`bcda.reproduce.config_key`)."""
+stays out of the run key (:func:`bcda.reproduce.config_key`; ``fused`` never enters it)."""
 
 CRITICS = ("mlp", "bcn")
 

@@ -190,18 +190,22 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s") -> pd.DataFrame:
     ``allocator`` lists the malloc settings the ok runs were timed under
     (:func:`bcda.utils.keep_freed_memory`): a broad-critic cell timed under "default"
     carries the page-fault system time the other setting removes (5-8 % of an update,
-    ``bench --allocator``).
+    ``bench --allocator``). ``bcn_path`` lists the broad critic's rounding paths
+    (:func:`bcda.results.bcn_path`: "reference" or "fused", 1.2-1.5x faster per update).
     """
-    cols = ["task", "variant", "mean", "sd", "ok", "not_ok", "allocator"]
+    cols = ["task", "variant", "mean", "sd", "ok", "not_ok", "allocator", "bcn_path"]
     if not len(runs):
         return pd.DataFrame(columns=cols)
     g = runs.groupby(["task", "variant"], sort=False)
-    if "allocator" not in runs:  # frames of runs stored before the setting was recorded
-        runs = runs.assign(allocator="default")
+    # frames without the columns: runs stored before the malloc setting was recorded ran
+    # glibc's default; the rounding path is not known
+    runs = runs.assign(**{c: v for c, v in (("allocator", "default"), ("bcn_path", "-"))
+                          if c not in runs})
     ok_runs = runs[runs["status"] == "ok"].groupby(["task", "variant"], sort=False)
     ok = ok_runs[column]
     out = pd.DataFrame({"mean": ok.mean(), "sd": ok.std(ddof=1), "ok": ok.size(),
-                        "allocator": ok_runs["allocator"].agg(distinct)})
+                        "allocator": ok_runs["allocator"].agg(distinct),
+                        "bcn_path": ok_runs["bcn_path"].agg(distinct)})
     out = out.reindex(g.size().index)
     out["ok"] = out["ok"].fillna(0).astype(int)
     out["not_ok"] = g.size() - out["ok"]

@@ -34,6 +34,12 @@ from .train import CODE_VERSION, atomic_write
 
 SPEC_DIR = Path(__file__).parent / "specs"
 NON_SEMANTIC = ("progress", "threads")  # config fields that do not enter the run key
+# Broad-critic fields that change how the same sums are rounded, not what is computed: like
+# ``threads`` they stay out of the run key, so a stored run of either setting stands for
+# the run. Each result records the setting it ran with (``SpecResults.runs()["bcn_path"]``).
+# The Q-values of ``bcn.fused`` and the reference path differ after one fit by as much as
+# those of one thread and two (tests/test_bcn.py).
+ROUNDING_ONLY = ("fused",)
 # Fields added after results were first written, with the behaviour those results had: at
 # that value a field stays out of the key, so adding a knob does not orphan committed runs.
 ADDED_LATER = {"precision": "float32", "fused_adam": False}
@@ -109,7 +115,7 @@ def config_key(config: Config) -> str:
         if config.bcn.ensemble == 1:
             del d["bcn"]["ensemble_q"]  # nor can the combination of a single BCN
         for k, old in BCN_ADDED_LATER.items():
-            if d["bcn"][k] == old:
+            if d["bcn"][k] == old or k in ROUNDING_ONLY:
                 del d["bcn"][k]
     d["code_version"] = CODE_VERSION
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
@@ -190,8 +196,11 @@ COST_SHAPE = ("rule", "feature_nodes", "windows", "enhancement_nodes", "fit", "s
               "precision", "il", "il_step", "il_feature_nodes", "il_enhancement_nodes", "fused")
 
 
-def _shape(bcn: dict[str, Any]) -> tuple:
-    return tuple(bcn.get(k, BCN_ADDED_LATER.get(k)) for k in COST_SHAPE)
+def _shape(bcn: dict[str, Any], rounding: bool = True) -> tuple:
+    """A broad critic's :data:`COST_SHAPE`; ``rounding=False`` leaves out the
+    :data:`ROUNDING_ONLY` fields (what is computed, whatever the path)."""
+    return tuple(bcn.get(k, BCN_ADDED_LATER.get(k)) for k in COST_SHAPE
+                 if rounding or k not in ROUNDING_ONLY)
 
 
 def _median(xs: list[float]) -> float:
@@ -199,15 +208,15 @@ def _median(xs: list[float]) -> float:
 
 
 def _stored_costs(pattern: str, data: Path, K: int, bcn: bool,
-                  shape: tuple | None = None) -> list[float]:
+                  shape: tuple | None = None, rounding: bool = True) -> list[float]:
     """CPU seconds per step of up to 10 stored runs matching ``pattern`` (and, given
-    ``shape``, a broad critic of that :data:`COST_SHAPE`); a broad critic's critic phase is
-    rescaled from its stored ensemble size ``k`` to ``K``."""
+    ``shape``, a broad critic of that ``_shape(..., rounding)``); a broad critic's critic
+    phase is rescaled from its stored ensemble size ``k`` to ``K``."""
     costs = []
     for p in sorted((Path(data) / "runs").glob(pattern)):
         try:
             d = json.loads(p.read_text())
-            if shape is not None and _shape(d["config"]["bcn"]) != shape:
+            if shape is not None and _shape(d["config"]["bcn"], rounding) != shape:
                 continue
             t, steps = d["timing"], max(d["timing"]["steps_done"], 1)
             k = d["config"]["bcn"]["ensemble"] if bcn else 1
@@ -268,14 +277,15 @@ def measured_ratio(config: Config, data: Path) -> float | None:
     both. E.g. BCDA-TD3 on Humanoid is priced from BCDA-TD3/TD3 measured on HalfCheetah
     (2.0), not from the benchmark's DDPG pair (3.0): the benchmark measures DDPG only."""
     task = ABBR.get(config.env_id, config.env_id)
-    shape = _shape(asdict(config.bcn))
+    shape, loose = _shape(asdict(config.bcn)), _shape(asdict(config.bcn), False)
     here = bench_ratio(config, data)
     ratios = []
     for other, env_id in TASKS.items():
         if other == task:
             continue
-        bcn = _stored_costs(f"{other}-{config.algo}-bcn-*.json", data, config.bcn.ensemble,
-                            True, shape)
+        pattern = f"{other}-{config.algo}-bcn-*.json"
+        bcn = (_stored_costs(pattern, data, config.bcn.ensemble, True, shape)
+               or _stored_costs(pattern, data, config.bcn.ensemble, True, loose, rounding=False))
         mlp = _stored_costs(f"{other}-{config.algo}-mlp-*.json", data, 1, False)
         if not (bcn and mlp):
             continue
@@ -289,7 +299,9 @@ def step_cost(config: Config, data: Path) -> float:
     """Estimated CPU seconds per step: median of finished runs of this algo/critic/env.
 
     A broad critic is priced from stored runs of its :data:`COST_SHAPE` (same nodes, fit and
-    incremental learning) where there are any, else from any broad-critic run of the task
+    incremental learning) where there are any, else from those of its shape on the other
+    rounding path (``bcn.fused``: an over-estimate of its 1.2-1.5x speed-up until a fused
+    run is stored), else from any broad-critic run of the task
     (e.g. Fig. 8's IL schemes before one of them is stored). Its runs are rescaled to this
     config's ensemble size: the critic phase of a stored run with ``k`` BCNs per critic is
     multiplied by ``K / k`` (the ridge fits; the actor's pass through the BCNs is left as
@@ -303,7 +315,9 @@ def step_cost(config: Config, data: Path) -> float:
     stem = f"{ABBR.get(config.env_id, config.env_id)}-{config.algo}"
     K = config.bcn.ensemble if bcn else 1
     pattern = f"{stem}-{config.critic}-*.json"
-    costs = bcn and _stored_costs(pattern, data, K, bcn, _shape(asdict(config.bcn)))
+    costs = bcn and (_stored_costs(pattern, data, K, bcn, _shape(asdict(config.bcn)))
+                     or _stored_costs(pattern, data, K, bcn, _shape(asdict(config.bcn), False),
+                                      rounding=False))
     costs = costs or _stored_costs(pattern, data, K, bcn)
     if costs:
         return _median(costs)

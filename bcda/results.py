@@ -11,7 +11,9 @@ Statistics (Section III-B, Tables I-III):
   (``allocator``, :func:`bcda.utils.keep_freed_memory`; "default" for runs stored before
   it): keeping freed memory removes a broad-critic update's page-fault system time (5-8 %
   of an update, ``bench --allocator``) and leaves an MLP update about as cheap, so
-  :func:`bcda.plots.time_stats` names the settings behind every mean;
+  :func:`bcda.plots.time_stats` names the settings behind every mean, and the broad
+  critic's rounding path (``bcn_path``: "fused" since 2026-12-13, "reference" before), which
+  computes the same sums 1.2-1.5x faster per update (``bench --fused``);
 * **reward variance among seeds** (Table III): for each evaluation step in the second half
   of training, the variance (ddof=1) across seeds of the evaluation return; averaged over
   those steps. The paper does not define it; this is our definition.
@@ -32,6 +34,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .config import BCN_ADDED_LATER
 from .reproduce import Run, checksum, load_spec
 from .train import CODE_VERSION, SCHEMA
 
@@ -204,7 +207,7 @@ class SpecResults:
                 "task": _abbr(r), "variant": r.label, "seed": r.config.seed,
                 "status": d["status"], "diverged_step": d["diverged_step"],
                 "cpu_s": t["cpu_s"], "wall_s": t["wall_s"], "steps_done": t["steps_done"],
-                "allocator": allocator(d),
+                "allocator": allocator(d), "bcn_path": bcn_path(d),
                 **{f"{p}_cpu_s": v["cpu_s"] for p, v in t["phases"].items()},
                 **{f"{p}_calls": v["calls"] for p, v in t["phases"].items()},
                 "final_return": d["returns"][-1] if d["returns"] else np.nan,
@@ -303,6 +306,8 @@ def provenance_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) ->
                ("torch", "numpy", "gymnasium", "mujoco")},
             "machines": each(lambda p: f"{p['machine']['cpu']} x{p['machine']['cores']}"),
             "allocator": distinct(allocator(d) for d in res.raw.values()) or "-",
+            "bcn_path": distinct(bcn_path(d) for d in res.raw.values()
+                                 if d["config"].get("critic") == "bcn") or "-",
         })
     return pd.DataFrame(rows).set_index("spec")
 
@@ -316,6 +321,17 @@ def allocator(result: dict[str, Any]) -> str:
     """The malloc setting a stored run was timed under (:func:`bcda.utils.keep_freed_memory`);
     "default" for runs stored before it was recorded (they ran under glibc's default)."""
     return result["timing"].get("allocator", "default")
+
+
+def bcn_path(result: dict[str, Any]) -> str:
+    """The broad critic's rounding path a stored run took (``bcn.fused``): "fused" or
+    "reference" (runs stored before the field, which ran the reference path); "-" for an
+    MLP critic. The two compute the same sums in another order (1.2-1.5x faster per update,
+    ``bench --fused``): a cell of both is the same experiment, timed on two paths."""
+    c = result["config"]
+    if c.get("critic") != "bcn":
+        return "-"
+    return "fused" if c["bcn"].get("fused", BCN_ADDED_LATER["fused"]) else "reference"
 
 
 def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
@@ -335,12 +351,12 @@ def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.Da
             seen[r.key] = {"task": _abbr(r), "variant": f"{name}: {r.label}",
                            "cpu_h": t["cpu_s"] / 3600,
                            "ms_step": 1000 * t["cpu_s"] / max(t["steps_done"], 1),
-                           "allocator": allocator(d)}
-    cols = ["task", "variant", "runs", "cpu_h", "ms_step", "allocator"]
+                           "allocator": allocator(d), "bcn_path": bcn_path(d)}
+    cols = ["task", "variant", "runs", "cpu_h", "ms_step", "allocator", "bcn_path"]
     if not seen:
         return pd.DataFrame(columns=cols)
     f = pd.DataFrame(seen.values())
     out = f.groupby(["task", "variant"], sort=False).agg(
         runs=("cpu_h", "size"), cpu_h=("cpu_h", "mean"), ms_step=("ms_step", "mean"),
-        allocator=("allocator", distinct))
+        allocator=("allocator", distinct), bcn_path=("bcn_path", distinct))
     return out.reset_index()[cols]

@@ -345,10 +345,36 @@ def test_fused_fast_path_matches_the_reference_bcn_in_q_weights_and_gradient():
     assert (grads[True] - grads[False]).norm() / grads[False].norm() < 1e-4
 
 
-def test_the_fused_switch_stays_out_of_the_keys_of_the_stored_runs():
-    from bcda.config import DDPGConfig, with_overrides
+def test_the_fused_paths_q_differs_from_the_reference_as_much_as_a_second_thread_does():
+    """Why bcn.fused stays out of the run key, as threads does: after one accumulated fit at
+    the paper's lam, its Q-values differ from the reference path's by about what running the
+    reference path on two threads instead of one changes (here 2.5e-4 and 3.1e-4 at |Q| ~ 7:
+    the float32 nodes' rounding, amplified by the ridge solve)."""
+    x, y = _data(2048, 6)
+    idx = torch.randint(0, 2048, (256,), generator=torch.Generator().manual_seed(5))
+    before = torch.get_num_threads()
+    q = {}
+    try:
+        for name, fused, threads in (("one", False, 1), ("two", False, 2), ("fused", True, 1)):
+            torch.set_num_threads(threads)
+            net = BCN(6, BCNConfig(fused=fused, ensemble=1), torch.Generator().manual_seed(3))
+            net.fit(x[idx], y[idx])
+            q[name] = net(x).detach()
+    finally:
+        torch.set_num_threads(before)
+    threads, fused = ((q[k] - q["one"]).abs().max().item() for k in ("two", "fused"))
+    assert 0 < fused < 3 * max(threads, 2e-4) and fused < 1e-3 * q["one"].abs().max().item()
+
+
+def test_the_fused_path_is_the_default_and_stays_out_of_the_run_key():
+    from bcda.config import DDPGConfig, config_from_dict, with_overrides
     from bcda.reproduce import config_key
 
     plain = DDPGConfig(critic="bcn")
-    assert config_key(plain) == config_key(with_overrides(plain, ["bcn.fused=false"]))
-    assert config_key(plain) != config_key(with_overrides(plain, ["bcn.fused=true"]))
+    assert plain.bcn.fused
+    reference = with_overrides(plain, ["bcn.fused=false"])
+    assert config_key(plain) == config_key(reference)
+    d = plain.to_dict()
+    del d["bcn"]["fused"]  # as the runs stored before the field were written: the reference path
+    assert not config_from_dict(d).bcn.fused and config_key(config_from_dict(d)) == config_key(plain)
+    assert config_key(plain) != config_key(with_overrides(plain, ["bcn.lam=2**-20"]))

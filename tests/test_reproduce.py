@@ -310,3 +310,44 @@ def test_cost_table_counts_a_run_two_specs_share_once_and_names_its_malloc(tmp_p
     assert t.loc[("INP", "fig3: BCDA-DDPG"), "allocator"] == "keep freed"
     assert t.loc[("INP", "fig3: DDPG"), "ms_step"] == pytest.approx(7.2)
     assert t.loc[("INP", "fig3: DDPG"), "allocator"] == "default"
+
+
+def test_a_stored_reference_path_run_stands_for_the_specs_fused_run(tmp_path):
+    """bcn.fused changes the rounding only (like threads): the protocol's runs take the fused
+    path, and a run stored on the reference path is found, skipped and named as such."""
+    from bcda.config import with_overrides
+    from bcda.results import cost_table
+    from bcda.train import RunResult, provenance
+
+    planned = rp.plan(["fig3"], 100_000, 1, critic="bcn", tasks=["INP"])
+    run = next(r for r in planned["fig3"] if r.label == "BCDA-DDPG")
+    assert run.config.bcn.fused
+    reference = with_overrides(run.config, ["bcn.fused=false"])
+    timing = {"cpu_s": 3600.0, "wall_s": 3600.0, "steps_done": 100_000,
+              "phases": {"critic": {"cpu_s": 1.0, "calls": 1}}}
+    res = RunResult(config=reference.to_dict(), steps=[100_000], returns=[1.0],
+                    returns_std=[0.0], timing=timing, provenance=provenance())
+    rp.write_result(run.path(tmp_path), res, run.key)
+    todo, total = rp.unique_todo(planned, tmp_path)
+    assert run.key not in {r.key for r in todo} and len(todo) == total - 1
+    stored = SpecResults("fig3", tmp_path, seeds=1).runs().set_index("variant")
+    assert stored.loc["BCDA-DDPG", "bcn_path"] == "reference"
+    t = cost_table(tmp_path, seeds=1).set_index(["task", "variant"])
+    assert t.loc[("INP", "fig3: BCDA-DDPG"), "bcn_path"] == "reference"
+
+
+def test_step_cost_of_a_fused_broad_critic_falls_back_to_its_shape_on_the_reference_path(tmp_path):
+    from bcda.config import DDPGConfig, with_overrides
+
+    pair = DDPGConfig(env_id="Reacher-v5", critic="bcn")
+    il = with_overrides(pair, ["bcn.il=fixed", "bcn.il_enhancement_nodes=300"])
+    for i, (config, cpu_s) in enumerate([(pair, 100.0), (pair, 110.0),
+                                         (with_overrides(il, ["bcn.fused=false"]), 300.0)]):
+        config = with_overrides(config, [f"seed={i}"])
+        path = rp.Run("x", f"r{i}", config).path(tmp_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"config": config.to_dict(), "timing": {
+            "cpu_s": cpu_s, "steps_done": 1000, "phases": {"critic": {"cpu_s": 1.0}}}}))
+    # no fused IL run: its reference-path twin prices it, not the task's other (fused) shape
+    assert rp.step_cost(il, tmp_path) == pytest.approx(0.3)
+    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.11)

@@ -207,11 +207,15 @@ def _median(xs: list[float]) -> float:
     return sorted(xs)[len(xs) // 2]
 
 
-def _stored_costs(pattern: str, data: Path, K: int, bcn: bool,
-                  shape: tuple | None = None, rounding: bool = True) -> list[float]:
+def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | None = None,
+                  rounding: bool = True, fused: bool | None = None,
+                  speedup: float = 1.0) -> list[float]:
     """CPU seconds per step of up to 10 stored runs matching ``pattern`` (and, given
     ``shape``, a broad critic of that ``_shape(..., rounding)``); a broad critic's critic
-    phase is rescaled from its stored ensemble size ``k`` to ``K``."""
+    phase is rescaled from its stored ensemble size ``k`` to ``K``. Given ``fused`` (the
+    path of the run to price), the update phases (critic, actor) of a run stored on the
+    other path are divided (priced fused) or multiplied by ``speedup``
+    (:func:`fused_speedup`)."""
     costs = []
     for p in sorted((Path(data) / "runs").glob(pattern)):
         try:
@@ -220,13 +224,40 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool,
                 continue
             t, steps = d["timing"], max(d["timing"]["steps_done"], 1)
             k = d["config"]["bcn"]["ensemble"] if bcn else 1
-            scaled = t["phases"]["critic"]["cpu_s"] * (K / k - 1)
+            critic = t["phases"]["critic"]["cpu_s"]
+            scaled = critic * (K / k - 1)
+            if fused is not None and d["config"]["bcn"].get("fused", BCN_ADDED_LATER["fused"]) != fused:
+                update = critic * K / k + t["phases"].get("actor", {}).get("cpu_s", 0.0)
+                scaled += update * ((1 / speedup if fused else speedup) - 1)
             costs.append((t["cpu_s"] + scaled) / steps)
         except (OSError, ValueError, KeyError):
             continue
         if len(costs) == 10:
             break
     return costs
+
+
+BENCH_FUSED = Path("bench") / "bcn_fused.csv"  # under data/: python -m bcda bench --fused
+
+
+def fused_speedup(data: Path, task: str) -> float:
+    """A BCDA-DDPG update's reference-path time over its fused-path time on ``task``, from
+    the committed benchmark (``data/bench/bcn_fused.csv``): the task's own row, else the
+    smallest measured (a cautious price); 1.0 without the benchmark."""
+    path = Path(data) / BENCH_FUSED
+    if not path.exists():
+        return 1.0
+    with path.open() as f:
+        rows = {(r["task"], r["option"]): float(r["ms"]) for r in csv.DictReader(f)}
+    speedups = {t: rows[(t, "reference")] / ms for (t, option), ms in rows.items()
+                if option == "fused" and (t, "reference") in rows}
+    return speedups.get(task, min(speedups.values(), default=1.0))
+
+
+def _path_speedup(config: Config, data: Path, task: str) -> float:
+    """:func:`fused_speedup` where the fused path applies to the Gram matrix (fit='accumulate'),
+    1.0 otherwise (a batch fit fuses the window products only)."""
+    return fused_speedup(data, task) if config.bcn.fit == "accumulate" else 1.0
 
 
 @functools.lru_cache(maxsize=8)
@@ -285,7 +316,8 @@ def measured_ratio(config: Config, data: Path) -> float | None:
             continue
         pattern = f"{other}-{config.algo}-bcn-*.json"
         bcn = (_stored_costs(pattern, data, config.bcn.ensemble, True, shape)
-               or _stored_costs(pattern, data, config.bcn.ensemble, True, loose, rounding=False))
+               or _stored_costs(pattern, data, config.bcn.ensemble, True, loose, False,
+                                config.bcn.fused, _path_speedup(config, data, other)))
         mlp = _stored_costs(f"{other}-{config.algo}-mlp-*.json", data, 1, False)
         if not (bcn and mlp):
             continue
@@ -300,8 +332,8 @@ def step_cost(config: Config, data: Path) -> float:
 
     A broad critic is priced from stored runs of its :data:`COST_SHAPE` (same nodes, fit and
     incremental learning) where there are any, else from those of its shape on the other
-    rounding path (``bcn.fused``: an over-estimate of its 1.2-1.5x speed-up until a fused
-    run is stored), else from any broad-critic run of the task
+    rounding path (their update phases rescaled by the benchmark's fused speed-up,
+    :func:`fused_speedup`), else from any broad-critic run of the task
     (e.g. Fig. 8's IL schemes before one of them is stored). Its runs are rescaled to this
     config's ensemble size: the critic phase of a stored run with ``k`` BCNs per critic is
     multiplied by ``K / k`` (the ridge fits; the actor's pass through the BCNs is left as
@@ -312,13 +344,18 @@ def step_cost(config: Config, data: Path) -> float:
     the algorithm's default cost (:data:`DEFAULT_STEP_COST`, InvertedPendulum's scale) is
     scaled by the benchmark's task ratio."""
     bcn = config.critic == "bcn"
-    stem = f"{ABBR.get(config.env_id, config.env_id)}-{config.algo}"
+    task = ABBR.get(config.env_id, config.env_id)
+    stem = f"{task}-{config.algo}"
     K = config.bcn.ensemble if bcn else 1
     pattern = f"{stem}-{config.critic}-*.json"
-    costs = bcn and (_stored_costs(pattern, data, K, bcn, _shape(asdict(config.bcn)))
-                     or _stored_costs(pattern, data, K, bcn, _shape(asdict(config.bcn), False),
-                                      rounding=False))
-    costs = costs or _stored_costs(pattern, data, K, bcn)
+    if bcn:  # its shape on its path, its shape on the other path, any broad critic
+        shape, loose = _shape(asdict(config.bcn)), _shape(asdict(config.bcn), False)
+        speedup = _path_speedup(config, data, task)
+        costs = (_stored_costs(pattern, data, K, True, shape)
+                 or _stored_costs(pattern, data, K, True, loose, False, config.bcn.fused, speedup)
+                 or _stored_costs(pattern, data, K, True, None, True, config.bcn.fused, speedup))
+    else:
+        costs = _stored_costs(pattern, data, 1, False)
     if costs:
         return _median(costs)
     mlp = _stored_costs(f"{stem}-mlp-*.json", data, 1, False)

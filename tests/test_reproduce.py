@@ -351,3 +351,26 @@ def test_step_cost_of_a_fused_broad_critic_falls_back_to_its_shape_on_the_refere
     # no fused IL run: its reference-path twin prices it, not the task's other (fused) shape
     assert rp.step_cost(il, tmp_path) == pytest.approx(0.3)
     assert rp.step_cost(pair, tmp_path) == pytest.approx(0.11)
+
+
+def test_a_fused_run_priced_from_a_reference_path_run_gets_the_benchmarks_speedup(tmp_path):
+    from bcda.config import DDPGConfig, with_overrides
+
+    fused = DDPGConfig(env_id="HalfCheetah-v5", critic="bcn")
+    reference = with_overrides(fused, ["bcn.fused=false"])
+    path = rp.Run("x", "ref", reference).path(tmp_path)
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"config": reference.to_dict(), "timing": {
+        "cpu_s": 30.0, "steps_done": 1000,
+        "phases": {"critic": {"cpu_s": 12.0}, "actor": {"cpu_s": 6.0}}}}))
+    assert rp.step_cost(fused, tmp_path) == pytest.approx(0.030)  # no benchmark: as stored
+    bench = tmp_path / rp.BENCH_FUSED
+    bench.parent.mkdir(parents=True)
+    bench.write_text("task,option,critic_ms,actor_ms,ms,speedup\nHCH,reference,1,1,30,1\n"
+                     "HCH,fused,1,1,20,1.5\nINP,reference,1,1,24,1\nINP,fused,1,1,20,1.2\n")
+    assert rp.fused_speedup(tmp_path, "HCH") == pytest.approx(1.5)
+    assert rp.fused_speedup(tmp_path, "ANT") == pytest.approx(1.2)  # unmeasured: the smallest
+    assert rp.step_cost(fused, tmp_path) == pytest.approx((30 - 18 + 18 / 1.5) / 1000)
+    assert rp.step_cost(reference, tmp_path) == pytest.approx(0.030)  # its own path, as stored
+    literal = with_overrides(fused, ["bcn.rule=paper-literal"])  # a batch fit: no speed-up
+    assert rp.step_cost(literal, tmp_path) == pytest.approx(0.030)

@@ -70,6 +70,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("verify", help="check every stored result file (schema, checksum)")
     v.add_argument("--data", default=None, type=Path, help="results directory (default: data/)")
+    v.add_argument("--replay", default=None, metavar="STEPS",
+                   help="also train the stored runs of --runs again up to their evaluation at "
+                        "STEPS and compare every evaluation return, bit for bit")
+    v.add_argument("--runs", default="*-s0-*", metavar="GLOB",
+                   help="--replay: result files to replay, a glob under data/runs/ (*-s0-*)")
+    v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="--replay: override the stored config, e.g. bcn.fused=true")
 
     d = sub.add_parser("diagnose", help="the broad-critic diagnostics study (book page)")
     d.add_argument("--out", type=Path, default=None,
@@ -157,7 +164,35 @@ def cmd_verify(args: argparse.Namespace) -> int:
     for b in bad:
         print(f"error: {b}", file=sys.stderr)
     print(f"{len(files) - len(bad)} of {len(files)} result files in {data / 'runs'} are intact")
-    return 1 if bad else 0
+    if bad or args.replay is None:
+        return 1 if bad else 0
+    return _replay(data, _posint("replay", args.replay), args.runs, args.set)
+
+
+def _replay(data: Path, steps: int, pattern: str, overrides: list[str]) -> int:
+    """verify --replay: every matching run trained again to ``steps``, one line each."""
+    from tqdm.auto import tqdm
+
+    from .replay import replay
+
+    files = sorted((data / "runs").glob(pattern if pattern.endswith(".json") else pattern + ".json"))
+    if not files:
+        raise ConfigError(f"--runs: no result file matches {pattern!r} in {data / 'runs'}")
+    differ = 0
+    for f in tqdm(files, desc=f"replay to step {steps}", unit="run", disable=len(files) < 2):
+        r = replay(f, steps, overrides)
+        where = "" if r.same_machine else " (another CPU than the run's)"
+        if r.compared == 0:
+            line = f"no evaluation to compare  {r.file}: it stopped before step {steps}{where}"
+        elif r.identical:
+            line = f"identical  {r.file}: {r.compared} evaluations{where}"
+        else:
+            differ += 1
+            line = (f"DIFFERENT  {r.file}: from step {r.first_difference} of {r.compared} "
+                    f"evaluations, by up to {r.max_abs_difference:.4g}{where}")
+        tqdm.write(line)
+    print(f"{len(files) - differ} of {len(files)} replayed runs identical up to step {steps}")
+    return 1 if differ else 0
 
 
 def cmd_diagnose(args: argparse.Namespace) -> int:

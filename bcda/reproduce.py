@@ -15,6 +15,7 @@ import glob
 import hashlib
 import json
 import shutil
+import os
 import signal
 import sys
 import time
@@ -160,26 +161,52 @@ def write_result(path: Path, result, key: str) -> None:
     atomic_write(path, result_text(result, key))
 
 
-def train_logged(config_dict: dict[str, Any], write: Callable[[str], Any]):
-    """Train one run from its config dict, passing each line of its log to ``write``."""
+def train_logged(config_dict: dict[str, Any], write: Callable[[str], Any],
+                 checkpoint: Path | None = None):
+    """Train one run from its config dict, passing each line of its log to ``write``
+    (resuming from ``checkpoint`` if it exists, see :func:`bcda.train.train`)."""
     from .train import train
 
-    write(f"start {time.strftime('%Y-%m-%d %H:%M:%S')} {json.dumps(config_dict)}\n")
+    resume = " (resuming from its checkpoint)" if checkpoint and checkpoint.exists() else ""
+    write(f"start {time.strftime('%Y-%m-%d %H:%M:%S')}{resume} {json.dumps(config_dict)}\n")
 
     def note(p) -> bool:
         write(f"step {p.step} return {p.mean_return:.3f}\n")
         return False
 
-    result = train(config_from_dict(config_dict), stop=note)
+    result = train(config_from_dict(config_dict), stop=note, checkpoint=checkpoint)
     write(f"done {result.status} cpu_s {result.timing['cpu_s']:.1f}\n")
     return result
 
 
+def checkpoint_path(result_path: Path) -> Path:
+    """Where the run of a result file keeps its checkpoint: ``data/checkpoints/NAME.pt``."""
+    return result_path.parent.parent / "checkpoints" / f"{result_path.stem}.pt"
+
+
 def run_one(config_dict: dict[str, Any], path: str, key: str, log: str) -> dict[str, Any]:
-    """Train one run in a worker process and store it; returns a short summary."""
-    with open(log, "w") as f:
-        result = train_logged(config_dict, lambda line: (f.write(line), f.flush()))
-    write_result(Path(path), result, key)
+    """Train one run in a worker process and store it; returns a short summary.
+
+    The run resumes from its checkpoint if there is one. On SIGTERM (the runner stopping)
+    it checkpoints at the end of its current step and the worker exits."""
+    from . import checkpoint as ckpt
+
+    saved = checkpoint_path(Path(path))
+    signal.signal(signal.SIGTERM, ckpt.request_stop)  # an idle worker keeps the default
+    try:
+        with open(log, "a" if saved.exists() else "w") as f:
+            try:
+                result = train_logged(config_dict, lambda line: (f.write(line), f.flush()), saved)
+            except ckpt.CheckpointSaved as e:
+                f.write(f"stopped: checkpoint of step {e.step} saved\n")
+                f.flush()
+                os._exit(143)  # the worker goes with its run: the runner is stopping
+        write_result(Path(path), result, key)
+        saved.unlink(missing_ok=True)
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        if ckpt.stop_requested():  # asked to stop after the run's last step: its result is stored
+            os._exit(143)
     return {"path": path, "status": result.status, "cpu_s": result.timing["cpu_s"]}
 
 
@@ -447,7 +474,8 @@ def dry_run(planned: dict[str, list[Run]], data: Path) -> str:
                 lines.append(f"  [done] {r.label:<45} {r.name}")
             else:  # with its estimated cost, so the plan says how long each missing run takes
                 hours = step_cost(r.config, data) * r.config.steps / 3600
-                lines.append(f"  [todo] {r.label:<45} {r.name}  ~{hours:.2f} CPU h")
+                paused = " (checkpointed)" if checkpoint_path(r.path(data)).exists() else ""
+                lines.append(f"  [todo] {r.label:<45} {r.name}{paused}  ~{hours:.2f} CPU h")
     todo, total = unique_todo(planned, data)
     hours = sum(step_cost(r.config, data) * r.config.steps for r in todo) / 3600
     lines.append(f"distinct runs: {total}, ~{hours:.1f} CPU h left")
@@ -518,8 +546,12 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
             for tmp in r.path(data).parent.glob(pattern):
                 tmp.unlink(missing_ok=True)
         kept = [r.name for r in todo if r.path(data).exists()]
+        paused = [r.name for r in todo
+                  if not r.path(data).exists() and checkpoint_path(r.path(data)).exists()]
         print(f"\ninterrupted: {len(kept)} of {len(todo)} runs finished and kept in "
               f"{Path(data) / 'runs'}" + "".join(f"\n  {n}" for n in kept)
+              + (f"\n{len(paused)} checkpointed in {Path(data) / 'checkpoints'}, to resume:"
+                 + "".join(f"\n  {n}" for n in paused) if paused else "")
               + "\nrerun the same command to continue", file=sys.stderr)
         raise
     finally:
@@ -542,12 +574,13 @@ def _init_worker() -> None:
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:
-    """Stop every worker now (SIGTERM, then SIGKILL) and reap it."""
+    """Stop every worker now (SIGTERM: its run checkpoints and it exits; SIGKILL after a
+    minute) and reap it."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
     for p in procs:
         p.terminate()
     for p in procs:
-        p.join(5)
+        p.join(60)
         if p.is_alive():
             p.kill()
             p.join()

@@ -170,13 +170,23 @@ class Progress:
     buffer: ReplayBuffer
 
 
-def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> RunResult:
+def train(config: Config, stop: Callable[[Progress], bool] | None = None,
+          checkpoint: Path | None = None, checkpoint_every: int = 10_000) -> RunResult:
     """Train one agent as configured and return its result (not saved).
 
     ``stop(progress)`` is called after each evaluation; returning True ends the run early
     (status ``stopped``), e.g. once a learning test has seen its threshold. It may also
     log, or inspect the agent and its replay buffer (see :mod:`bcda.diagnostics`).
+
+    With ``checkpoint`` (a file), the run resumes from it if it exists, saves it every
+    ``checkpoint_every`` steps (at an evaluation), and, once
+    :func:`bcda.checkpoint.request_stop` was called, saves it at the end of the current
+    step and raises :class:`bcda.checkpoint.CheckpointSaved`. A resumed run equals the
+    uninterrupted one; its timing sums the segments, and ``provenance["resumed"]`` lists
+    where each resumed segment started (step, commit). The caller deletes the file.
     """
+    from . import checkpoint as ckpt
+
     torch.set_num_threads(config.threads)
     allocator = keep_freed_memory()
     seed_everything(config.seed)
@@ -192,10 +202,40 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> Run
 
     result = RunResult(config=config.to_dict(), provenance=provenance())
     timer = PhaseTimer()
+    first, before = 1, {"cpu_s": 0.0, "wall_s": 0.0}  # a resumed run: its earlier segments
+    if checkpoint is not None and Path(checkpoint).exists():
+        state = ckpt.load(Path(checkpoint))
+        if state["config"] != result.config or state["code_version"] != CODE_VERSION:
+            raise ValueError(f"{checkpoint}: a checkpoint of another config or code version")
+        agent, buffer, obs = state["agent"], state["buffer"], state["obs"]
+        ckpt.restore_env(env, state["env"])
+        for e, s in zip(evaluator.envs, state["eval_envs"]):
+            ckpt.restore_env(e, s)
+        evaluator.seeds = state["eval_seeds"]
+        result.steps, result.returns, result.returns_std = state["curve"]
+        timer.seconds.update(state["timer"]["seconds"])
+        timer.calls.update(state["timer"]["calls"])
+        first, before = state["step"] + 1, state["timing"]
+        result.provenance = {**result.provenance, "resumed": state["resumed"] + [
+            {"step": state["step"], "git_commit": result.provenance.get("git_commit")}]}
+        ckpt.restore_rngs(state["rngs"])
+
+    def save_checkpoint(step: int) -> None:
+        ckpt.save(Path(checkpoint), {
+            "config": result.config, "code_version": CODE_VERSION, "step": step,
+            "agent": agent, "buffer": buffer, "obs": obs, "env": ckpt.env_state(env),
+            "eval_envs": [ckpt.env_state(e) for e in evaluator.envs],
+            "eval_seeds": evaluator.seeds,
+            "curve": (result.steps, result.returns, result.returns_std),
+            "timer": {"seconds": dict(timer.seconds), "calls": dict(timer.calls)},
+            "timing": {"cpu_s": before["cpu_s"] + time.thread_time() - cpu0,
+                       "wall_s": before["wall_s"] + time.perf_counter() - wall0},
+            "resumed": result.provenance.get("resumed", []), "rngs": ckpt.rng_states()})
+
     wall0, cpu0 = time.perf_counter(), time.thread_time()
-    bar = tqdm(total=config.steps, disable=not config.progress, mininterval=1.0,
-               desc=f"{config.algo}-{config.critic} {config.env_id} s{config.seed}")
-    for step in range(1, config.steps + 1):
+    bar = tqdm(total=config.steps, initial=first - 1, disable=not config.progress,
+               mininterval=1.0, desc=f"{config.algo}-{config.critic} {config.env_id} s{config.seed}")
+    for step in range(first, config.steps + 1):
         with timer("env"):
             if step <= config.learning_starts:
                 action = env.action_space.sample()
@@ -231,6 +271,12 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> Run
             if stop is not None and stop(Progress(step, result.returns[-1], agent, buffer)):
                 result.status = "stopped"
                 break
+        if checkpoint is not None and (ckpt.stop_requested() or (
+                step % checkpoint_every == 0 and step < config.steps)):
+            save_checkpoint(step)
+            if ckpt.stop_requested():
+                bar.close()
+                raise ckpt.CheckpointSaved(Path(checkpoint), step)
         if step % 100 == 0:
             bar.update(100)
     bar.close()
@@ -238,8 +284,8 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None) -> Run
     evaluator.close()
     result.timing = {
         "phases": timer.summary(),
-        "cpu_s": time.thread_time() - cpu0,
-        "wall_s": time.perf_counter() - wall0,
+        "cpu_s": before["cpu_s"] + time.thread_time() - cpu0,
+        "wall_s": before["wall_s"] + time.perf_counter() - wall0,
         "steps_done": step,
         "allocator": allocator,  # utils.keep_freed_memory; absent in runs stored before it
     }

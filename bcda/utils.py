@@ -48,6 +48,23 @@ class ReplayBuffer:
         self._i = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
+    _ARRAYS = ("obs", "act", "rew", "next_obs", "done")
+
+    def __getstate__(self) -> dict:
+        """For checkpoints: the filled rows only (a buffer is allocated at full capacity)."""
+        state = dict(self.__dict__)
+        for name in self._ARRAYS:
+            state[name] = state[name][:self.size].copy()
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        for name in self._ARRAYS:
+            rows = state[name]
+            full = np.zeros((state["capacity"], *rows.shape[1:]), dtype=rows.dtype)
+            full[:len(rows)] = rows
+            state[name] = full
+        self.__dict__.update(state)
+
     def sample(self, n: int) -> Batch:
         idx = self.rng.integers(0, self.size, size=n)
         return Batch(*(torch.from_numpy(a[idx])

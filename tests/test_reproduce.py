@@ -372,5 +372,43 @@ def test_a_fused_run_priced_from_a_reference_path_run_gets_the_benchmarks_speedu
     assert rp.fused_speedup(tmp_path, "ANT") == pytest.approx(1.2)  # unmeasured: the smallest
     assert rp.step_cost(fused, tmp_path) == pytest.approx((30 - 18 + 18 / 1.5) / 1000)
     assert rp.step_cost(reference, tmp_path) == pytest.approx(0.030)  # its own path, as stored
-    literal = with_overrides(fused, ["bcn.rule=paper-literal"])  # a batch fit: no speed-up
-    assert rp.step_cost(literal, tmp_path) == pytest.approx(0.030)
+    literal = with_overrides(fused, ["bcn.rule=paper-literal"])  # a batch fit: no speed-up,
+    assert rp.step_cost(literal, tmp_path) == pytest.approx((30 - 12 / 2) / 1000)  # one BCN
+
+
+@pytest.mark.slow
+def test_a_sweep_stopped_by_sigterm_checkpoints_its_runs_and_resumes_them_to_the_same_results(tmp_path):
+    args = ["reproduce", "--only", "fig6", "--steps", "2500", "--seeds", "1", "--workers", "2",
+            "--no-progress", *QUICK_ARGS]
+    ref = tmp_path / "ref"
+    assert _cli(*args, "--data", str(ref)).returncode == 0
+    ref_files = sorted((ref / "runs").glob("*.json"))
+    assert len(ref_files) == 3 and not list((ref / "checkpoints").glob("*"))
+
+    data = tmp_path / "stopped"
+    proc = subprocess.Popen([sys.executable, "-m", "bcda", *args, "--data", str(data)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    def mid_run() -> bool:  # a run past its first evaluations after learning starts
+        return any("step 1200 " in f.read_text() for f in (data / "logs").glob("*.log"))
+
+    deadline = time.time() + 180
+    while time.time() < deadline and not mid_run():
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)  # the runner only: it stops its workers
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and "checkpointed in" in err
+    paused = list((data / "checkpoints").glob("*.pt"))
+    assert paused and not list((data / "checkpoints").glob("*.tmp"))
+    assert len(list((data / "runs").glob("*.json"))) + len(paused) <= 3
+    plan = _cli(*args, "--data", str(data), "--dry-run").stdout
+    assert plan.count("(checkpointed)") == len(paused)
+    assert _cli(*args, "--data", str(data)).returncode == 0
+    got = sorted((data / "runs").glob("*.json"))
+    assert [f.name for f in got] == [f.name for f in ref_files]
+    resumed = 0
+    for a, b in zip(got, ref_files):
+        da, db = json.loads(a.read_text()), json.loads(b.read_text())
+        assert da["returns"] == db["returns"] and da["steps"] == db["steps"]
+        resumed += "resumed" in da["provenance"]
+    assert resumed == len(paused) and not list((data / "checkpoints").glob("*.pt"))

@@ -1,0 +1,81 @@
+"""Checkpoints: an interrupted run resumes where it stopped and ends as if never stopped."""
+
+import numpy as np
+import pytest
+import torch
+
+from bcda import checkpoint as ckpt
+from bcda.config import DDPGConfig, SACConfig, TD3Config, with_overrides
+from bcda.envs import TASKS, make_env
+from bcda.train import train
+from bcda.utils import ReplayBuffer
+
+QUICK = {"env_id": "HalfCheetah-v5", "steps": 900, "learning_starts": 200, "eval_every": 100,
+         "eval_episodes": 2, "batch_size": 32, "hidden": "16,16", "progress": False}
+
+
+@pytest.mark.parametrize("task", list(TASKS))
+def test_an_env_restored_from_its_state_steps_as_the_original(task):
+    a, b = make_env(task), make_env(task)
+    a.action_space.seed(0)
+    a.reset(seed=0)
+    b.reset(seed=99)
+    for _ in range(60):  # mid-episode, with the positions before the step (rewards read them)
+        if any(a.step(a.action_space.sample())[2:4]):
+            a.reset()
+    ckpt.restore_env(b, ckpt.env_state(a))
+    for _ in range(300):
+        act = a.action_space.sample()
+        assert np.array_equal(act, b.action_space.sample())
+        ra, rb = a.step(act), b.step(act)
+        assert np.array_equal(ra[0], rb[0]) and ra[1:4] == rb[1:4]
+        if any(ra[2:4]):
+            assert np.array_equal(a.reset()[0], b.reset()[0])
+
+
+def test_a_replay_buffer_checkpoints_its_filled_rows_only_and_samples_on():
+    import pickle
+
+    buf = ReplayBuffer(3, 1, 1000, seed=4)
+    for i in range(50):
+        buf.add(np.full(3, i), np.ones(1), float(i), np.full(3, i + 1), False)
+    buf.sample(8)
+    copy = pickle.loads(pickle.dumps(buf))
+    assert len(pickle.dumps(buf)) < 5_000 and copy.obs.shape == (1000, 3)
+    for x, y in zip(buf.sample(16), copy.sample(16)):
+        assert torch.equal(x, y)
+
+
+@pytest.mark.parametrize("config", [DDPGConfig(critic="bcn"), TD3Config(), SACConfig(critic="bcn")],
+                         ids=["bcda-ddpg", "td3", "bcda-sac"])
+def test_a_run_stopped_and_resumed_from_its_checkpoint_equals_the_uninterrupted_run(config, tmp_path):
+    config = with_overrides(config, QUICK)
+    whole = train(config)
+    path = tmp_path / "run.pt"
+
+    def interrupt(p):  # a stop request mid-episode (HalfCheetah: 1000-step episodes)
+        if p.step == 500:
+            ckpt.request_stop()
+        return False
+
+    try:
+        with pytest.raises(ckpt.CheckpointSaved) as saved:
+            train(config, stop=interrupt, checkpoint=path, checkpoint_every=300)
+    finally:
+        ckpt._stop_requested = False
+    assert saved.value.step == 500 and path.exists()
+    resumed = train(config, checkpoint=path, checkpoint_every=300)
+    assert resumed.steps == whole.steps and resumed.returns == whole.returns
+    assert resumed.returns_std == whole.returns_std and resumed.status == whole.status
+    assert [r["step"] for r in resumed.provenance["resumed"]] == [500]
+    calls = {p: v["calls"] for p, v in resumed.timing["phases"].items()}
+    assert calls == {p: v["calls"] for p, v in whole.timing["phases"].items()}
+
+
+def test_a_checkpoint_of_another_config_is_refused(tmp_path):
+    config = with_overrides(DDPGConfig(), QUICK)
+    path = tmp_path / "run.pt"
+    train(with_overrides(config, {"steps": 400}), checkpoint=path, checkpoint_every=300)
+    assert path.exists()  # the one at step 300 (the run's end writes none)
+    with pytest.raises(ValueError, match="another config"):
+        train(config, checkpoint=path)

@@ -505,6 +505,7 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
         return done
     cost = {r.key: step_cost(r.config, data) * r.config.steps for r in todo}
     left = sum(cost.values())
+    _remove_dead_checkpoint_writes(todo, data)
     bar = tqdm(total=len(todo), disable=not progress, desc="runs", unit="run")
     futures: dict[Future, Run] = {}
     # Workers are spawned with SIGINT ignored, so a Ctrl-C sent to the whole process group
@@ -560,6 +561,20 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
     bar.close()
     pool.shutdown()
     return done
+
+
+def _remove_dead_checkpoint_writes(todo: list[Run], data: Path) -> None:
+    """Temporary checkpoint files of ``todo`` left by a killed writer (its pid, in the name,
+    is gone); a live writer's, e.g. another runner's on this data/, are left alone."""
+    for r in todo:
+        saved = checkpoint_path(r.path(data))
+        for tmp in saved.parent.glob(glob.escape(f".{saved.name}.") + "*.tmp"):
+            try:
+                os.kill(int(tmp.name.rsplit(".", 2)[-2]), 0)
+            except ProcessLookupError:
+                tmp.unlink(missing_ok=True)
+            except (ValueError, PermissionError):
+                continue
 
 
 def _init_worker() -> None:

@@ -79,3 +79,22 @@ def test_a_checkpoint_of_another_config_is_refused(tmp_path):
     assert path.exists()  # the one at step 300 (the run's end writes none)
     with pytest.raises(ValueError, match="another config"):
         train(config, checkpoint=path)
+
+
+def test_the_runner_removes_a_dead_writers_temporary_checkpoint_only(tmp_path):
+    import os
+    import subprocess
+
+    from bcda import reproduce as rp
+
+    run = rp.load_spec("fig6").runs(10_000, 1)[0]
+    saved = rp.checkpoint_path(run.path(tmp_path))
+    saved.parent.mkdir(parents=True)
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    stale = saved.with_name(f".{saved.name}.{dead.pid}.tmp")
+    live = saved.with_name(f".{saved.name}.{os.getpid()}.tmp")
+    stale.write_text("x")
+    live.write_text("x")
+    rp._remove_dead_checkpoint_writes([run], tmp_path)
+    assert not stale.exists() and live.exists()

@@ -38,7 +38,7 @@ sb3_file = "sb3.csv"  # ours against Stable-Baselines3 in <data_dir>/bench/
 sb3_full_file = "sb3_full.csv"  # SB3's curves at the protocol's length in <data_dir>/bench/
 options_file = "options_HCH.csv"  # the opt-in fast paths in <data_dir>/bench/
 allocator_file = "allocator.csv"  # glibc's malloc, default against keeping freed memory
-fused_file = "bcn_fused.csv"  # the broad critic's opt-in fused path against the reference
+fused_file = "bcn_fused.csv"  # the broad critic's fused path (the default) against the reference
 
 # %%
 import warnings
@@ -329,15 +329,18 @@ plots.save_table(opt, out, "performance_options")
 opt
 
 # %% [markdown]
-# **The broad critic's fused path** (`bcn.fused=true`, opt-in) computes all ten feature
+# **The broad critic's fused path** (`bcn.fused`, the default since 2026-12-13) computes all ten feature
 # windows of Eq. (3) in one matrix product instead of ten, and of the Gram matrix
 # $A^\top A$ of the accumulated ridge statistics only the block rows on and below the
 # diagonal (the Cholesky factorisation reads nothing else): 5/8 of the arithmetic. The maths
 # is the same, rounded differently. A test runs a reference BCN and a fused one through
 # accumulated fits, periodic solves and an incremental-learning event, and checks that
-# they agree: Q, output weights and $\partial Q / \partial x$ within $10^{-4}$. It is not
-# the default, because the stored broad-critic runs were computed without it and its key
-# differs. Per-update thread CPU of BCDA-DDPG's default pair, interleaved. Rerun:
+# they agree: Q, output weights and $\partial Q / \partial x$ within $10^{-4}$. After one fit
+# its Q-values differ from the reference path's by about what running the reference path
+# on two threads instead of one changes (a test checks that too), so, like `threads`, it
+# stays out of the run key: the broad-critic runs stored before it, on the reference path,
+# stand for their runs, and Table II and the provenance page name the path (`bcn_path`)
+# behind each number. Per-update thread CPU of BCDA-DDPG's default pair, interleaved. Rerun:
 # `python -m bcda bench --fused data/bench/bcn_fused.csv --reps 100`.
 
 # %% tags=["nbval-check-output"]
@@ -438,5 +441,8 @@ Markdown(
     f"broad-critic runs take {by_critic.get('bcn', 0):.0f} of those CPU hours and the "
     f"{int((cost['critic'] == 'mlp').sum())} MLP runs {by_critic.get('mlp', 0):.0f}: a BCN "
     "step costs more than an MLP step (the table above), mostly the default rule's float64 "
-    "Gram updates, two per step for the default pair. The opt-in fast paths above would cut "
-    "the MLP updates by about a fifth.")
+    "Gram updates, two per step for the default pair. The projection prices broad-critic runs "
+    "on the fused path, the default since 2026-12-13: a run stored on the reference path is "
+    "rescaled by the fused benchmark's speed-up until fused runs of its shape are stored "
+    "(`bcda.reproduce.fused_speedup`). The opt-in fast paths above would cut the MLP updates "
+    "by about a fifth.")

@@ -72,6 +72,12 @@ sel = nbparams.load(p)
 # broad-critic step's page faults and leaves an MLP step about as cheap (the allocator A/B
 # on the [performance page](performance.ipynb) gives the share). A ratio of a "keep freed"
 # BCDA mean to a "default" DDPG mean therefore flatters BCDA by up to that share.
+#
+# `bcn path` names the broad critic's rounding path (`bcn.fused`): "fused" for runs stored
+# since 2026-12-13, "reference" before. The two compute the same sums in another order,
+# and a BCDA-DDPG update is 1.2-1.5 times faster on the fused path (its benchmark is on
+# the [performance page](performance.ipynb)). A mean over both paths is the same
+# experiment's time on two implementations, and shorter than a reference-path mean would be.
 
 # %% tags=["nbval-check-output"]
 variants = [v.label for v in p.spec.variants]
@@ -87,6 +93,9 @@ for v in variants:
     table2[f"{v} not_ok"] = not_ok[v].fillna(0).astype(int)
     timed = t[t["variant"] == v].set_index("task")["allocator"]
     table2[f"{v} malloc"] = timed.reindex(table2.index).fillna("")
+    path = t[t["variant"] == v].set_index("task")["bcn_path"]
+    if (path.dropna() != "-").any():  # the broad critics' rounding paths
+        table2[f"{v} bcn path"] = path.reindex(table2.index).fillna("")
 plots.save_table(table2, p.out, "table2")
 table2
 

@@ -23,6 +23,15 @@ def _cli(*args, **kw):
     return subprocess.run([sys.executable, "-m", "bcda", *args], capture_output=True, text=True, **kw)
 
 
+def _uninterrupted(args, tmp_path, n):
+    """The result files of the sweep ``args`` run to its end in ``tmp_path/ref``."""
+    ref = tmp_path / "ref"
+    assert _cli(*args, "--data", str(ref)).returncode == 0
+    files = sorted((ref / "runs").glob("*.json"))
+    assert len(files) == n
+    return files
+
+
 def test_specs_expand_and_share_runs():
     planned = rp.plan(rp.spec_names(), 100_000, 5)
     # fig3: 7 tasks x {DDPG, BCDA-DDPG} + paper-literal BCDA-DDPG on INP and REA, 5 seeds
@@ -111,10 +120,7 @@ def test_unwritable_data_dir_fails_before_any_run(tmp_path):
 def test_sweep_survives_sigkill_and_resumes_to_the_same_results(tmp_path):
     args = ["reproduce", "--only", "fig6", "--steps", "300", "--seeds", "2", "--workers", "2",
             "--no-progress", *QUICK_ARGS]
-    ref = tmp_path / "ref"
-    assert _cli(*args, "--data", str(ref)).returncode == 0
-    ref_files = sorted((ref / "runs").glob("*.json"))
-    assert len(ref_files) == 6
+    ref_files = _uninterrupted(args, tmp_path, 6)
 
     data = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "bcda", *args, "--data", str(data)],
@@ -380,10 +386,8 @@ def test_a_fused_run_priced_from_a_reference_path_run_gets_the_benchmarks_speedu
 def test_a_sweep_stopped_by_sigterm_checkpoints_its_runs_and_resumes_them_to_the_same_results(tmp_path):
     args = ["reproduce", "--only", "fig6", "--steps", "2500", "--seeds", "1", "--workers", "2",
             "--no-progress", *QUICK_ARGS]
-    ref = tmp_path / "ref"
-    assert _cli(*args, "--data", str(ref)).returncode == 0
-    ref_files = sorted((ref / "runs").glob("*.json"))
-    assert len(ref_files) == 3 and not list((ref / "checkpoints").glob("*"))
+    ref_files = _uninterrupted(args, tmp_path, 3)
+    assert not list((tmp_path / "ref" / "checkpoints").glob("*"))
 
     data = tmp_path / "stopped"
     proc = subprocess.Popen([sys.executable, "-m", "bcda", *args, "--data", str(data)],

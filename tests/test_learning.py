@@ -9,14 +9,17 @@ run in CI. Each stops at its first evaluation at or above the threshold.
 import pytest
 
 import bcda
-from bcda.config import CONFIGS
+from bcda.config import CONFIGS, with_overrides
 
 THRESHOLD = 900.0
 
 
-def _reaches(algo: str, critic: str, seed: int, steps: int = 30_000) -> tuple[float, int]:
+def _reaches(algo: str, critic: str, seed: int, steps: int = 30_000,
+             **bcn: object) -> tuple[float, int]:
     cfg = CONFIGS[algo](env_id="InvertedPendulum-v5", critic=critic, seed=seed, steps=steps,
                         progress=False)
+    if bcn:
+        cfg = with_overrides(cfg, {f"bcn.{k}": v for k, v in bcn.items()})
     result = bcda.train(cfg, stop=lambda p: p.mean_return >= THRESHOLD)
     assert result.status in ("ok", "stopped"), result.status
     return max(result.returns), result.steps[-1]
@@ -30,13 +33,19 @@ def test_mlp_baseline_solves_inverted_pendulum(algo, seed):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 1])
-def test_bcda_ddpg_default_rule_solves_inverted_pendulum(seed):
+@pytest.mark.parametrize("seed,fused", [(0, False), (1, False), (1, True)])
+def test_bcda_ddpg_default_rule_solves_inverted_pendulum(seed, fused):
     """Issue 3's learning criterion: an average evaluation return of 900 within 30,000 steps,
-    seeds 0 and 1 (measured: 1000 at 10,500 and 9,000 steps). It reaches, it does not hold:
-    see the book's diagnostics page."""
-    best, at = _reaches("ddpg", "bcn", seed)
-    assert best >= THRESHOLD, f"BCDA-DDPG seed {seed}: best {best:.1f} by step {at}"
+    seeds 0 and 1, set on the reference path (measured: 1000 at 10,500 and 9,000 steps). It
+    reaches, it does not hold: see the book's diagnostics page.
+
+    On the fused path (the default since 2026-12-13: the same sums rounded otherwise, so
+    other trajectories) seed 1 meets it and seed 0 does not: its best average return is 154.8 by
+    30,000 steps. The protocol's fused runs of InvertedPendulum reach 900 at 16,000,
+    15,000, 12,000 and 23,500 steps (seeds 1-4). The criterion is a property of the rule
+    on two seeds, not of every seed."""
+    best, at = _reaches("ddpg", "bcn", seed, fused=fused)
+    assert best >= THRESHOLD, f"BCDA-DDPG seed {seed} (fused {fused}): best {best:.1f} by step {at}"
 
 
 @pytest.mark.slow

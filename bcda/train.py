@@ -178,8 +178,9 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
     (status ``stopped``), e.g. once a learning test has seen its threshold. It may also
     log, or inspect the agent and its replay buffer (see :mod:`bcda.diagnostics`).
 
-    With ``checkpoint`` (a file), the run resumes from it if it exists, saves it every
-    ``checkpoint_every`` steps (at an evaluation), and, once
+    With ``checkpoint`` (a file), the run resumes from it if it exists (a checkpoint of
+    another config, ``progress`` aside, is refused), saves it every ``checkpoint_every``
+    steps, and, once
     :func:`bcda.checkpoint.request_stop` was called, saves it at the end of the current
     step and raises :class:`bcda.checkpoint.CheckpointSaved`. A resumed run equals the
     uninterrupted one; its timing sums the segments, and ``provenance["resumed"]`` lists
@@ -205,7 +206,8 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
     first, before = 1, {"cpu_s": 0.0, "wall_s": 0.0}  # a resumed run: its earlier segments
     if checkpoint is not None and Path(checkpoint).exists():
         state = ckpt.load(Path(checkpoint))
-        if state["config"] != result.config or state["code_version"] != CODE_VERSION:
+        if ({**state["config"], "progress": config.progress} != result.config
+                or state["code_version"] != CODE_VERSION):
             raise ValueError(f"{checkpoint}: a checkpoint of another config or code version")
         agent, buffer, obs = state["agent"], state["buffer"], state["obs"]
         ckpt.restore_env(env, state["env"])

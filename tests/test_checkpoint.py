@@ -64,7 +64,8 @@ def test_a_run_stopped_and_resumed_from_its_checkpoint_equals_the_uninterrupted_
     finally:
         ckpt._stop_requested = False
     assert saved.value.step == 500 and path.exists()
-    resumed = train(config, checkpoint=path, checkpoint_every=300)
+    resumed = train(with_overrides(config, {"progress": True}), checkpoint=path,
+                    checkpoint_every=300)  # a progress bar is no other config
     assert resumed.steps == whole.steps and resumed.returns == whole.returns
     assert resumed.returns_std == whole.returns_std and resumed.status == whole.status
     assert [r["step"] for r in resumed.provenance["resumed"]] == [500]

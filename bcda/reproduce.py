@@ -274,11 +274,18 @@ def fused_speedup(data: Path, task: str) -> float:
     path = Path(data) / BENCH_FUSED
     if not path.exists():
         return 1.0
+    speedups = _fused_speedups(path, path.stat().st_mtime_ns)
+    return speedups.get(task, min(speedups.values(), default=1.0))
+
+
+@functools.lru_cache(maxsize=8)
+def _fused_speedups(path: Path, mtime_ns: int) -> dict[str, float]:
+    """Per task, reference ms over fused ms of the fused benchmark; cached per file version
+    (a dry run asks once per planned run), as :func:`_bench_rows`."""
     with path.open() as f:
         rows = {(r["task"], r["option"]): float(r["ms"]) for r in csv.DictReader(f)}
-    speedups = {t: rows[(t, "reference")] / ms for (t, option), ms in rows.items()
-                if option == "fused" and (t, "reference") in rows}
-    return speedups.get(task, min(speedups.values(), default=1.0))
+    return {t: rows[(t, "reference")] / ms for (t, option), ms in rows.items()
+            if option == "fused" and (t, "reference") in rows}
 
 
 def _path_speedup(config: Config, data: Path, task: str) -> float:

@@ -63,6 +63,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: start a local Ray instance with --workers CPUs)")
     r.add_argument("--critic", default=None, choices=CRITICS, help="only runs with this critic")
     r.add_argument("--tasks", default="", help="only these tasks, e.g. INP,REA (default all)")
+    r.add_argument("--runs", default="", metavar="GLOBS",
+                   help="only runs whose name matches one of these comma-separated globs, "
+                        "e.g. 'REA-ddpg-bcn-s1-d157*' (names as --dry-run prints them)")
+    r.add_argument("--hours", default=None, metavar="H",
+                   help="start a run only if it is estimated to end within H hours of now; "
+                        "report the others (e.g. the time left in a session)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a field in every run (changes the run keys)")
     r.add_argument("--dry-run", action="store_true", help="print the plan and exit")
@@ -145,7 +151,20 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                      _posint("seeds", args.seeds), data, args.backend, args.dry_run,
                      args.critic, not args.no_progress, dict(_split(o) for o in args.set),
                      args.address, [t.strip().upper() for t in args.tasks.split(",") if t.strip()]
-                     or None)
+                     or None, [g.strip() for g in args.runs.split(",") if g.strip()] or None,
+                     _hours(args.hours))
+
+
+def _hours(text: str | None) -> float | None:
+    if text is None:
+        return None
+    try:
+        h = float(text)
+    except ValueError:
+        h = float("nan")
+    if not h > 0 or h == float("inf"):
+        raise ConfigError(f"--hours: expected a number of hours > 0, got {text!r}")
+    return h
 
 
 def cmd_verify(args: argparse.Namespace) -> int:

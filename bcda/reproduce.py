@@ -10,6 +10,7 @@ atomically and carrying a checksum of its content.
 from __future__ import annotations
 
 import csv
+import fnmatch
 import functools
 import glob
 import hashlib
@@ -403,14 +404,20 @@ def step_cost(config: Config, data: Path) -> float:
 
 
 def plan(names: Iterable[str], steps: int, seeds: int, critic: str | None = None,
-         overrides: dict[str, Any] | None = None, tasks: list[str] | None = None
-         ) -> dict[str, list[Run]]:
-    """Runs of each spec (optionally only one critic kind, or some tasks), in spec order."""
+         overrides: dict[str, Any] | None = None, tasks: list[str] | None = None,
+         runs: list[str] | None = None) -> dict[str, list[Run]]:
+    """Runs of each spec (optionally only one critic kind, some tasks, or the runs whose name
+    matches one of the globs ``runs``, e.g. ``REA-ddpg-bcn-s1-d157*``), in spec order."""
     out = {}
     for name in names:
-        runs = load_spec(name).runs(steps, seeds, overrides)
-        out[name] = [r for r in runs if (critic is None or r.config.critic == critic)
-                     and (tasks is None or ABBR.get(r.config.env_id) in tasks)]
+        out[name] = [r for r in load_spec(name).runs(steps, seeds, overrides)
+                     if (critic is None or r.config.critic == critic)
+                     and (tasks is None or ABBR.get(r.config.env_id) in tasks)
+                     and (runs is None or any(fnmatch.fnmatchcase(r.name, g) for g in runs))]
+    for g in runs or []:  # a glob that selects nothing is a typo, not an empty plan
+        if not any(fnmatch.fnmatchcase(r.name, g) for rs in out.values() for r in rs):
+            raise ConfigError(f"--runs: {g!r} matches no run of {', '.join(names)} (with the "
+                              "other filters); run names are listed by --dry-run")
     return out
 
 
@@ -499,11 +506,14 @@ def _on_sigterm(signum, frame) -> None:
     raise Terminated()
 
 
-def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) -> list[dict]:
+def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
+            hours: float | None = None) -> list[dict]:
     """Run ``todo`` on a local process pool; Ctrl-C (or SIGTERM) stops cleanly, keeping
     finished runs.
 
-    A run that raises is reported with status ``failed (...)``; the others go on.
+    A run that raises is reported with status ``failed (...)``; the others go on. With
+    ``hours``, a run starts only if its estimated CPU time (one thread, so about its wall
+    time) ends within ``hours`` of the sweep's start; the others are reported as not started.
     """
     from tqdm.auto import tqdm
 
@@ -512,23 +522,41 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
         return done
     cost = {r.key: step_cost(r.config, data) * r.config.steps for r in todo}
     left = sum(cost.values())
+    deadline = None if hours is None else time.monotonic() + hours * 3600
+    queue, late = list(todo), []
     _remove_dead_checkpoint_writes(todo, data)
     bar = tqdm(total=len(todo), disable=not progress, desc="runs", unit="run")
     futures: dict[Future, Run] = {}
-    # Workers are spawned with SIGINT ignored, so a Ctrl-C sent to the whole process group
-    # reaches only this process, even while a worker is still importing.
     sigint = signal.getsignal(signal.SIGINT) or signal.SIG_DFL  # None: set outside Python
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
     sigterm = signal.signal(signal.SIGTERM, _on_sigterm)
+
+    def start_next() -> Future | None:
+        nonlocal left
+        while queue:
+            r = queue.pop(0)
+            if deadline is not None and time.monotonic() + cost[r.key] > deadline:
+                late.append(r)
+                left -= cost[r.key]
+                bar.total -= 1
+                bar.refresh()
+                continue
+            log = Path(data) / "logs" / f"{r.name}.log"
+            # A worker spawned here inherits SIGINT ignored, so a Ctrl-C sent to the whole
+            # process group reaches only this process, even while the worker is importing.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                fut = pool.submit(run_one, r.config.to_dict(), str(r.path(data)), r.key,
+                                  str(log))
+            finally:
+                signal.signal(signal.SIGINT, sigint)
+            futures[fut] = r
+            return fut
+        return None
+
     try:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
                                    initializer=_init_worker)
-        for r in todo:
-            log = Path(data) / "logs" / f"{r.name}.log"
-            fut = pool.submit(run_one, r.config.to_dict(), str(r.path(data)), r.key, str(log))
-            futures[fut] = r
-        signal.signal(signal.SIGINT, sigint)
-        pending = set(futures)
+        pending = {f for f in (start_next() for _ in range(workers)) if f is not None}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
@@ -544,6 +572,9 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
                 bar.set_postfix_str(f"last {r.name} {summary['status']}, "
                                     f"ETA ~{left / workers / 3600:.1f} h", refresh=False)
                 bar.update(1)
+                nxt = start_next()
+                if nxt is not None:
+                    pending.add(nxt)
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut this short
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -567,6 +598,11 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True) ->
         signal.signal(signal.SIGTERM, sigterm)
     bar.close()
     pool.shutdown()
+    if late:
+        print(f"not started, estimated to end after --hours {hours:g}: {len(late)} runs, "
+              f"~{sum(cost[r.key] for r in late) / 3600:.1f} CPU h"
+              + "".join(f"\n  {r.name}  ~{cost[r.key] / 3600:.2f} CPU h" for r in late),
+              file=sys.stderr)
     return done
 
 
@@ -612,14 +648,19 @@ def _stop(pool: ProcessPoolExecutor) -> None:
 def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data: Path,
               backend: str = "local", dry: bool = False, critic: str | None = None,
               progress: bool = True, overrides: dict[str, Any] | None = None,
-              address: str | None = None, tasks: list[str] | None = None) -> int:
+              address: str | None = None, tasks: list[str] | None = None,
+              runs: list[str] | None = None, hours: float | None = None) -> int:
     names = only or spec_names()
     for n in names:
         load_spec(n)  # unknown names fail here, before anything runs
     for t in tasks or []:
         if t not in TASKS:
             raise ConfigError(f"--tasks: unknown task {t!r}; accepted: {', '.join(TASKS)}")
-    planned = plan(names, steps, seeds, critic, overrides, tasks)
+    if hours is not None and not hours > 0:
+        raise ConfigError(f"--hours: expected a number of hours > 0, got {hours!r}")
+    if hours is not None and backend == "ray":
+        raise ConfigError("--hours: only with --backend local (a cluster schedules its own)")
+    planned = plan(names, steps, seeds, critic, overrides, tasks, runs)
     if dry:
         print(dry_run(planned, data))
         return 0
@@ -638,7 +679,7 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
     if backend == "ray":
         results = execute_ray(todo, data, address, progress, workers)
     else:
-        results = execute(todo, data, workers, progress)
+        results = execute(todo, data, workers, progress, hours)
     bad = [r for r in results if r["status"] != "ok"]
     print(f"finished {len(results)} runs; {len(bad)} not ok: "
           + ", ".join(f"{Path(r['path']).name} {r['status']}" for r in bad))

@@ -106,6 +106,33 @@ def test_dry_run_prints_the_plan():
     assert len(todo) == 25 and all(line.endswith(" CPU h") for line in todo)  # 5 shared
 
 
+def test_runs_globs_select_runs_by_name_and_a_glob_that_matches_nothing_fails():
+    every = [r.name for r in rp.plan(["fig6"], 300, 2, overrides=QUICK)["fig6"]]
+    pick = [every[0], "*-s1-*"]  # a whole name (seed 0), and every seed-1 run
+    got = [r.name for r in rp.plan(["fig6"], 300, 2, overrides=QUICK, runs=pick)["fig6"]]
+    assert got == [n for n in every if n == pick[0] or "-s1-" in n]
+    assert len(got) == 1 + len(every) // 2
+    with pytest.raises(rp.ConfigError, match="--runs: 'HUM-\\*' matches no run of fig6"):
+        rp.plan(["fig6"], 300, 2, overrides=QUICK, runs=["HUM-*"])
+
+
+def test_hours_starts_only_the_runs_estimated_to_end_in_time(tmp_path, monkeypatch, capsys):
+    planned = rp.plan(["fig7"], 300, 1, overrides=QUICK)  # 2 runs
+    todo, _ = rp.unique_todo(planned, tmp_path)
+    short, long = todo
+    # estimated CPU s per step: the first run 300 * 0.01 = 3 s, the second 300 * 10 s
+    monkeypatch.setattr(rp, "step_cost", lambda c, d: 0.01 if c == short.config else 10.0)
+    rp.check_data_dir(tmp_path)
+    done = rp.execute(todo, tmp_path, workers=2, progress=False, hours=0.5)  # 1800 s
+    assert [Path(d["path"]).name for d in done] == [short.path(tmp_path).name]
+    assert short.path(tmp_path).exists() and not long.path(tmp_path).exists()
+    err = capsys.readouterr().err
+    assert "not started, estimated to end after --hours 0.5: 1 runs, ~0.8 CPU h" in err
+    assert long.name in err
+    with pytest.raises(rp.ConfigError, match="--hours: only with --backend local"):
+        rp.reproduce(["fig7"], 2, 300, 1, tmp_path, backend="ray", hours=1.0)
+
+
 def test_unwritable_data_dir_fails_before_any_run(tmp_path):
     ro = tmp_path / "ro"
     ro.mkdir()

@@ -131,6 +131,8 @@ def test_hours_starts_only_the_runs_estimated_to_end_in_time(tmp_path, monkeypat
     assert long.name in err
     with pytest.raises(rp.ConfigError, match="--hours: only with --backend local"):
         rp.reproduce(["fig7"], 2, 300, 1, tmp_path, backend="ray", hours=1.0)
+    p = _cli("reproduce", "--only", "fig7", "--hours", "soon", "--dry-run")
+    assert p.returncode == 2 and "--hours: expected a number of hours > 0, got 'soon'" in p.stderr
 
 
 def test_unwritable_data_dir_fails_before_any_run(tmp_path):

@@ -69,6 +69,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--hours", default=None, metavar="H",
                    help="start a run only if it is estimated to end within H hours of now; "
                         "report the others (e.g. the time left in a session)")
+    r.add_argument("--checkpoint-every", default="10000", metavar="STEPS",
+                   help="a run in progress saves its whole state to data/checkpoints/ every "
+                        "STEPS steps (default 10000; 0: only when the sweep is stopped). A "
+                        "Humanoid checkpoint holds its replay buffer, ~300 MB")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a field in every run (changes the run keys)")
     r.add_argument("--dry-run", action="store_true", help="print the plan and exit")
@@ -152,7 +156,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                      args.critic, not args.no_progress, dict(_split(o) for o in args.set),
                      args.address, [t.strip().upper() for t in args.tasks.split(",") if t.strip()]
                      or None, [g.strip() for g in args.runs.split(",") if g.strip()] or None,
-                     _hours(args.hours))
+                     _hours(args.hours), _nonnegint("checkpoint-every", args.checkpoint_every))
+
+
+def _nonnegint(name: str, text: str) -> int:
+    t = text.strip().replace("_", "")
+    if not re.fullmatch(r"[0-9]+", t):
+        raise ConfigError(f"--{name}: expected an integer >= 0, got {text!r}")
+    return int(t)
 
 
 def _hours(text: str | None) -> float | None:

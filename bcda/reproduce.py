@@ -163,9 +163,10 @@ def write_result(path: Path, result, key: str) -> None:
 
 
 def train_logged(config_dict: dict[str, Any], write: Callable[[str], Any],
-                 checkpoint: Path | None = None):
+                 checkpoint: Path | None = None, checkpoint_every: int = 10_000):
     """Train one run from its config dict, passing each line of its log to ``write``
-    (resuming from ``checkpoint`` if it exists, see :func:`bcda.train.train`)."""
+    (resuming from ``checkpoint`` if it exists and saving it every ``checkpoint_every``
+    steps, see :func:`bcda.train.train`)."""
     from .train import train
 
     resume = " (resuming from its checkpoint)" if checkpoint and checkpoint.exists() else ""
@@ -175,7 +176,8 @@ def train_logged(config_dict: dict[str, Any], write: Callable[[str], Any],
         write(f"step {p.step} return {p.mean_return:.3f}\n")
         return False
 
-    result = train(config_from_dict(config_dict), stop=note, checkpoint=checkpoint)
+    result = train(config_from_dict(config_dict), stop=note, checkpoint=checkpoint,
+                   checkpoint_every=checkpoint_every)
     write(f"done {result.status} cpu_s {result.timing['cpu_s']:.1f}\n")
     return result
 
@@ -185,10 +187,12 @@ def checkpoint_path(result_path: Path) -> Path:
     return result_path.parent.parent / "checkpoints" / f"{result_path.stem}.pt"
 
 
-def run_one(config_dict: dict[str, Any], path: str, key: str, log: str) -> dict[str, Any]:
+def run_one(config_dict: dict[str, Any], path: str, key: str, log: str,
+            checkpoint_every: int = 10_000) -> dict[str, Any]:
     """Train one run in a worker process and store it; returns a short summary.
 
-    The run resumes from its checkpoint if there is one. On SIGTERM (the runner stopping)
+    The run resumes from its checkpoint if there is one, and saves one every
+    ``checkpoint_every`` steps (0: never on a schedule). On SIGTERM (the runner stopping)
     it checkpoints at the end of its current step and the worker exits."""
     from . import checkpoint as ckpt
 
@@ -197,7 +201,8 @@ def run_one(config_dict: dict[str, Any], path: str, key: str, log: str) -> dict[
     try:
         with open(log, "a" if saved.exists() else "w") as f:
             try:
-                result = train_logged(config_dict, lambda line: (f.write(line), f.flush()), saved)
+                result = train_logged(config_dict, lambda line: (f.write(line), f.flush()), saved,
+                                      checkpoint_every)
             except ckpt.CheckpointSaved as e:
                 f.write(f"stopped: checkpoint of step {e.step} saved\n")
                 f.flush()
@@ -507,13 +512,14 @@ def _on_sigterm(signum, frame) -> None:
 
 
 def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
-            hours: float | None = None) -> list[dict]:
+            hours: float | None = None, checkpoint_every: int = 10_000) -> list[dict]:
     """Run ``todo`` on a local process pool; Ctrl-C (or SIGTERM) stops cleanly, keeping
     finished runs.
 
     A run that raises is reported with status ``failed (...)``; the others go on. With
     ``hours``, a run starts only if its estimated CPU time (one thread, so about its wall
     time) ends within ``hours`` of the sweep's start; the others are reported as not started.
+    A run saves a checkpoint every ``checkpoint_every`` steps (0: only on SIGTERM).
     """
     from tqdm.auto import tqdm
 
@@ -546,7 +552,7 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             try:
                 fut = pool.submit(run_one, r.config.to_dict(), str(r.path(data)), r.key,
-                                  str(log))
+                                  str(log), checkpoint_every)
             finally:
                 signal.signal(signal.SIGINT, sigint)
             futures[fut] = r
@@ -649,7 +655,8 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
               backend: str = "local", dry: bool = False, critic: str | None = None,
               progress: bool = True, overrides: dict[str, Any] | None = None,
               address: str | None = None, tasks: list[str] | None = None,
-              runs: list[str] | None = None, hours: float | None = None) -> int:
+              runs: list[str] | None = None, hours: float | None = None,
+              checkpoint_every: int = 10_000) -> int:
     names = only or spec_names()
     for n in names:
         load_spec(n)  # unknown names fail here, before anything runs
@@ -660,6 +667,12 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
         raise ConfigError(f"--hours: expected a number of hours > 0, got {hours!r}")
     if hours is not None and backend == "ray":
         raise ConfigError("--hours: only with --backend local (a cluster schedules its own)")
+    if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int) \
+            or checkpoint_every < 0:
+        raise ConfigError(f"--checkpoint-every: expected an integer >= 0, got {checkpoint_every!r}")
+    if checkpoint_every != 10_000 and backend == "ray":
+        raise ConfigError("--checkpoint-every: only with --backend local (Ray tasks keep no "
+                          "checkpoints)")
     planned = plan(names, steps, seeds, critic, overrides, tasks, runs)
     if dry:
         print(dry_run(planned, data))
@@ -679,7 +692,7 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
     if backend == "ray":
         results = execute_ray(todo, data, address, progress, workers)
     else:
-        results = execute(todo, data, workers, progress, hours)
+        results = execute(todo, data, workers, progress, hours, checkpoint_every)
     bad = [r for r in results if r["status"] != "ok"]
     print(f"finished {len(results)} runs; {len(bad)} not ok: "
           + ", ".join(f"{Path(r['path']).name} {r['status']}" for r in bad))

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from .config import Config, SACConfig
+from .config import Config, ConfigError, SACConfig
 from .envs import VectorEval, make_env
 from .sac import SAC
 from .td3 import TD3
@@ -180,7 +180,7 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
 
     With ``checkpoint`` (a file), the run resumes from it if it exists (a checkpoint of
     another config, ``progress`` aside, is refused), saves it every ``checkpoint_every``
-    steps, and, once
+    steps (0: never on a schedule), and, once
     :func:`bcda.checkpoint.request_stop` was called, saves it at the end of the current
     step and raises :class:`bcda.checkpoint.CheckpointSaved`. A resumed run equals the
     uninterrupted one; its timing sums the segments, and ``provenance["resumed"]`` lists
@@ -188,6 +188,10 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
     """
     from . import checkpoint as ckpt
 
+    if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int) \
+            or checkpoint_every < 0:
+        raise ConfigError(f"checkpoint_every: expected an integer >= 0 (steps; 0: only when "
+                          f"asked to stop), got {checkpoint_every!r}")
     torch.set_num_threads(config.threads)
     allocator = keep_freed_memory()
     seed_everything(config.seed)
@@ -274,7 +278,7 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
                 result.status = "stopped"
                 break
         if checkpoint is not None and (ckpt.stop_requested() or (
-                step % checkpoint_every == 0 and step < config.steps)):
+                checkpoint_every and step % checkpoint_every == 0 and step < config.steps)):
             save_checkpoint(step)
             if ckpt.stop_requested():
                 bar.close()

@@ -82,6 +82,30 @@ def test_a_checkpoint_of_another_config_is_refused(tmp_path):
         train(config, checkpoint=path)
 
 
+def test_checkpoint_every_0_saves_only_when_asked_to_stop_and_bad_values_are_refused(tmp_path):
+    from bcda.config import ConfigError
+
+    config = with_overrides(DDPGConfig(), {**QUICK, "steps": 400})
+    path = tmp_path / "run.pt"
+    train(config, checkpoint=path, checkpoint_every=0)
+    assert not path.exists()  # with checkpoint_every=300 it holds step 300 (test above)
+
+    def interrupt(p):
+        if p.step == 300:
+            ckpt.request_stop()
+        return False
+
+    try:
+        with pytest.raises(ckpt.CheckpointSaved) as saved:
+            train(config, stop=interrupt, checkpoint=path, checkpoint_every=0)
+    finally:
+        ckpt._stop_requested = False
+    assert saved.value.step == 300 and path.exists()
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ConfigError, match="checkpoint_every"):
+            train(config, checkpoint=path, checkpoint_every=bad)
+
+
 def test_the_runner_removes_a_dead_writers_temporary_checkpoint_only(tmp_path):
     import os
     import subprocess

@@ -135,6 +135,19 @@ def test_hours_starts_only_the_runs_estimated_to_end_in_time(tmp_path, monkeypat
     assert p.returncode == 2 and "--hours: expected a number of hours > 0, got 'soon'" in p.stderr
 
 
+def test_checkpoint_every_is_checked_and_passed_to_every_run(tmp_path, monkeypatch):
+    for bad in ("-1", "often"):
+        p = _cli("reproduce", "--only", "fig7", "--checkpoint-every", bad, "--dry-run")
+        assert p.returncode == 2 and "--checkpoint-every: expected an integer >= 0" in p.stderr
+    with pytest.raises(rp.ConfigError, match="--checkpoint-every: only with --backend local"):
+        rp.reproduce(["fig7"], 2, 300, 1, tmp_path, backend="ray", checkpoint_every=0)
+    seen = []
+    monkeypatch.setattr(rp, "execute", lambda *a: seen.append(a[-1]) or [])
+    rp.reproduce(["fig7"], 2, 300, 1, tmp_path, progress=False, overrides=QUICK,
+                 checkpoint_every=0)
+    assert seen == [0]
+
+
 def test_unwritable_data_dir_fails_before_any_run(tmp_path):
     ro = tmp_path / "ro"
     ro.mkdir()

@@ -192,23 +192,33 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s") -> pd.DataFrame:
     carries the page-fault system time the other setting removes (5-8 % of an update,
     ``bench --allocator``). ``bcn_path`` lists the broad critic's rounding paths
     (:func:`bcda.results.bcn_path`: "reference" or "fused", 1.2-1.5x faster per update).
+    Times are compared on one CPU model per task (:func:`bcda.results.timed_runs`): ``cpu``
+    names it, ``ok`` counts the runs timed on it, and ``other_cpu`` the ok runs left out
+    because they ran on another CPU (their returns still count in the curves).
     """
-    cols = ["task", "variant", "mean", "sd", "ok", "not_ok", "allocator", "bcn_path"]
+    from .results import timed_runs
+
+    cols = ["task", "variant", "mean", "sd", "ok", "not_ok", "other_cpu", "cpu", "allocator",
+            "bcn_path"]
     if not len(runs):
         return pd.DataFrame(columns=cols)
     g = runs.groupby(["task", "variant"], sort=False)
     # frames without the columns: runs stored before the malloc setting was recorded ran
     # glibc's default; the rounding path is not known
-    runs = runs.assign(**{c: v for c, v in (("allocator", "default"), ("bcn_path", "-"))
-                          if c not in runs})
-    ok_runs = runs[runs["status"] == "ok"].groupby(["task", "variant"], sort=False)
+    runs = runs.assign(**{c: v for c, v in (("allocator", "default"), ("bcn_path", "-"),
+                                            ("cpu", "-")) if c not in runs})
+    n_ok = (runs["status"] == "ok").groupby([runs["task"], runs["variant"]], sort=False).sum()
+    n_ok = n_ok.reindex(g.size().index).astype(int)
+    ok_runs = timed_runs(runs).groupby(["task", "variant"], sort=False)
     ok = ok_runs[column]
     out = pd.DataFrame({"mean": ok.mean(), "sd": ok.std(ddof=1), "ok": ok.size(),
+                        "cpu": ok_runs["cpu"].agg(distinct),
                         "allocator": ok_runs["allocator"].agg(distinct),
                         "bcn_path": ok_runs["bcn_path"].agg(distinct)})
     out = out.reindex(g.size().index)
     out["ok"] = out["ok"].fillna(0).astype(int)
-    out["not_ok"] = g.size() - out["ok"]
+    out["not_ok"] = g.size() - n_ok
+    out["other_cpu"] = n_ok - out["ok"]
     return out.reset_index()[cols]
 
 

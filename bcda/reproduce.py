@@ -32,7 +32,7 @@ from typing import Any, Callable, Iterable
 from .config import (BCN_ADDED_LATER, Config, ConfigError, config_class, config_from_dict,
                      with_overrides)
 from .envs import TASKS, check_env
-from .train import CODE_VERSION, atomic_write
+from .train import CODE_VERSION, atomic_write, cpu_name
 
 SPEC_DIR = Path(__file__).parent / "specs"
 NON_SEMANTIC = ("progress", "threads")  # config fields that do not enter the run key
@@ -248,8 +248,11 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
     phase is rescaled from its stored ensemble size ``k`` to ``K``. Given ``fused`` (the
     path of the run to price), the update phases (critic, actor) of a run stored on the
     other path are divided (priced fused) or multiplied by ``speedup``
-    (:func:`fused_speedup`)."""
-    costs = []
+    (:func:`fused_speedup`). Runs timed on this machine's CPU model are preferred: where
+    there are any, runs of other CPUs are left out (a run's CPU time depends on the CPU:
+    a BCDA-DDPG run on Reacher took 2.4 times as long on a 2.0 GHz Xeon as on an AMD EPYC).
+    """
+    costs, here = [], []
     for p in sorted((Path(data) / "runs").glob(pattern)):
         try:
             d = json.loads(p.read_text())
@@ -262,12 +265,14 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
             if fused is not None and d["config"]["bcn"].get("fused", BCN_ADDED_LATER["fused"]) != fused:
                 update = critic * K / k + t["phases"].get("actor", {}).get("cpu_s", 0.0)
                 scaled += update * ((1 / speedup if fused else speedup) - 1)
-            costs.append((t["cpu_s"] + scaled) / steps)
+            cost = (t["cpu_s"] + scaled) / steps
+            cpu = ((d.get("provenance") or {}).get("machine") or {}).get("cpu")
         except (OSError, ValueError, KeyError):
             continue
-        if len(costs) == 10:
+        (here if cpu == cpu_name() else costs).append(cost)
+        if len(here) == 10:
             break
-    return costs
+    return here or costs[:10]
 
 
 BENCH_FUSED = Path("bench") / "bcn_fused.csv"  # under data/: python -m bcda bench --fused

@@ -207,7 +207,7 @@ class SpecResults:
                 "task": _abbr(r), "variant": r.label, "seed": r.config.seed,
                 "status": d["status"], "diverged_step": d["diverged_step"],
                 "cpu_s": t["cpu_s"], "wall_s": t["wall_s"], "steps_done": t["steps_done"],
-                "allocator": allocator(d), "bcn_path": bcn_path(d),
+                "allocator": allocator(d), "bcn_path": bcn_path(d), "cpu": cpu_model(d),
                 **{f"{p}_cpu_s": v["cpu_s"] for p, v in t["phases"].items()},
                 **{f"{p}_calls": v["calls"] for p, v in t["phases"].items()},
                 "final_return": d["returns"][-1] if d["returns"] else np.nan,
@@ -317,6 +317,35 @@ def distinct(values) -> str:
     return ", ".join(sorted({str(v) for v in values}))
 
 
+def cpu_model(result: dict[str, Any]) -> str:
+    """The CPU a stored run was timed on (``/proc/cpuinfo``'s model name). Run times are
+    compared only among runs of one CPU (:func:`timed_runs`)."""
+    return (result["provenance"].get("machine") or {}).get("cpu") or "unknown"
+
+
+def timed_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    """The ``ok`` runs whose CPU times may be compared: per task, those timed on the task's
+    timing CPU, the CPU model that holds the most ok runs of every variant of the task
+    (the largest smallest count over its variants, then the most runs, then the name).
+
+    A run's thread CPU time depends on the CPU model: a BCDA-DDPG run on Reacher takes
+    about 2.4 times as long on the 2.0 GHz Xeon of 2026-12-15 as on the AMD EPYC of the
+    earlier runs. Its return does not depend on it in distribution (each seed is a sample
+    either way), so every run counts in the curves, and only the timing CPU's in Table II.
+    ``runs`` is :meth:`SpecResults.runs` (a frame without a ``cpu`` column is one CPU)."""
+    ok = runs[runs["status"] == "ok"] if len(runs) else runs
+    if not len(ok) or "cpu" not in ok:
+        return ok
+    keep = []
+    for task, sub in ok.groupby("task", sort=False):
+        counts = sub.groupby(["cpu", "variant"]).size().unstack(fill_value=0)
+        counts = counts.reindex(columns=runs.loc[runs["task"] == task, "variant"].unique(),
+                                fill_value=0)
+        best = max(counts.index, key=lambda c: (counts.loc[c].min(), counts.loc[c].sum(), c))
+        keep.append(sub[sub["cpu"] == best])
+    return pd.concat(keep)
+
+
 def allocator(result: dict[str, Any]) -> str:
     """The malloc setting a stored run was timed under (:func:`bcda.utils.keep_freed_memory`);
     "default" for runs stored before it was recorded (they ran under glibc's default)."""
@@ -337,7 +366,8 @@ def bcn_path(result: dict[str, Any]) -> str:
 def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
     """Measured cost of the stored protocol runs, per task and variant (the first spec that
     plans a run names it; a run two specs share is counted once): runs, mean thread-CPU
-    hours per run, thread-CPU ms per step, and the malloc settings they ran under."""
+    hours per run, thread-CPU ms per step, and the malloc settings they ran under; one row
+    per CPU model the runs were timed on (:func:`cpu_model`)."""
     from .reproduce import spec_names
 
     seen: dict[str, dict[str, Any]] = {}
@@ -351,12 +381,13 @@ def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.Da
             seen[r.key] = {"task": _abbr(r), "variant": f"{name}: {r.label}",
                            "cpu_h": t["cpu_s"] / 3600,
                            "ms_step": 1000 * t["cpu_s"] / max(t["steps_done"], 1),
-                           "allocator": allocator(d), "bcn_path": bcn_path(d)}
-    cols = ["task", "variant", "runs", "cpu_h", "ms_step", "allocator", "bcn_path"]
+                           "allocator": allocator(d), "bcn_path": bcn_path(d),
+                           "cpu": cpu_model(d)}
+    cols = ["task", "variant", "cpu", "runs", "cpu_h", "ms_step", "allocator", "bcn_path"]
     if not seen:
         return pd.DataFrame(columns=cols)
     f = pd.DataFrame(seen.values())
-    out = f.groupby(["task", "variant"], sort=False).agg(
+    out = f.groupby(["task", "variant", "cpu"], sort=False).agg(
         runs=("cpu_h", "size"), cpu_h=("cpu_h", "mean"), ms_step=("ms_step", "mean"),
         allocator=("allocator", distinct), bcn_path=("bcn_path", distinct))
     return out.reset_index()[cols]

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from .plots import PAPER_TABLE2, PAPER_TABLE3
-from .results import DATA, SpecResults, seed_matrix, seed_variance
+from .results import DATA, SpecResults, seed_matrix, seed_variance, timed_runs
 
 Stat = Callable[[np.ndarray], float]
 
@@ -138,7 +138,9 @@ class _Cells:
         return seed_matrix(sub)[1] if len(sub) else None
 
     def cpu(self, task: str, variant: str) -> np.ndarray | None:
-        sub = self._ok(self.runs, task, variant)
+        """The run CPU seconds of a cell, on the task's timing CPU only
+        (:func:`bcda.results.timed_runs`: times of two CPU models do not compare)."""
+        sub = self._ok(timed_runs(self.runs), task, variant)
         return sub["cpu_s"].to_numpy()[:, None] if len(sub) else None
 
     def stored(self, task: str, variant: str) -> tuple[int, int]:
@@ -170,6 +172,10 @@ def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: 
            "verdict": "missing"}
     if ma is None or mb is None:
         return row
+    if matrices is not None:  # run times: those of one CPU model (_Cells.cpu)
+        ok = [len(cells._ok(cells.runs, task, x)) for x in (a, b)]
+        if [len(ma), len(mb)] != ok:
+            row["runs"] += f" (timed {len(ma)}+{len(mb)}: one CPU)"
     v, lo, hi = two_sample(ma, mb, stat, op, n_boot)
     row.update(ours=v, ci_lo=lo, ci_hi=hi)
     if ha < ea or hb < eb:  # provisional: the verdict waits for every run

@@ -106,6 +106,16 @@ def atomic_write(path: Path, text: str) -> None:
 
 
 @functools.cache
+def cpu_name() -> str:
+    """This machine's CPU model (``/proc/cpuinfo``'s model name), as a run records it."""
+    try:
+        return next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
+                    if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor()
+
+
+@functools.cache
 def provenance() -> dict[str, Any]:
     """Code version, package versions and machine of this process."""
     root = Path(__file__).resolve().parent.parent
@@ -123,19 +133,13 @@ def provenance() -> dict[str, Any]:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             versions[pkg] = None
-    cpu = ""
-    try:
-        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
-                   if line.startswith("model name"))
-    except (OSError, StopIteration):
-        cpu = platform.processor()
     return {
         "code_version": CODE_VERSION,
         "git_commit": git("rev-parse", "HEAD") or None,
         "git_dirty": bool(git("status", "--porcelain", "--", "bcda")),
         "python": platform.python_version(),
         "versions": versions,
-        "machine": {"host": platform.node(), "cpu": cpu, "cores": os.cpu_count(),
+        "machine": {"host": platform.node(), "cpu": cpu_name(), "cores": os.cpu_count(),
                     "platform": platform.platform()},
     }
 

@@ -78,7 +78,9 @@ verdicts.set_index("claim")
 # `paper` is the paper's own value of the statistic where its tables give one (Table II's
 # time ratio, Table III's variance ratio). `runs` counts the stored runs of the two arms
 # against the protocol's; `diverged` the diverged runs of the claimed arm and of the
-# baseline, which are stored but left out of the statistics.
+# baseline, which are stored but left out of the statistics. Run times compare only on one
+# CPU model: where a task's runs ran on two, Table II's row uses the CPU that holds runs of
+# both arms (`bcda.results.timed_runs`), and `runs` adds how many of each arm it timed.
 
 # %% tags=["nbval-check-output"]
 plots.save_table(card, out, "scorecard")

@@ -78,6 +78,12 @@ sel = nbparams.load(p)
 # and a BCDA-DDPG update is 1.2-1.5 times faster on the fused path (its benchmark is on
 # the [performance page](performance.ipynb)). A mean over both paths is the same
 # experiment's time on two implementations, and shorter than a reference-path mean would be.
+#
+# `timed on` names the CPU model behind a task's means. A run's CPU time depends on the
+# CPU: the runs of 2026-12-15 ran on a 2.0 GHz Xeon, about 2.4 times slower than the AMD
+# EPYC of the earlier runs. So the means of a task compare runs of one CPU model only, the
+# one that holds the most runs of both arms (`bcda.results.timed_runs`); `other cpu`
+# counts the ok runs left out for that (their returns count in Fig. 3 and Table I).
 
 # %% tags=["nbval-check-output"]
 variants = [v.label for v in p.spec.variants]
@@ -96,6 +102,12 @@ for v in variants:
     path = t[t["variant"] == v].set_index("task")["bcn_path"]
     if (path.dropna() != "-").any():  # the broad critics' rounding paths
         table2[f"{v} bcn path"] = path.reindex(table2.index).fillna("")
+    other = t[t["variant"] == v].set_index("task")["other_cpu"]
+    if other.gt(0).any():  # ok runs timed on another CPU model: left out of the mean
+        table2[f"{v} other cpu"] = other.reindex(table2.index).fillna(0).astype(int)
+table2["timed on"] = (t.groupby("task", sort=False)["cpu"]
+                      .agg(lambda c: ", ".join(sorted({x for x in c if isinstance(x, str) and x})))
+                      .reindex(table2.index).fillna(""))
 plots.save_table(table2, p.out, "table2")
 table2
 

@@ -157,6 +157,19 @@ def test_time_stats_name_the_malloc_settings_behind_each_mean():
     assert older.loc["A", "allocator"] == "default"  # runs stored before the setting
 
 
+def test_time_stats_compare_run_times_on_one_cpu_per_task():
+    # INP: A has 2 runs on "amd" and 3 on "xeon", B 5 on "amd": only "amd" has both arms
+    runs = pd.DataFrame({"task": "INP", "variant": list("AAAAABBBBB"), "status": "ok",
+                         "cpu": ["amd"] * 2 + ["xeon"] * 3 + ["amd"] * 5,
+                         "cpu_s": [10.0, 20.0, 50.0, 50.0, 50.0] + [4.0] * 5})
+    runs = pd.concat([runs, runs.assign(task="REA", cpu="xeon")])  # REA: all on "xeon"
+    t = plots.time_stats(runs).set_index(["task", "variant"])
+    assert t.loc[("INP", "A"), ["mean", "ok", "other_cpu", "cpu"]].tolist() == [15.0, 2, 3, "amd"]
+    assert t.loc[("INP", "B"), ["ok", "other_cpu"]].tolist() == [5, 0]
+    assert t.loc[("REA", "A"), ["mean", "ok", "other_cpu", "cpu"]].tolist() == [36.0, 5, 0, "xeon"]
+    assert plots.time_stats(runs.drop(columns="cpu")).loc[0, "ok"] == 5  # one CPU: all timed
+
+
 def test_side_by_side_puts_ours_next_to_the_paper():
     ours = pd.DataFrame({"DDPG": [999.0]}, index=pd.Index(["INP"], name="task"))
     t = plots.side_by_side(ours, plots.PAPER_TABLE1.loc[["INP", "DIN"]], ["DDPG"])

@@ -360,6 +360,27 @@ def test_cost_table_counts_a_run_two_specs_share_once_and_names_its_malloc(tmp_p
     assert t.loc[("INP", "fig3: DDPG"), "allocator"] == "default"
 
 
+def test_run_costs_are_those_of_this_cpu_where_it_has_runs_and_one_row_per_cpu(tmp_path):
+    from bcda.results import cost_table
+    from bcda.train import RunResult, cpu_name, provenance
+
+    planned = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP"])["fig3"]
+    for run, cpu, cpu_s in zip(planned, (cpu_name(), "another CPU"), (720.0, 1800.0)):
+        timing = {"cpu_s": cpu_s, "wall_s": cpu_s, "steps_done": 100_000,
+                  "phases": {"critic": {"cpu_s": 1.0, "calls": 1}}}
+        prov = provenance()
+        prov = {**prov, "machine": {**prov["machine"], "cpu": cpu}}
+        res = RunResult(config=run.config.to_dict(), steps=[100_000], returns=[1.0],
+                        returns_std=[0.0], timing=timing, provenance=prov)
+        rp.write_result(run.path(tmp_path), res, run.key)
+    assert rp.step_cost(planned[0].config, tmp_path) == pytest.approx(0.0072)  # not 0.0126
+    t = cost_table(tmp_path, seeds=2).set_index(["task", "variant", "cpu"])
+    assert t.loc[("INP", "fig3: DDPG", cpu_name()), "cpu_h"] == 0.2
+    assert t.loc[("INP", "fig3: DDPG", "another CPU"), "cpu_h"] == 0.5
+    planned[0].path(tmp_path).unlink()  # no run of this CPU: the others price it
+    assert rp.step_cost(planned[0].config, tmp_path) == pytest.approx(0.018)
+
+
 def test_a_stored_reference_path_run_stands_for_the_specs_fused_run(tmp_path):
     """bcn.fused changes the rounding only (like threads): the protocol's runs take the fused
     path, and a run stored on the reference path is found, skipped and named as such."""

@@ -127,3 +127,27 @@ def test_seed_variance_of_one_seed_is_undefined_without_a_warning():
         warnings.simplefilter("error")
         assert np.isnan(seed_variance(_arm(1.0, n_seeds=1)))
     assert seed_variance(np.array([[0.0, 0.0, 1.0, 3.0], [0.0, 0.0, 3.0, 1.0]])) == pytest.approx(2.0)
+
+
+def test_table_ii_row_times_runs_of_one_cpu_only(tmp_path):
+    from bcda import reproduce as rp
+    from bcda.train import RunResult, provenance
+
+    planned = rp.plan(["fig3"], 100_000, 2, tasks=["INP"])["fig3"]
+    # DDPG: 2 runs on "amd" (100 s); BCDA-DDPG: one on "amd" (50 s), one on "xeon" (500 s)
+    for run in planned:
+        bcn = run.config.critic == "bcn"
+        cpu = "xeon" if bcn and run.config.seed == 1 else "amd"
+        cpu_s = {"xeon": 500.0, "amd": 50.0 if bcn else 100.0}[cpu]
+        timing = {"cpu_s": cpu_s, "wall_s": cpu_s, "steps_done": 100_000,
+                  "phases": {"critic": {"cpu_s": 1.0, "calls": 1}}}
+        prov = provenance()
+        prov = {**prov, "machine": {**prov["machine"], "cpu": cpu}}
+        res = RunResult(config=run.config.to_dict(), steps=list(range(500, 100_001, 500)),
+                        returns=[1.0] * 200, returns_std=[0.0] * 200, timing=timing,
+                        provenance=prov)
+        rp.write_result(run.path(tmp_path), res, run.key)
+    card = sc.scorecard(tmp_path, seeds=2, n_boot=50).set_index(["claim", "setting"])
+    row = card.loc[("time-ddpg", "INP")]
+    assert row["ours"] == pytest.approx(0.5)  # 50 / 100, not 275 / 100
+    assert row["runs"] == "4/4 (timed 1+2: one CPU)"

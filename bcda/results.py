@@ -325,8 +325,8 @@ def cpu_model(result: dict[str, Any]) -> str:
 
 def timed_runs(runs: pd.DataFrame) -> pd.DataFrame:
     """The ``ok`` runs whose CPU times may be compared: per task, those timed on the task's
-    timing CPU, the CPU model that holds the most ok runs of every variant of the task
-    (the largest smallest count over its variants, then the most runs, then the name).
+    timing CPU, the CPU model that holds the most ok runs of every variant of the task with
+    any (the largest smallest count over those variants, then the most runs, then the name).
 
     A run's thread CPU time depends on the CPU model: a BCDA-DDPG run on Reacher takes
     about 2.4 times as long on the 2.0 GHz Xeon of 2026-12-15 as on the AMD EPYC of the
@@ -339,8 +339,6 @@ def timed_runs(runs: pd.DataFrame) -> pd.DataFrame:
     keep = []
     for task, sub in ok.groupby("task", sort=False):
         counts = sub.groupby(["cpu", "variant"]).size().unstack(fill_value=0)
-        counts = counts.reindex(columns=runs.loc[runs["task"] == task, "variant"].unique(),
-                                fill_value=0)
         best = max(counts.index, key=lambda c: (counts.loc[c].min(), counts.loc[c].sum(), c))
         keep.append(sub[sub["cpu"] == best])
     return pd.concat(keep)

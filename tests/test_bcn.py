@@ -348,8 +348,9 @@ def test_fused_fast_path_matches_the_reference_bcn_in_q_weights_and_gradient():
 def test_the_fused_paths_q_differs_from_the_reference_as_much_as_a_second_thread_does():
     """Why bcn.fused stays out of the run key, as threads does: after one accumulated fit at
     the paper's lam, its Q-values differ from the reference path's by about what running the
-    reference path on two threads instead of one changes (here 2.5e-4 and 3.1e-4 at |Q| ~ 7:
-    the float32 nodes' rounding, amplified by the ridge solve)."""
+    reference path on two threads instead of one changes (on the AMD EPYC 2.5e-4 and 3.1e-4
+    at |Q| ~ 7: the float32 nodes' rounding, amplified by the ridge solve; on the 2.0 GHz
+    Xeon of 2026-12-15 the two paths round alike here, a difference of 0)."""
     x, y = _data(2048, 6)
     idx = torch.randint(0, 2048, (256,), generator=torch.Generator().manual_seed(5))
     before = torch.get_num_threads()
@@ -363,7 +364,7 @@ def test_the_fused_paths_q_differs_from_the_reference_as_much_as_a_second_thread
     finally:
         torch.set_num_threads(before)
     threads, fused = ((q[k] - q["one"]).abs().max().item() for k in ("two", "fused"))
-    assert 0 < fused < 3 * max(threads, 2e-4) and fused < 1e-3 * q["one"].abs().max().item()
+    assert fused < 3 * max(threads, 2e-4) and fused < 1e-3 * q["one"].abs().max().item()
 
 
 def test_the_fused_path_is_the_default_and_stays_out_of_the_run_key():

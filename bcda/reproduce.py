@@ -250,7 +250,7 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
     other path are divided (priced fused) or multiplied by ``speedup``
     (:func:`fused_speedup`). Runs timed on this machine's CPU model are preferred: where
     there are any, runs of other CPUs are left out (a run's CPU time depends on the CPU:
-    a BCDA-DDPG run on Reacher took 2.4 times as long on a 2.0 GHz Xeon as on an AMD EPYC).
+    a BCDA-DDPG run on Reacher took 2.3 times as long on a 2.0 GHz Xeon as on an AMD EPYC).
     """
     costs, here = [], []
     for p in sorted((Path(data) / "runs").glob(pattern)):

@@ -329,7 +329,7 @@ def timed_runs(runs: pd.DataFrame) -> pd.DataFrame:
     any (the largest smallest count over those variants, then the most runs, then the name).
 
     A run's thread CPU time depends on the CPU model: a BCDA-DDPG run on Reacher takes
-    about 2.4 times as long on the 2.0 GHz Xeon of 2026-12-15 as on the AMD EPYC of the
+    about 2.3 times as long on the 2.0 GHz Xeon of 2026-12-15 as on the AMD EPYC of the
     earlier runs. Its return does not depend on it in distribution (each seed is a sample
     either way), so every run counts in the curves, and only the timing CPU's in Table II.
     ``runs`` is :meth:`SpecResults.runs` (a frame without a ``cpu`` column is one CPU)."""

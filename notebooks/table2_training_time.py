@@ -80,7 +80,7 @@ sel = nbparams.load(p)
 # experiment's time on two implementations, and shorter than a reference-path mean would be.
 #
 # `timed on` names the CPU model behind a task's means. A run's CPU time depends on the
-# CPU: the runs of 2026-12-15 ran on a 2.0 GHz Xeon, about 2.4 times slower than the AMD
+# CPU: the runs of 2026-12-15 ran on a 2.0 GHz Xeon, about 2.3 times slower than the AMD
 # EPYC of the earlier runs. So the means of a task compare runs of one CPU model only, the
 # one that holds the most runs of both arms (`bcda.results.timed_runs`); `other cpu`
 # counts the ok runs left out for that (their returns count in Fig. 3 and Table I).

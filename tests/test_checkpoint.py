@@ -46,24 +46,29 @@ def test_a_replay_buffer_checkpoints_its_filled_rows_only_and_samples_on():
         assert torch.equal(x, y)
 
 
+def _stopped_at(step: int, config, path, checkpoint_every: int) -> int:
+    """Train ``config`` with a stop request at evaluation ``step``; the step it saved at."""
+    def interrupt(p):
+        if p.step == step:
+            ckpt.request_stop()
+        return False
+
+    try:
+        with pytest.raises(ckpt.CheckpointSaved) as saved:
+            train(config, stop=interrupt, checkpoint=path, checkpoint_every=checkpoint_every)
+    finally:
+        ckpt._stop_requested = False
+    return saved.value.step
+
+
 @pytest.mark.parametrize("config", [DDPGConfig(critic="bcn"), TD3Config(), SACConfig(critic="bcn")],
                          ids=["bcda-ddpg", "td3", "bcda-sac"])
 def test_a_run_stopped_and_resumed_from_its_checkpoint_equals_the_uninterrupted_run(config, tmp_path):
     config = with_overrides(config, QUICK)
     whole = train(config)
     path = tmp_path / "run.pt"
-
-    def interrupt(p):  # a stop request mid-episode (HalfCheetah: 1000-step episodes)
-        if p.step == 500:
-            ckpt.request_stop()
-        return False
-
-    try:
-        with pytest.raises(ckpt.CheckpointSaved) as saved:
-            train(config, stop=interrupt, checkpoint=path, checkpoint_every=300)
-    finally:
-        ckpt._stop_requested = False
-    assert saved.value.step == 500 and path.exists()
+    # a stop request mid-episode (HalfCheetah: 1000-step episodes)
+    assert _stopped_at(500, config, path, checkpoint_every=300) == 500 and path.exists()
     resumed = train(with_overrides(config, {"progress": True}), checkpoint=path,
                     checkpoint_every=300)  # a progress bar is no other config
     assert resumed.steps == whole.steps and resumed.returns == whole.returns
@@ -89,18 +94,7 @@ def test_checkpoint_every_0_saves_only_when_asked_to_stop_and_bad_values_are_ref
     path = tmp_path / "run.pt"
     train(config, checkpoint=path, checkpoint_every=0)
     assert not path.exists()  # with checkpoint_every=300 it holds step 300 (test above)
-
-    def interrupt(p):
-        if p.step == 300:
-            ckpt.request_stop()
-        return False
-
-    try:
-        with pytest.raises(ckpt.CheckpointSaved) as saved:
-            train(config, stop=interrupt, checkpoint=path, checkpoint_every=0)
-    finally:
-        ckpt._stop_requested = False
-    assert saved.value.step == 300 and path.exists()
+    assert _stopped_at(300, config, path, checkpoint_every=0) == 300 and path.exists()
     for bad in (-1, 1.5, True):
         with pytest.raises(ConfigError, match="checkpoint_every"):
             train(config, checkpoint=path, checkpoint_every=bad)

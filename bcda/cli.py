@@ -139,10 +139,10 @@ BENCH_MODES = {  # bench --FLAG CSV: what each mode writes instead (see _bench_m
 }
 
 
-def _posint(name: str, text: str) -> int:
+def _posint(name: str, text: str, least: int = 1) -> int:
     t = text.strip().replace("_", "")
-    if not re.fullmatch(r"[0-9]+", t) or int(t) < 1:
-        raise ConfigError(f"--{name}: expected an integer >= 1, got {text!r}")
+    if not re.fullmatch(r"[0-9]+", t) or int(t) < least:
+        raise ConfigError(f"--{name}: expected an integer >= {least}, got {text!r}")
     return int(t)
 
 
@@ -156,14 +156,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                      args.critic, not args.no_progress, dict(_split(o) for o in args.set),
                      args.address, [t.strip().upper() for t in args.tasks.split(",") if t.strip()]
                      or None, [g.strip() for g in args.runs.split(",") if g.strip()] or None,
-                     _hours(args.hours), _nonnegint("checkpoint-every", args.checkpoint_every))
+                     _hours(args.hours), _posint("checkpoint-every", args.checkpoint_every, 0))
 
-
-def _nonnegint(name: str, text: str) -> int:
-    t = text.strip().replace("_", "")
-    if not re.fullmatch(r"[0-9]+", t):
-        raise ConfigError(f"--{name}: expected an integer >= 0, got {text!r}")
-    return int(t)
 
 
 def _hours(text: str | None) -> float | None:

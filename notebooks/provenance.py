@@ -73,7 +73,10 @@ from bcda.results import cost_table
 costs = cost_table(nbparams.data_path(data_dir), nbparams.steps_count(steps),
                    nbparams.seeds_count(seeds)).round({"cpu_h": 2, "ms_step": 1})
 plots.save_table(costs, nbparams.out_path(out_dir, "provenance"), "costs")
-for _, row in costs.iterrows():  # e.g. prov_ms_HCH_fig4_BCDA_TD3 (the reproduce page)
+# e.g. prov_ms_HCH_fig4_BCDA_TD3 (the reproduce page): one value per task and variant, that
+# of the CPU model with the most runs of it (a glue key must be unique)
+most = costs.sort_values("runs", ascending=False, kind="stable").drop_duplicates(["task", "variant"])
+for _, row in most.sort_index().iterrows():
     glue(f"prov_ms_{row['task']}_{re.sub(r'[^A-Za-z0-9]+', '_', row['variant']).strip('_')}",
          float(row["ms_step"]), display=False)
 ddpg = costs[costs["variant"] == "fig3: DDPG"]

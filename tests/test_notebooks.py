@@ -48,6 +48,18 @@ def test_notebook_and_its_py_pair_have_the_same_cells(name):
     assert _cells(ipynb, "markdown") == _cells(py, "markdown")
 
 
+@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance",
+                                  "performance"])
+def test_every_glue_key_of_a_committed_notebook_is_unique(name):
+    """myst-nb warns on a repeated glue key and the book builds with -W, so a duplicate fails
+    the build, an hour into CI; this finds it in the stored outputs in a second."""
+    nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+    keys = [o["metadata"]["scrapbook"]["name"] for c in nb.cells if c.cell_type == "code"
+            for o in c.outputs if "scrapbook" in o.get("metadata", {})]
+    assert keys, "no glued values: the notebook is not executed"
+    assert len(keys) == len(set(keys)), sorted({k for k in keys if keys.count(k) > 1})
+
+
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_parameters_cell_is_tagged_commented_and_readable_by_papermill(name):
     path = ROOT / "notebooks" / f"{name}.ipynb"

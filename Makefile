@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PYTEST_ARGS ?=
 
-.PHONY: venv test test-fast nbval notebooks book clean
+.PHONY: venv test test-fast test-long nbval notebooks book clean
 
 $(VENV)/.installed: environment.txt pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -15,8 +15,11 @@ $(VENV)/.installed: environment.txt pyproject.toml
 
 venv: $(VENV)/.installed
 
+# CI's command. Slow tests are scheduled first (tests/conftest.py) and the book's tests share
+# one worker, which builds the book once; --durations prints what the time went on.
 test: $(VENV)/.installed
-	$(VENV)/bin/python -m pytest -n 2 --dist load -q $(PYTEST_ARGS) tests
+	$(VENV)/bin/python -m pytest -n 2 --dist loadgroup -q -m "not long" --durations=15 \
+		$(PYTEST_ARGS) tests
 	$(MAKE) nbval
 
 # Execute every committed notebook against committed data: cells tagged
@@ -28,7 +31,11 @@ nbval: $(VENV)/.installed
 		-p no:cacheprovider notebooks/*.ipynb
 
 test-fast: $(VENV)/.installed
-	$(VENV)/bin/python -m pytest -n 2 --dist load -q -m "not slow" $(PYTEST_ARGS) tests
+	$(VENV)/bin/python -m pytest -n 2 --dist load -q -m "not slow and not long" $(PYTEST_ARGS) tests
+
+# The learning criteria on more seeds and on the reference path (tests/test_learning.py).
+test-long: $(VENV)/.installed
+	$(VENV)/bin/python -m pytest -n 2 --dist load -q -m long --durations=15 $(PYTEST_ARGS) tests
 
 # Re-execute every notebook in place against data/ (after new results), keep the py pairs in
 # sync. Commit the notebooks together with the data they were executed on.

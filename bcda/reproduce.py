@@ -240,6 +240,44 @@ def _median(xs: list[float]) -> float:
     return sorted(xs)[len(xs) // 2]
 
 
+def _run_cpu(d: dict[str, Any]) -> str | None:
+    return ((d.get("provenance") or {}).get("machine") or {}).get("cpu")
+
+
+def cpu_factors(data: Path) -> dict[str, tuple[float, int]]:
+    """For each other CPU model with stored runs: (this CPU's thread-CPU time per step over
+    that CPU's, the number of configs it is measured on). A config is a run's full config
+    but its seed; the factor is the median over the configs stored on both CPUs of the
+    ratio of their median times per step. Empty where no config is shared (measured on
+    2026-12-16: a 2.6 GHz Xeon takes about half an AMD EPYC's time)."""
+    runs = Path(data) / "runs"
+    if not runs.is_dir():
+        return {}
+    return _cpu_factors(str(runs), runs.stat().st_mtime_ns, cpu_name())
+
+
+@functools.lru_cache(maxsize=8)
+def _cpu_factors(runs: str, mtime_ns: int, here: str) -> dict[str, tuple[float, int]]:
+    per: dict[str, dict[str, list[float]]] = {}  # config (seed left out) -> cpu -> s/step
+    for p in Path(runs).glob("*.json"):
+        try:
+            d = json.loads(p.read_text())
+            config = {k: v for k, v in d["config"].items() if k not in ("seed", *NON_SEMANTIC)}
+            cost = d["timing"]["cpu_s"] / max(d["timing"]["steps_done"], 1)
+            cpu = _run_cpu(d)
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if cpu and d.get("status") == "ok":
+            per.setdefault(json.dumps(config, sort_keys=True), {}).setdefault(cpu, []).append(cost)
+    ratios: dict[str, list[float]] = {}
+    for by_cpu in per.values():
+        if here in by_cpu:
+            for cpu, costs in by_cpu.items():
+                if cpu != here:
+                    ratios.setdefault(cpu, []).append(_median(by_cpu[here]) / _median(costs))
+    return {cpu: (_median(r), len(r)) for cpu, r in ratios.items()}
+
+
 def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | None = None,
                   rounding: bool = True, fused: bool | None = None,
                   speedup: float = 1.0) -> list[float]:
@@ -251,8 +289,11 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
     (:func:`fused_speedup`). Runs timed on this machine's CPU model are preferred: where
     there are any, runs of other CPUs are left out (a run's CPU time depends on the CPU:
     a BCDA-DDPG run on Reacher took 2.3 times as long on a 2.0 GHz Xeon as on an AMD EPYC).
+    Where there are none, another CPU's run is converted by that CPU's measured factor
+    (:func:`cpu_factors`), if there is one.
     """
     costs, here = [], []
+    factors = cpu_factors(data)
     for p in sorted((Path(data) / "runs").glob(pattern)):
         try:
             d = json.loads(p.read_text())
@@ -266,10 +307,13 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
                 update = critic * K / k + t["phases"].get("actor", {}).get("cpu_s", 0.0)
                 scaled += update * ((1 / speedup if fused else speedup) - 1)
             cost = (t["cpu_s"] + scaled) / steps
-            cpu = ((d.get("provenance") or {}).get("machine") or {}).get("cpu")
+            cpu = _run_cpu(d)
         except (OSError, ValueError, KeyError):
             continue
-        (here if cpu == cpu_name() else costs).append(cost)
+        if cpu == cpu_name():
+            here.append(cost)
+        else:
+            costs.append(cost * factors.get(cpu or "", (1.0, 0))[0])
         if len(here) == 10:
             break
     return here or costs[:10]
@@ -503,6 +547,9 @@ def dry_run(planned: dict[str, list[Run]], data: Path) -> str:
     todo, total = unique_todo(planned, data)
     hours = sum(step_cost(r.config, data) * r.config.steps for r in todo) / 3600
     lines.append(f"distinct runs: {total}, ~{hours:.1f} CPU h left")
+    for cpu, (factor, n) in sorted(cpu_factors(data).items()):
+        lines.append(f"priced for this CPU ({cpu_name()}): runs of {cpu} x{factor:.2f} "
+                     f"(measured on {n} configs both ran)")
     lines.append(f"to run: {len(todo)} of {total}")
     return "\n".join(lines)
 

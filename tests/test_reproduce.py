@@ -381,6 +381,34 @@ def test_run_costs_are_those_of_this_cpu_where_it_has_runs_and_one_row_per_cpu(t
     assert rp.step_cost(planned[0].config, tmp_path) == pytest.approx(0.018)
 
 
+def test_another_cpus_run_is_priced_by_the_factor_measured_on_configs_both_cpus_ran(tmp_path):
+    """INP DDPG seed 0 is stored on this CPU at 7.2 ms a step and seed 1 on another at 18
+    ms: this CPU takes 0.4 of the other's time. REA DDPG, stored on the other CPU only (at
+    20 ms), is then priced at 8 ms here, not 20."""
+    from bcda.train import RunResult, cpu_name, provenance
+
+    def store(run, cpu, cpu_s, data):
+        timing = {"cpu_s": cpu_s, "wall_s": cpu_s, "steps_done": 100_000,
+                  "phases": {"critic": {"cpu_s": 1.0, "calls": 1}}}
+        prov = provenance()
+        prov = {**prov, "machine": {**prov["machine"], "cpu": cpu}}
+        res = RunResult(config=run.config.to_dict(), steps=[100_000], returns=[1.0],
+                        returns_std=[0.0], timing=timing, provenance=prov)
+        rp.write_result(run.path(data), res, run.key)
+
+    planned = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP", "REA"])["fig3"]
+    inp = [r for r in planned if r.config.env_id.startswith("InvertedPendulum")]
+    rea = [r for r in planned if r.config.env_id.startswith("Reacher")]
+    store(inp[0], cpu_name(), 720.0, tmp_path)
+    store(rea[0], "another CPU", 2000.0, tmp_path)
+    assert rp.cpu_factors(tmp_path) == {}  # no config (seed aside) on both CPUs
+    assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.020)
+    store(inp[1], "another CPU", 1800.0, tmp_path)  # INP DDPG's config, seed 1, there
+    assert rp.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
+    assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.008)
+    assert rp.step_cost(inp[0].config, tmp_path) == pytest.approx(0.0072)  # its own, here
+
+
 def test_a_stored_reference_path_run_stands_for_the_specs_fused_run(tmp_path):
     """bcn.fused changes the rounding only (like threads): the protocol's runs take the fused
     path, and a run stored on the reference path is found, skipped and named as such."""

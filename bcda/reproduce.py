@@ -263,6 +263,7 @@ def _cpu_factors(runs: str, mtime_ns: int, here: str) -> dict[str, tuple[float, 
         try:
             d = json.loads(p.read_text())
             config = {k: v for k, v in d["config"].items() if k not in ("seed", *NON_SEMANTIC)}
+            config["bcn"] = {**BCN_ADDED_LATER, **config.get("bcn", {})}  # as it was run
             cost = d["timing"]["cpu_s"] / max(d["timing"]["steps_done"], 1)
             cpu = _run_cpu(d)
         except (OSError, ValueError, KeyError, TypeError):
@@ -549,7 +550,7 @@ def dry_run(planned: dict[str, list[Run]], data: Path) -> str:
     lines.append(f"distinct runs: {total}, ~{hours:.1f} CPU h left")
     for cpu, (factor, n) in sorted(cpu_factors(data).items()):
         lines.append(f"priced for this CPU ({cpu_name()}): runs of {cpu} x{factor:.2f} "
-                     f"(measured on {n} configs both ran)")
+                     f"(measured on {n} config{'s' * (n != 1)} both ran)")
     lines.append(f"to run: {len(todo)} of {total}")
     return "\n".join(lines)
 

@@ -9,6 +9,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import nbformat
@@ -89,9 +90,17 @@ return JSON.stringify({
 @pytest.mark.parametrize("page", _toc_files())
 def test_page_loads_its_images_and_shows_no_error(built, browser, page):
     browser.get((built / f"{page}.html").as_uri())
-    got = json.loads(browser.execute_script(PAGE_CHECK))
+    figure = _expects_figure(page)
+    deadline = time.monotonic() + 20  # under load (CI: learning runs on the other core) a
+    while True:  # page's images may still be decoding when get() returns: poll, then judge
+        got = json.loads(browser.execute_script(PAGE_CHECK))
+        settled = all(i["ok"] for i in got["images"]) and (
+            not figure or any(i["output"] for i in got["images"]))
+        if settled or time.monotonic() > deadline:
+            break
+        time.sleep(0.25)
     broken = [i["src"] for i in got["images"] if not i["ok"]]
     assert not broken, f"{page}: images that did not load: {broken}"
     assert got["tracebacks"] == 0 and not got["stderr"], f"{page}: error output {got['stderr']}"
-    if _expects_figure(page):
+    if figure:
         assert any(i["output"] and i["ok"] for i in got["images"]), f"{page}: no figure shown"

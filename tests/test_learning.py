@@ -6,14 +6,17 @@ A weak baseline would make every comparison in the book worthless (REFERENCE §6
 run in CI. Each run stops at its first evaluation at or above its threshold.
 
 A seed is not one trajectory on every machine. CPUs that round float32 sums otherwise
-(AMD EPYC against Intel AVX-512, measured: ``runs/learncurves.py`` of 2026-12-16) take a
-seed down other paths, so a criterion on one seed is a coin flip per CPU model. Each test
-here is therefore "seed a, else seed b": the first seed is one that met it on both CPU
-families measured, the second is the fallback, and a test fails only when both miss.
+(AMD EPYC against Intel AVX-512; measured with ``tests/measure_learning.py``, lines in
+``data/bench/learning_tests.jsonl``) take a seed down other paths, so a criterion on one
+seed is a coin flip per CPU model. Each test here is therefore "seed a, else seed b": the
+first seed is one that met it on both CPU families measured, the second is the fallback,
+and a test fails only when both miss.
 
 ``slow`` tests run in CI (``make test``); ``long`` ones are the same criteria on more seeds
-and on the reference path, and run with ``make test-long`` (about 25 min on 2 cores of
-the 2.6 GHz Xeon, three times that on a 2.0 GHz one).
+and on the reference path, and run with ``make test-long``. On the 2.6 GHz Xeon the slow
+ones took 24-200 s each (``make test``'s durations) and the first-tried runs of the long
+ones 70-190 s each (DDPG seed 1 not measured there); a 2.0 GHz Xeon takes about 2.3
+times as long.
 """
 
 import pytest

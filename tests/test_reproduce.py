@@ -360,19 +360,26 @@ def test_cost_table_counts_a_run_two_specs_share_once_and_names_its_malloc(tmp_p
     assert t.loc[("INP", "fig3: DDPG"), "allocator"] == "default"
 
 
+def _store_timed(run, cpu: str, cpu_s: float, data) -> None:
+    """Store ``run`` as a finished 100k-step run of ``cpu_s`` CPU seconds on ``cpu``."""
+    from bcda.train import RunResult, provenance
+
+    timing = {"cpu_s": cpu_s, "wall_s": cpu_s, "steps_done": 100_000,
+              "phases": {"critic": {"cpu_s": 1.0, "calls": 1}}}
+    prov = provenance()
+    prov = {**prov, "machine": {**prov["machine"], "cpu": cpu}}
+    res = RunResult(config=run.config.to_dict(), steps=[100_000], returns=[1.0],
+                    returns_std=[0.0], timing=timing, provenance=prov)
+    rp.write_result(run.path(data), res, run.key)
+
+
 def test_run_costs_are_those_of_this_cpu_where_it_has_runs_and_one_row_per_cpu(tmp_path):
     from bcda.results import cost_table
-    from bcda.train import RunResult, cpu_name, provenance
+    from bcda.train import cpu_name
 
     planned = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP"])["fig3"]
     for run, cpu, cpu_s in zip(planned, (cpu_name(), "another CPU"), (720.0, 1800.0)):
-        timing = {"cpu_s": cpu_s, "wall_s": cpu_s, "steps_done": 100_000,
-                  "phases": {"critic": {"cpu_s": 1.0, "calls": 1}}}
-        prov = provenance()
-        prov = {**prov, "machine": {**prov["machine"], "cpu": cpu}}
-        res = RunResult(config=run.config.to_dict(), steps=[100_000], returns=[1.0],
-                        returns_std=[0.0], timing=timing, provenance=prov)
-        rp.write_result(run.path(tmp_path), res, run.key)
+        _store_timed(run, cpu, cpu_s, tmp_path)
     assert rp.step_cost(planned[0].config, tmp_path) == pytest.approx(0.0072)  # not 0.0126
     t = cost_table(tmp_path, seeds=2).set_index(["task", "variant", "cpu"])
     assert t.loc[("INP", "fig3: DDPG", cpu_name()), "cpu_h"] == 0.2
@@ -385,25 +392,16 @@ def test_another_cpus_run_is_priced_by_the_factor_measured_on_configs_both_cpus_
     """INP DDPG seed 0 is stored on this CPU at 7.2 ms a step and seed 1 on another at 18
     ms: this CPU takes 0.4 of the other's time. REA DDPG, stored on the other CPU only (at
     20 ms), is then priced at 8 ms here, not 20."""
-    from bcda.train import RunResult, cpu_name, provenance
-
-    def store(run, cpu, cpu_s, data):
-        timing = {"cpu_s": cpu_s, "wall_s": cpu_s, "steps_done": 100_000,
-                  "phases": {"critic": {"cpu_s": 1.0, "calls": 1}}}
-        prov = provenance()
-        prov = {**prov, "machine": {**prov["machine"], "cpu": cpu}}
-        res = RunResult(config=run.config.to_dict(), steps=[100_000], returns=[1.0],
-                        returns_std=[0.0], timing=timing, provenance=prov)
-        rp.write_result(run.path(data), res, run.key)
+    from bcda.train import cpu_name
 
     planned = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP", "REA"])["fig3"]
     inp = [r for r in planned if r.config.env_id.startswith("InvertedPendulum")]
     rea = [r for r in planned if r.config.env_id.startswith("Reacher")]
-    store(inp[0], cpu_name(), 720.0, tmp_path)
-    store(rea[0], "another CPU", 2000.0, tmp_path)
+    _store_timed(inp[0], cpu_name(), 720.0, tmp_path)
+    _store_timed(rea[0], "another CPU", 2000.0, tmp_path)
     assert rp.cpu_factors(tmp_path) == {}  # no config (seed aside) on both CPUs
     assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.020)
-    store(inp[1], "another CPU", 1800.0, tmp_path)  # INP DDPG's config, seed 1, there
+    _store_timed(inp[1], "another CPU", 1800.0, tmp_path)  # INP DDPG's config, seed 1, there
     assert rp.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
     assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.008)
     assert rp.step_cost(inp[0].config, tmp_path) == pytest.approx(0.0072)  # its own, here

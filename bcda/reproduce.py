@@ -244,16 +244,16 @@ def _run_cpu(d: dict[str, Any]) -> str | None:
     return ((d.get("provenance") or {}).get("machine") or {}).get("cpu")
 
 
-def cpu_factors(data: Path) -> dict[str, tuple[float, int]]:
-    """For each other CPU model with stored runs: (this CPU's thread-CPU time per step over
-    that CPU's, the number of configs it is measured on). A config is a run's full config
+def cpu_factors(data: Path, cpu: str | None = None) -> dict[str, tuple[float, int]]:
+    """For each other CPU model with stored runs: (the time per step of ``cpu`` (default:
+    this machine's) over that CPU's, the number of configs it is measured on). A config is a run's full config
     but its seed; the factor is the median over the configs stored on both CPUs of the
     ratio of their median times per step. Empty where no config is shared (measured on
     2026-12-16: a 2.6 GHz Xeon takes about half an AMD EPYC's time)."""
     runs = Path(data) / "runs"
     if not runs.is_dir():
         return {}
-    return _cpu_factors(str(runs), runs.stat().st_mtime_ns, cpu_name())
+    return _cpu_factors(str(runs), runs.stat().st_mtime_ns, cpu or cpu_name())
 
 
 @functools.lru_cache(maxsize=8)
@@ -281,20 +281,21 @@ def _cpu_factors(runs: str, mtime_ns: int, here: str) -> dict[str, tuple[float, 
 
 def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | None = None,
                   rounding: bool = True, fused: bool | None = None,
-                  speedup: float = 1.0) -> list[float]:
+                  speedup: float = 1.0, cpu: str | None = None) -> list[float]:
     """CPU seconds per step of up to 10 stored runs matching ``pattern`` (and, given
     ``shape``, a broad critic of that ``_shape(..., rounding)``); a broad critic's critic
     phase is rescaled from its stored ensemble size ``k`` to ``K``. Given ``fused`` (the
     path of the run to price), the update phases (critic, actor) of a run stored on the
     other path are divided (priced fused) or multiplied by ``speedup``
-    (:func:`fused_speedup`). Runs timed on this machine's CPU model are preferred: where
+    (:func:`fused_speedup`). Runs timed on ``cpu`` (default: this machine's CPU model) are preferred: where
     there are any, runs of other CPUs are left out (a run's CPU time depends on the CPU:
     a BCDA-DDPG run on Reacher took 2.3 times as long on a 2.0 GHz Xeon as on an AMD EPYC).
     Where there are none, another CPU's run is converted by that CPU's measured factor
     (:func:`cpu_factors`), if there is one.
     """
     costs, here = [], []
-    factors = cpu_factors(data)
+    cpu = cpu or cpu_name()
+    factors = cpu_factors(data, cpu)
     for p in sorted((Path(data) / "runs").glob(pattern)):
         try:
             d = json.loads(p.read_text())
@@ -308,13 +309,13 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
                 update = critic * K / k + t["phases"].get("actor", {}).get("cpu_s", 0.0)
                 scaled += update * ((1 / speedup if fused else speedup) - 1)
             cost = (t["cpu_s"] + scaled) / steps
-            cpu = _run_cpu(d)
+            run_cpu = _run_cpu(d)
         except (OSError, ValueError, KeyError):
             continue
-        if cpu == cpu_name():
+        if run_cpu == cpu:
             here.append(cost)
         else:
-            costs.append(cost * factors.get(cpu or "", (1.0, 0))[0])
+            costs.append(cost * factors.get(run_cpu or "", (1.0, 0))[0])
         if len(here) == 10:
             break
     return here or costs[:10]
@@ -389,7 +390,7 @@ def bench_ratio(config: Config, data: Path) -> float | None:
     return rows[label] / rows["DDPG"] if label in rows else None
 
 
-def measured_ratio(config: Config, data: Path) -> float | None:
+def measured_ratio(config: Config, data: Path, cpu: str | None = None) -> float | None:
     """A broad critic's measured cost over its MLP algorithm's, carried over from the other
     tasks where both are stored: per such task, the median BCN run (of this config's
     :data:`COST_SHAPE`, rescaled to its ensemble size) over the median MLP run of the same
@@ -405,10 +406,10 @@ def measured_ratio(config: Config, data: Path) -> float | None:
         if other == task:
             continue
         pattern = f"{other}-{config.algo}-bcn-*.json"
-        bcn = (_stored_costs(pattern, data, config.bcn.ensemble, True, shape)
+        bcn = (_stored_costs(pattern, data, config.bcn.ensemble, True, shape, cpu=cpu)
                or _stored_costs(pattern, data, config.bcn.ensemble, True, loose, False,
-                                config.bcn.fused, _path_speedup(config, data, other)))
-        mlp = _stored_costs(f"{other}-{config.algo}-mlp-*.json", data, 1, False)
+                                config.bcn.fused, _path_speedup(config, data, other), cpu))
+        mlp = _stored_costs(f"{other}-{config.algo}-mlp-*.json", data, 1, False, cpu=cpu)
         if not (bcn and mlp):
             continue
         r = _median(bcn) / _median(mlp)
@@ -417,7 +418,7 @@ def measured_ratio(config: Config, data: Path) -> float | None:
     return _median(ratios) if ratios else None
 
 
-def step_cost(config: Config, data: Path) -> float:
+def step_cost(config: Config, data: Path, cpu: str | None = None) -> float:
     """Estimated CPU seconds per step: median of finished runs of this algo/critic/env.
 
     A broad critic is priced from stored runs of its :data:`COST_SHAPE` (same nodes, fit and
@@ -441,20 +442,22 @@ def step_cost(config: Config, data: Path) -> float:
     if bcn:  # its shape on its path, its shape on the other path, any broad critic
         shape, loose = _shape(asdict(config.bcn)), _shape(asdict(config.bcn), False)
         speedup = _path_speedup(config, data, task)
-        costs = (_stored_costs(pattern, data, K, True, shape)
-                 or _stored_costs(pattern, data, K, True, loose, False, config.bcn.fused, speedup)
-                 or _stored_costs(pattern, data, K, True, None, True, config.bcn.fused, speedup))
+        costs = (_stored_costs(pattern, data, K, True, shape, cpu=cpu)
+                 or _stored_costs(pattern, data, K, True, loose, False, config.bcn.fused,
+                                  speedup, cpu)
+                 or _stored_costs(pattern, data, K, True, None, True, config.bcn.fused,
+                                  speedup, cpu))
     else:
-        costs = _stored_costs(pattern, data, 1, False)
+        costs = _stored_costs(pattern, data, 1, False, cpu=cpu)
     if costs:
         return _median(costs)
-    mlp = _stored_costs(f"{stem}-mlp-*.json", data, 1, False)
+    mlp = _stored_costs(f"{stem}-mlp-*.json", data, 1, False, cpu=cpu)
     if mlp:
         base = _median(mlp)
     else:
         mlp_config = with_overrides(config, ["critic=mlp"]) if bcn else config
         base = DEFAULT_STEP_COST[config.algo] * (bench_ratio(mlp_config, data) or 1.0)
-    ratio = (measured_ratio(config, data) or bench_ratio(config, data)) if bcn else None
+    ratio = (measured_ratio(config, data, cpu) or bench_ratio(config, data)) if bcn else None
     return base * ratio if ratio else base
 
 
@@ -487,10 +490,26 @@ def unique_todo(planned: dict[str, list[Run]], data: Path) -> tuple[list[Run], i
     return todo, len(seen)
 
 
-def protocol_cost(data: Path, steps: int = 100_000, seeds: int = 5) -> "pd.DataFrame":
+def reference_cpu(data: Path) -> str | None:
+    """The CPU model that timed the most stored runs (ties: the name): a CPU to price for
+    that depends on ``data`` only, not on the machine reading it (the book's projection)."""
+    counts: dict[str, int] = {}
+    for p in (Path(data) / "runs").glob("*.json"):
+        try:
+            cpu = _run_cpu(json.loads(p.read_text()))
+        except (OSError, ValueError):
+            continue
+        if cpu:
+            counts[cpu] = counts.get(cpu, 0) + 1
+    return min(counts, key=lambda c: (-counts[c], c)) if counts else None
+
+
+def protocol_cost(data: Path, steps: int = 100_000, seeds: int = 5,
+                  cpu: str | None = None) -> "pd.DataFrame":
     """Every distinct run of the paper's specs, with its CPU seconds: measured (the stored
-    result's thread CPU time) or estimated (:func:`step_cost` x steps). Columns: spec (the
-    first that plans it), run, task, algo, critic, ensemble, stored, cpu_s."""
+    result's thread CPU time) or estimated (:func:`step_cost` x steps, priced for ``cpu``,
+    default this machine's). Columns: spec (the first that plans it), run, task, algo,
+    critic, ensemble, stored, cpu_s."""
     import pandas as pd
 
     rows, seen = [], set()
@@ -511,7 +530,7 @@ def protocol_cost(data: Path, steps: int = 100_000, seeds: int = 5) -> "pd.DataF
                          "ensemble": r.config.bcn.ensemble if r.config.critic == "bcn" else 0,
                          "stored": cpu is not None,
                          "cpu_s": cpu if cpu is not None
-                         else step_cost(r.config, data) * r.config.steps})
+                         else step_cost(r.config, data, cpu) * r.config.steps})
     return pd.DataFrame(rows)
 
 

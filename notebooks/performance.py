@@ -408,13 +408,16 @@ Markdown(
 # default pair, Fig. 7's five). A task with no stored broad-critic run of the algorithm is
 # priced at its MLP cost times the BCN/MLP ratio the algorithm's stored runs show on other
 # tasks (`bcda.reproduce.measured_ratio`), else times the benchmark's BCN/MLP per-step
-# ratio for that task (the table above, `data/bench/steps_7tasks.csv`). The wall time
-# assumes 2 workers kept busy on this 2-core machine.
+# ratio for that task (the table above, `data/bench/steps_7tasks.csv`). Runs are priced
+# for the CPU model that timed the most stored runs (`bcda.reproduce.reference_cpu`), so
+# the projection depends on `data/` and not on the machine that builds the book. The wall
+# time assumes 2 workers kept busy on a 2-core machine.
 
 # %% tags=["nbval-check-output"]
 from bcda import reproduce
 
-cost = reproduce.protocol_cost(nbparams.data_path(data_dir))
+data = nbparams.data_path(data_dir)
+cost = reproduce.protocol_cost(data, cpu=reproduce.reference_cpu(data))
 per_spec = cost.groupby("spec").agg(runs=("run", "size"), stored=("stored", "sum"),
                                     cpu_h=("cpu_s", lambda s: s.sum() / 3600))
 per_spec.loc["all"] = [len(cost), int(cost["stored"].sum()), cost["cpu_s"].sum() / 3600]

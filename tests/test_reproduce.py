@@ -405,6 +405,10 @@ def test_another_cpus_run_is_priced_by_the_factor_measured_on_configs_both_cpus_
     assert rp.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
     assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.008)
     assert rp.step_cost(inp[0].config, tmp_path) == pytest.approx(0.0072)  # its own, here
+    # priced for the other CPU, as the book's projection is (reference_cpu: the most runs)
+    assert rp.reference_cpu(tmp_path) == "another CPU"
+    assert rp.step_cost(inp[0].config, tmp_path, "another CPU") == pytest.approx(0.018)
+    assert rp.step_cost(rea[1].config, tmp_path, "another CPU") == pytest.approx(0.020)
 
 
 def test_a_stored_reference_path_run_stands_for_the_specs_fused_run(tmp_path):

@@ -246,10 +246,10 @@ def _run_cpu(d: dict[str, Any]) -> str | None:
 
 def cpu_factors(data: Path, cpu: str | None = None) -> dict[str, tuple[float, int]]:
     """For each other CPU model with stored runs: (the time per step of ``cpu`` (default:
-    this machine's) over that CPU's, the number of configs it is measured on). A config is a run's full config
-    but its seed; the factor is the median over the configs stored on both CPUs of the
-    ratio of their median times per step. Empty where no config is shared (measured on
-    2026-12-16: a 2.6 GHz Xeon takes about half an AMD EPYC's time)."""
+    this machine's) over that CPU's, the number of configs it is measured on). A config is
+    a run's full config but its seed; the factor is the median over the configs stored on
+    both CPUs of the ratio of their median times per step. Empty where no config is shared.
+    On 2026-12-16 a 2.6 GHz Xeon took 0.44 of a 2.0 GHz Xeon's time (REA BCDA-DDPG)."""
     runs = Path(data) / "runs"
     if not runs.is_dir():
         return {}
@@ -287,9 +287,10 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
     phase is rescaled from its stored ensemble size ``k`` to ``K``. Given ``fused`` (the
     path of the run to price), the update phases (critic, actor) of a run stored on the
     other path are divided (priced fused) or multiplied by ``speedup``
-    (:func:`fused_speedup`). Runs timed on ``cpu`` (default: this machine's CPU model) are preferred: where
-    there are any, runs of other CPUs are left out (a run's CPU time depends on the CPU:
-    a BCDA-DDPG run on Reacher took 2.3 times as long on a 2.0 GHz Xeon as on an AMD EPYC).
+    (:func:`fused_speedup`). Runs timed on ``cpu`` (default: this machine's CPU model) are
+    preferred: where there are any, runs of other CPUs are left out (a run's CPU time
+    depends on the CPU: a BCDA-DDPG run on Reacher took 2.3 times as long on a 2.0 GHz Xeon
+    as on an AMD EPYC).
     Where there are none, another CPU's run is converted by that CPU's measured factor
     (:func:`cpu_factors`), if there is one.
     """

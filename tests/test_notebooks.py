@@ -27,6 +27,7 @@ NOTEBOOKS = ["fig3_ddpg", "table1_max_reward", "table2_training_time", "fig4_td3
 SHARED = {"tasks", "seeds", "steps", "data_dir", "out_dir", "run_missing", "allow_partial",
           "overrides"}
 DIAGNOSTICS = "bcn_diagnostics"  # reads data/diagnostics/, not the runner's runs
+EVERY = NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance", "performance"]  # all committed
 QUICK = {"learning_starts": "100", "eval_every": "100", "eval_episodes": "2",
          "batch_size": "64", "hidden": "32,32"}
 
@@ -37,8 +38,7 @@ def _cells(nb, kind):
 
 
 # ------------------------------------------------------------------ pairs and parameters
-@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance",
-                                  "performance"])
+@pytest.mark.parametrize("name", EVERY)
 def test_notebook_and_its_py_pair_have_the_same_cells(name):
     ipynb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
     py = jupytext.read(ROOT / "notebooks" / f"{name}.py")
@@ -48,8 +48,7 @@ def test_notebook_and_its_py_pair_have_the_same_cells(name):
     assert _cells(ipynb, "markdown") == _cells(py, "markdown")
 
 
-@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance",
-                                  "performance"])
+@pytest.mark.parametrize("name", EVERY)
 def test_every_glue_key_of_a_committed_notebook_is_unique(name):
     """myst-nb warns on a repeated glue key and the book builds with -W, so a duplicate fails
     the build, an hour into CI; this finds it in the stored outputs in a second."""
@@ -351,8 +350,7 @@ def test_nbval_checks_tagged_outputs_exactly_and_catches_a_changed_number(tmp_pa
     assert p.returncode == 1 and "mismatch 'text/plain'" in p.stdout, p.stdout[-2000:]
 
 
-@pytest.mark.parametrize("name", NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance",
-                                  "performance"])
+@pytest.mark.parametrize("name", EVERY)
 def test_every_table_cell_is_checked_by_nbval(name):
     nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
     for c in nb.cells:

@@ -75,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "Humanoid checkpoint holds its replay buffer, ~300 MB")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a field in every run (changes the run keys)")
+    r.add_argument("--retime", action="store_true",
+                   help="train the selected stored runs of other CPU models again on this one, "
+                        "for Table II's times only (into data/retimes/)")
     r.add_argument("--dry-run", action="store_true", help="print the plan and exit")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -156,7 +159,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                      args.critic, not args.no_progress, dict(_split(o) for o in args.set),
                      args.address, [t.strip().upper() for t in args.tasks.split(",") if t.strip()]
                      or None, [g.strip() for g in args.runs.split(",") if g.strip()] or None,
-                     _hours(args.hours), _posint("checkpoint-every", args.checkpoint_every, 0))
+                     _hours(args.hours), _posint("checkpoint-every", args.checkpoint_every, 0),
+                     args.retime)
 
 
 
@@ -173,21 +177,24 @@ def _hours(text: str | None) -> float | None:
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
+    from .reproduce import RETIMES
     from .results import DATA, ResultsError, read_run
 
     data = args.data or DATA
     files = sorted((data / "runs").glob("*.json"))
+    retimes = sorted((data / RETIMES).glob("*.json"))  # NAME@CPU.json: reproduce --retime
     bad = []
-    for f in files:
+    for f in files + retimes:
         try:
             d = read_run(f)
-            if not f.name.endswith(f"-{d['key']}.json"):
+            if not f.name.split("@")[0].removesuffix(".json").endswith(f"-{d['key']}"):
                 raise ResultsError(f"{f}: file name does not end with its key {d['key']}")
         except ResultsError as e:
             bad.append(str(e))
     for b in bad:
         print(f"error: {b}", file=sys.stderr)
-    print(f"{len(files) - len(bad)} of {len(files)} result files in {data / 'runs'} are intact")
+    print(f"{len(files) + len(retimes) - len(bad)} of {len(files) + len(retimes)} result files "
+          f"in {data / 'runs'}" + (f" and {data / RETIMES}" if retimes else "") + " are intact")
     if bad or args.replay is None:
         return 1 if bad else 0
     return _replay(data, _posint("replay", args.replay), args.runs, args.set)

@@ -258,6 +258,8 @@ class Selection:
     missing: list[Run]
     curves: pd.DataFrame
     runs: pd.DataFrame
+    retimes: pd.DataFrame
+    """Stored runs trained again on another CPU model, for their times (``--retime``)."""
 
     @property
     def complete(self) -> bool:
@@ -267,13 +269,11 @@ class Selection:
 def _select(p: Params, variants: tuple[str, ...], window: int) -> Selection:
     res = SpecResults(p.spec.name, p.data, p.steps, p.seeds, list(p.tasks), p.overrides)
     keep = set(variants)
-    curves, runs = res.curves(window), res.runs()
-    if len(curves):
-        curves = curves[curves["variant"].isin(keep)].reset_index(drop=True)
-    if len(runs):
-        runs = runs[runs["variant"].isin(keep)].reset_index(drop=True)
+    curves, runs, retimes = res.curves(window), res.runs(), res.retimes()
+    curves, runs, retimes = (f[f["variant"].isin(keep)].reset_index(drop=True) if len(f) else f
+                             for f in (curves, runs, retimes))
     return Selection(p, variants, res, [r for r in res.expected if r.label in keep],
-                     [r for r in res.missing if r.label in keep], curves, runs)
+                     [r for r in res.missing if r.label in keep], curves, runs, retimes)
 
 
 def reproduce_command(p: Params) -> str:

@@ -182,7 +182,8 @@ def wide(stats: pd.DataFrame, column: str, rows: Sequence[str], cols: Sequence[s
     return out
 
 
-def time_stats(runs: pd.DataFrame, column: str = "cpu_s") -> pd.DataFrame:
+def time_stats(runs: pd.DataFrame, column: str = "cpu_s",
+               retimes: pd.DataFrame | None = None) -> pd.DataFrame:
     """Mean and standard deviation over ``ok`` runs of a timing column, per (task, variant).
 
     ``runs`` is :meth:`bcda.results.SpecResults.runs`; the mean is Table II's statistic.
@@ -195,11 +196,13 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s") -> pd.DataFrame:
     Times are compared on one CPU model per task (:func:`bcda.results.timed_runs`): ``cpu``
     names it, ``ok`` counts the runs timed on it, and ``other_cpu`` the ok runs left out
     because they ran on another CPU (their returns still count in the curves).
+    ``retimes`` (:meth:`bcda.results.SpecResults.retimes`) time stored runs again on
+    another CPU model; ``retimed`` counts those among the ``ok`` timed runs.
     """
     from .results import timed_runs
 
-    cols = ["task", "variant", "mean", "sd", "ok", "not_ok", "other_cpu", "cpu", "allocator",
-            "bcn_path"]
+    cols = ["task", "variant", "mean", "sd", "ok", "not_ok", "other_cpu", "retimed", "cpu",
+            "allocator", "bcn_path"]
     if not len(runs):
         return pd.DataFrame(columns=cols)
     g = runs.groupby(["task", "variant"], sort=False)
@@ -209,14 +212,19 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s") -> pd.DataFrame:
                                             ("cpu", "-")) if c not in runs})
     n_ok = (runs["status"] == "ok").groupby([runs["task"], runs["variant"]], sort=False).sum()
     n_ok = n_ok.reindex(g.size().index).astype(int)
-    ok_runs = timed_runs(runs).groupby(["task", "variant"], sort=False)
+    timed = timed_runs(runs, retimes)
+    timed = timed.assign(retime=timed["retime"].fillna(False).astype(bool)
+                         if "retime" in timed else False)
+    ok_runs = timed.groupby(["task", "variant"], sort=False)
     ok = ok_runs[column]
     out = pd.DataFrame({"mean": ok.mean(), "sd": ok.std(ddof=1), "ok": ok.size(),
+                        "retimed": ok_runs["retime"].sum(),
                         "cpu": ok_runs["cpu"].agg(distinct),
                         "allocator": ok_runs["allocator"].agg(distinct),
                         "bcn_path": ok_runs["bcn_path"].agg(distinct)})
     out = out.reindex(g.size().index)
     out["ok"] = out["ok"].fillna(0).astype(int)
+    out["retimed"] = out["retimed"].fillna(0).astype(int)
     out["not_ok"] = g.size() - n_ok
     out["other_cpu"] = n_ok - out["ok"]
     return out.reset_index()[cols]

@@ -5,6 +5,11 @@ overrides); the runner crosses them with seeds. Each run is keyed by a hash of i
 config and :data:`CODE_VERSION`, so two specs that share a run compute it once, and a run
 whose file exists is skipped. Each result is one JSON file under ``data/runs/``, written
 atomically and carrying a checksum of its content.
+
+Table II compares run times on one CPU model, and a spec's runs may have been stored on
+several. ``reproduce --retime`` trains stored runs of other CPUs again on this one, for
+their time only: each such result goes to ``data/retimes/NAME@CPU.json``
+(:class:`Retime`), and the curves keep using the stored run.
 """
 
 from __future__ import annotations
@@ -15,8 +20,9 @@ import functools
 import glob
 import hashlib
 import json
-import shutil
 import os
+import re
+import shutil
 import signal
 import sys
 import time
@@ -144,6 +150,35 @@ class Run:
         return Path(data) / "runs" / f"{self.name}.json"
 
 
+RETIMES = "retimes"  # under data/: runs trained again on another CPU model, for their time
+
+
+def cpu_slug(cpu: str) -> str:
+    """A file-name form of a CPU model name, with a hash of the whole name (two names that
+    differ only in punctuation stay apart): "Intel(R) Xeon(R) Processor @ 2.00GHz" ->
+    "intel-xeon-processor-2.00ghz-" and six hex digits."""
+    s = re.sub(r"[^a-z0-9.]+", "-", re.sub(r"\((r|tm)\)", "", cpu.lower())).strip("-")
+    return f"{s[:48] or 'cpu'}-{hashlib.sha256(cpu.encode()).hexdigest()[:6]}"
+
+
+@dataclass(frozen=True)
+class Retime(Run):
+    """A stored run trained again on the CPU model ``cpu``, for its time only. Its result
+    file (``data/retimes/NAME@CPU.json``) is a whole result with the run's key; it is
+    trained from the spec's config of today (a broad critic on today's rounding path, see
+    :data:`ROUNDING_ONLY`), so its curve may differ from the stored one, which the curves
+    keep using (:meth:`bcda.results.SpecResults.retimes`)."""
+
+    cpu: str = ""
+
+    @property
+    def name(self) -> str:
+        return f"{super().name}@{cpu_slug(self.cpu)}"
+
+    def path(self, data: Path) -> Path:
+        return Path(data) / RETIMES / f"{self.name}.json"
+
+
 # ------------------------------------------------------------------ result files
 def checksum(payload: dict[str, Any]) -> str:
     body = {k: v for k, v in payload.items() if k != "sha256"}
@@ -249,17 +284,19 @@ def cpu_factors(data: Path, cpu: str | None = None) -> dict[str, tuple[float, in
     this machine's) over that CPU's, the number of configs it is measured on). A config is
     a run's full config but its seed; the factor is the median over the configs stored on
     both CPUs of the ratio of their median times per step. Empty where no config is shared.
+    Retimed runs (:class:`Retime`) count as runs of their CPU: a retime shares its config,
+    seed included, with the stored run.
     On 2026-12-16 a 2.6 GHz Xeon took 0.44 of a 2.0 GHz Xeon's time (REA BCDA-DDPG)."""
-    runs = Path(data) / "runs"
-    if not runs.is_dir():
+    dirs = [d for d in (Path(data) / "runs", Path(data) / RETIMES) if d.is_dir()]
+    if not dirs:
         return {}
-    return _cpu_factors(str(runs), runs.stat().st_mtime_ns, cpu or cpu_name())
+    return _cpu_factors(tuple((str(d), d.stat().st_mtime_ns) for d in dirs), cpu or cpu_name())
 
 
 @functools.lru_cache(maxsize=8)
-def _cpu_factors(runs: str, mtime_ns: int, here: str) -> dict[str, tuple[float, int]]:
+def _cpu_factors(dirs: tuple[tuple[str, int], ...], here: str) -> dict[str, tuple[float, int]]:
     per: dict[str, dict[str, list[float]]] = {}  # config (seed left out) -> cpu -> s/step
-    for p in Path(runs).glob("*.json"):
+    for p in (p for d, _ in dirs for p in Path(d).glob("*.json")):
         try:
             d = json.loads(p.read_text())
             config = {k: v for k, v in d["config"].items() if k not in ("seed", *NON_SEMANTIC)}
@@ -297,7 +334,8 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
     costs, here = [], []
     cpu = cpu or cpu_name()
     factors = cpu_factors(data, cpu)
-    for p in sorted((Path(data) / "runs").glob(pattern)):
+    files = [*(Path(data) / "runs").glob(pattern), *(Path(data) / RETIMES).glob(pattern)]
+    for p in sorted(files):  # retimes (NAME@CPU.json) are runs of their CPU too
         try:
             d = json.loads(p.read_text())
             if shape is not None and _shape(d["config"]["bcn"], rounding) != shape:
@@ -491,6 +529,31 @@ def unique_todo(planned: dict[str, list[Run]], data: Path) -> tuple[list[Run], i
     return todo, len(seen)
 
 
+def retime_todo(planned: dict[str, list[Run]], data: Path,
+                cpu: str | None = None) -> tuple[list[Retime], int]:
+    """The distinct stored runs to time again on ``cpu`` (default: this machine's CPU
+    model), cheapest first: those that ended ok (a diverged run's time is not Table II's),
+    on another CPU model, and not yet retimed on this one; and the number of distinct
+    stored runs planned."""
+    cpu = cpu or cpu_name()
+    seen: dict[str, Run] = {}
+    for runs in planned.values():
+        for r in runs:
+            seen.setdefault(r.key, r)
+    stored = [r for r in seen.values() if r.path(data).exists()]
+    todo = []
+    for r in stored:
+        try:
+            d = json.loads(r.path(data).read_text())
+        except (OSError, ValueError):
+            continue  # a broken file is verify's to report; its time is no use
+        t = Retime(r.spec, r.label, r.config, cpu)
+        if d.get("status") == "ok" and _run_cpu(d) != cpu and not t.path(data).exists():
+            todo.append(t)
+    todo.sort(key=lambda r: (step_cost(r.config, data) * r.config.steps, r.name))
+    return todo, len(stored)
+
+
 def reference_cpu(data: Path) -> str | None:
     """The CPU model that timed the most stored runs (ties: the name): a CPU to price for
     that depends on ``data`` only, not on the machine reading it (the book's projection)."""
@@ -548,6 +611,17 @@ def check_data_dir(data: Path, need_mb: int = 50) -> None:
     free = shutil.disk_usage(data).free / 2**20
     if free < need_mb:
         raise ConfigError(f"--data: only {free:.0f} MB free on {str(data)!r}; need {need_mb} MB")
+
+
+def dry_run_retime(planned: dict[str, list[Run]], data: Path) -> str:
+    """The plan of ``reproduce --retime``: the stored runs to time again on this CPU."""
+    todo, stored = retime_todo(planned, data)
+    lines = [f"  [retime] {r.label:<45} {r.name}  "
+             f"~{step_cost(r.config, data) * r.config.steps / 3600:.2f} CPU h" for r in todo]
+    hours = sum(step_cost(r.config, data) * r.config.steps for r in todo) / 3600
+    lines.append(f"to retime on this CPU ({cpu_name()}): {len(todo)} of {stored} stored runs, "
+                 f"~{hours:.1f} CPU h")
+    return "\n".join(lines)
 
 
 def dry_run(planned: dict[str, list[Run]], data: Path) -> str:
@@ -667,7 +741,7 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
         paused = [r.name for r in todo
                   if not r.path(data).exists() and checkpoint_path(r.path(data)).exists()]
         print(f"\ninterrupted: {len(kept)} of {len(todo)} runs finished and kept in "
-              f"{Path(data) / 'runs'}" + "".join(f"\n  {n}" for n in kept)
+              f"{todo[0].path(data).parent}" + "".join(f"\n  {n}" for n in kept)
               + (f"\n{len(paused)} checkpointed in {Path(data) / 'checkpoints'}, to resume:"
                  + "".join(f"\n  {n}" for n in paused) if paused else "")
               + "\nrerun the same command to continue", file=sys.stderr)
@@ -729,7 +803,10 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
               progress: bool = True, overrides: dict[str, Any] | None = None,
               address: str | None = None, tasks: list[str] | None = None,
               runs: list[str] | None = None, hours: float | None = None,
-              checkpoint_every: int = 10_000) -> int:
+              checkpoint_every: int = 10_000, retime: bool = False) -> int:
+    """The runner (``python -m bcda reproduce``): train the planned runs that have no
+    result yet, or with ``retime``, time the stored runs of other CPU models again on this
+    one (:class:`Retime`)."""
     names = only or spec_names()
     for n in names:
         load_spec(n)  # unknown names fail here, before anything runs
@@ -746,9 +823,12 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
     if checkpoint_every != 10_000 and backend == "ray":
         raise ConfigError("--checkpoint-every: only with --backend local (Ray tasks keep no "
                           "checkpoints)")
+    if retime and backend == "ray":
+        raise ConfigError("--retime: only with --backend local (a cluster's machines are not "
+                          "this CPU)")
     planned = plan(names, steps, seeds, critic, overrides, tasks, runs)
     if dry:
-        print(dry_run(planned, data))
+        print(dry_run_retime(planned, data) if retime else dry_run(planned, data))
         return 0
     if backend == "ray":
         try:
@@ -760,8 +840,13 @@ def reproduce(only: list[str] | None, workers: int, steps: int, seeds: int, data
         with warnings.catch_warnings():  # e.g. a --set env_id=... typo fails here, once
             warnings.simplefilter("ignore")
             check_env(env_id)
-    todo, total = unique_todo(planned, data)
-    print(f"to run: {len(todo)} of {total} ({workers} workers, backend {backend})")
+    if retime:
+        todo, stored = retime_todo(planned, data)
+        print(f"to retime on this CPU ({cpu_name()}): {len(todo)} of {stored} stored runs "
+              f"({workers} workers)")
+    else:
+        todo, total = unique_todo(planned, data)
+        print(f"to run: {len(todo)} of {total} ({workers} workers, backend {backend})")
     if backend == "ray":
         results = execute_ray(todo, data, address, progress, workers)
     else:

@@ -25,6 +25,7 @@ Every file is checked (schema, checksum) on load; a broken file raises
 
 from __future__ import annotations
 
+import glob
 import json
 import math
 from collections.abc import Callable
@@ -35,7 +36,7 @@ import numpy as np
 import pandas as pd
 
 from .config import BCN_ADDED_LATER
-from .reproduce import Run, checksum, load_spec
+from .reproduce import RETIMES, Run, checksum, load_spec
 from .train import CODE_VERSION, SCHEMA
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -164,6 +165,10 @@ class SpecResults:
         self.missing: list[Run] = [r for r in expected if not r.path(self.data).exists()]
         self.raw: dict[str, dict[str, Any]] = {
             r.key: read_run(r.path(self.data)) for r in expected if r.path(self.data).exists()}
+        self.retimed: dict[str, list[tuple[Path, dict[str, Any]]]] = {}
+        for r in expected:  # trained again on another CPU model (reproduce --retime)
+            for p in sorted((self.data / RETIMES).glob(glob.escape(r.name) + "@*.json")):
+                self.retimed.setdefault(r.key, []).append((p, read_run(p)))
         self._check_mix()
 
     def _check_mix(self) -> None:
@@ -174,6 +179,9 @@ class SpecResults:
                 continue
             if d["code_version"] != CODE_VERSION or d["key"] != r.key:
                 raise ResultsError(f"{r.path(self.data)}: key/code version do not match its name")
+            for p, t in self.retimed.get(r.key, []):
+                if t["code_version"] != CODE_VERSION or t["key"] != r.key:
+                    raise ResultsError(f"{p}: key/code version do not match its name")
             for pkg in VERSIONED:
                 v = d["provenance"]["versions"].get(pkg)
                 if (pkg, "") in seen and seen[(pkg, "")][0] != v:
@@ -197,23 +205,19 @@ class SpecResults:
 
     def runs(self) -> pd.DataFrame:
         """One row per stored run: task, variant, seed, status, timing, final return."""
-        rows = []
-        for r in self.expected:
-            d = self.raw.get(r.key)
-            if d is None:
-                continue
-            t = d["timing"]
-            rows.append({
-                "task": _abbr(r), "variant": r.label, "seed": r.config.seed,
-                "status": d["status"], "diverged_step": d["diverged_step"],
-                "cpu_s": t["cpu_s"], "wall_s": t["wall_s"], "steps_done": t["steps_done"],
-                "allocator": allocator(d), "bcn_path": bcn_path(d), "cpu": cpu_model(d),
-                **{f"{p}_cpu_s": v["cpu_s"] for p, v in t["phases"].items()},
-                **{f"{p}_calls": v["calls"] for p, v in t["phases"].items()},
-                "final_return": d["returns"][-1] if d["returns"] else np.nan,
-                "commit": d["provenance"].get("git_commit"), "file": r.path(self.data).name,
-            })
-        return pd.DataFrame(rows)
+        return pd.DataFrame([_row(r, self.raw[r.key], r.path(self.data).name, False)
+                             for r in self.expected if r.key in self.raw])
+
+    def retimes(self) -> pd.DataFrame:
+        """One row per retime (a stored run trained again on another CPU model for its time,
+        ``reproduce --retime``), with the columns of :meth:`runs` (``retime`` True) and
+        ``same_curve``: whether its evaluation returns equal the stored run's, bit for bit
+        (on another CPU the rounding may differ). Only the times count
+        (:func:`timed_runs`); the curves are the stored runs'."""
+        return pd.DataFrame([
+            {**_row(r, d, p.name, True),
+             "same_curve": d["returns"] == (self.raw.get(r.key) or {}).get("returns")}
+            for r in self.expected for p, d in self.retimed.get(r.key, [])])
 
     def curves(self, window: int = 10) -> pd.DataFrame:
         """Tidy curves: task, variant, seed, step, return, smoothed (moving average)."""
@@ -228,6 +232,20 @@ class SpecResults:
             frames.append(f)
         cols = ["task", "variant", "seed", "step", "return", "smoothed", "status"]
         return pd.concat(frames, ignore_index=True)[cols] if frames else pd.DataFrame(columns=cols)
+
+
+def _row(r: Run, d: dict[str, Any], file: str, retime: bool) -> dict[str, Any]:
+    t = d["timing"]
+    return {
+        "task": _abbr(r), "variant": r.label, "seed": r.config.seed,
+        "status": d["status"], "diverged_step": d["diverged_step"],
+        "cpu_s": t["cpu_s"], "wall_s": t["wall_s"], "steps_done": t["steps_done"],
+        "allocator": allocator(d), "bcn_path": bcn_path(d), "cpu": cpu_model(d),
+        **{f"{p}_cpu_s": v["cpu_s"] for p, v in t["phases"].items()},
+        **{f"{p}_calls": v["calls"] for p, v in t["phases"].items()},
+        "final_return": d["returns"][-1] if d["returns"] else np.nan,
+        "commit": d["provenance"].get("git_commit"), "file": file, "retime": retime,
+    }
 
 
 def _abbr(r: Run) -> str:
@@ -323,16 +341,20 @@ def cpu_model(result: dict[str, Any]) -> str:
     return (result["provenance"].get("machine") or {}).get("cpu") or "unknown"
 
 
-def timed_runs(runs: pd.DataFrame) -> pd.DataFrame:
+def timed_runs(runs: pd.DataFrame, retimes: pd.DataFrame | None = None) -> pd.DataFrame:
     """The ``ok`` runs whose CPU times may be compared: per task, those timed on the task's
     timing CPU, the CPU model that holds the most ok runs of every variant of the task with
     any (the largest smallest count over those variants, then the most runs, then the name).
+    ``retimes`` (:meth:`SpecResults.retimes`) add their times on their CPU model: a run
+    counts at most once per CPU, as it is retimed only on CPUs other than its own.
 
     A run's thread CPU time depends on the CPU model: a BCDA-DDPG run on Reacher takes
     about 2.3 times as long on the 2.0 GHz Xeon of 2026-12-15 as on the AMD EPYC of the
     earlier runs. Its return does not depend on it in distribution (each seed is a sample
     either way), so every run counts in the curves, and only the timing CPU's in Table II.
     ``runs`` is :meth:`SpecResults.runs` (a frame without a ``cpu`` column is one CPU)."""
+    if retimes is not None and len(retimes):
+        runs = pd.concat([runs, retimes], ignore_index=True) if len(runs) else retimes
     ok = runs[runs["status"] == "ok"] if len(runs) else runs
     if not len(ok) or "cpu" not in ok:
         return ok

@@ -127,6 +127,7 @@ class _Cells:
         self.res = SpecResults(spec, data, steps, seeds)
         self.curves = self.res.curves()
         self.runs = self.res.runs()
+        self.retimes = self.res.retimes()
 
     def _ok(self, df: pd.DataFrame, task: str, variant: str) -> pd.DataFrame:
         return df[(df["task"] == task) & (df["variant"] == variant) & (df["status"] == "ok")] \
@@ -140,7 +141,7 @@ class _Cells:
     def cpu(self, task: str, variant: str) -> np.ndarray | None:
         """The run CPU seconds of a cell, on the task's timing CPU only
         (:func:`bcda.results.timed_runs`: times of two CPU models do not compare)."""
-        sub = self._ok(timed_runs(self.runs), task, variant)
+        sub = self._ok(timed_runs(self.runs, self.retimes), task, variant)
         return sub["cpu_s"].to_numpy()[:, None] if len(sub) else None
 
     def stored(self, task: str, variant: str) -> tuple[int, int]:

@@ -116,6 +116,25 @@ def cpu_name() -> str:
 
 
 @functools.cache
+def cpu_id() -> str | None:
+    """This machine's CPU family, model and stepping (``/proc/cpuinfo``), e.g. "family 6
+    model 167 stepping 1": two machines whose model names read alike, such as "Intel(R)
+    Xeon(R) Processor", may still differ in them. None where they are not listed."""
+    fields = {}
+    try:
+        for line in open("/proc/cpuinfo"):
+            if not line.strip():
+                break  # the first processor's block
+            k, _, v = line.partition(":")
+            fields[k.strip()] = v.strip()
+    except OSError:
+        return None
+    parts = [f"{k.split()[-1]} {fields[k]}" for k in ("cpu family", "model", "stepping")
+             if k in fields]
+    return " ".join(parts) or None
+
+
+@functools.cache
 def provenance() -> dict[str, Any]:
     """Code version, package versions and machine of this process."""
     root = Path(__file__).resolve().parent.parent
@@ -139,8 +158,8 @@ def provenance() -> dict[str, Any]:
         "git_dirty": bool(git("status", "--porcelain", "--", "bcda")),
         "python": platform.python_version(),
         "versions": versions,
-        "machine": {"host": platform.node(), "cpu": cpu_name(), "cores": os.cpu_count(),
-                    "platform": platform.platform()},
+        "machine": {"host": platform.node(), "cpu": cpu_name(), "cpu_id": cpu_id(),
+                    "cores": os.cpu_count(), "platform": platform.platform()},
     }
 
 

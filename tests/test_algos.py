@@ -2,8 +2,10 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -48,7 +50,10 @@ def test_cli_writes_curve_and_run_json(tmp_path):
     assert run["status"] == "ok"
     assert {"critic", "actor", "env", "eval", "target"} <= set(run["timing"]["phases"])
     assert run["provenance"]["versions"]["torch"].startswith("2.13.0")
-    assert "cpu" in run["provenance"]["machine"]
+    machine = run["provenance"]["machine"]
+    assert machine["cpu"] and machine["cores"] >= 1
+    if "cpu family" in Path("/proc/cpuinfo").read_text():  # x86 Linux lists them
+        assert re.fullmatch(r"family \d+ model \d+ stepping \d+", machine["cpu_id"])
     lines = (out / "curve.csv").read_text().splitlines()
     assert lines[0] == "step,return,return_std" and len(lines) == 4
     assert bcda.RunResult.load(out).returns == run["returns"]

@@ -218,6 +218,64 @@ def test_ray_backend_runs_a_tiny_sweep_like_the_local_pool(tmp_path):
     assert p.returncode == 0 and "to run: 0 of 2" in p.stdout
 
 
+def _move_to_cpu(path: Path, cpu: str) -> None:
+    """Rewrite a stored result as if it had been timed on ``cpu`` (its checksum too)."""
+    d = json.loads(path.read_text())
+    d["provenance"]["machine"]["cpu"] = cpu
+    d["sha256"] = rp.checksum(d)
+    path.write_text(json.dumps(d))
+
+
+def test_retime_trains_another_cpus_runs_again_here_for_table_ii_and_only_once(tmp_path):
+    """Six INP runs (fig3's three variants, seeds 0 and 1); seed 0's are made to read as
+    timed on another CPU. ``--retime`` trains those three again here, into data/retimes/ under
+    the same key, with the same curve bit for bit (same machine); Table II's times then
+    count two runs per arm on this CPU instead of one, and a second --retime has nothing
+    to do."""
+    from bcda.plots import time_stats
+    from bcda.train import cpu_name
+
+    data = tmp_path / "data"
+    args = ["reproduce", "--only", "fig3", "--tasks", "INP", "--steps", "300", "--seeds", "2",
+            "--workers", "2", "--no-progress", "--data", str(data), *QUICK_ARGS]
+    assert _cli(*args).returncode == 0
+    stored = sorted((data / "runs").glob("*-s0-*.json"))
+    assert len(stored) == 3
+    for f in stored:
+        _move_to_cpu(f, "Another CPU @ 1.00GHz")
+    p = _cli(*args, "--retime", "--dry-run")
+    assert f"to retime on this CPU ({cpu_name()}): 3 of 6 stored runs" in p.stdout, p.stdout
+    assert _cli(*args, "--retime", "--backend", "ray").returncode != 0  # not this CPU's
+    p = _cli(*args, "--retime")
+    assert p.returncode == 0, p.stderr[-2000:]
+    retimed = sorted((data / rp.RETIMES).glob("*.json"))
+    assert [f.name for f in retimed] == [f"{f.stem}@{rp.cpu_slug(cpu_name())}.json"
+                                        for f in stored]
+    for f, orig in zip(retimed, stored):
+        d, o = read_run(f), read_run(orig)
+        assert d["key"] == o["key"] and d["provenance"]["machine"]["cpu"] == cpu_name()
+        assert d["returns"] == o["returns"]  # the run itself, trained again
+    assert "to retime on this CPU" in _cli(*args, "--retime").stdout.splitlines()[0]
+    assert ": 0 of 6 stored runs" in _cli(*args, "--retime").stdout
+    assert "9 of 9 result files" in _cli("verify", "--data", str(data)).stdout
+
+    res = SpecResults("fig3", data, steps=300, seeds=2, tasks=["INP"], overrides=QUICK)
+    runs, retimes = res.runs(), res.retimes()
+    assert len(runs) == 6 and not runs["retime"].any()
+    assert len(retimes) == 3 and retimes["retime"].all() and set(retimes["seed"]) == {0}
+    assert retimes["same_curve"].all()
+    without = time_stats(runs).set_index("variant")
+    with_ = time_stats(runs, retimes=retimes).set_index("variant")
+    assert without["ok"].tolist() == [1] * 3 and without["other_cpu"].tolist() == [1] * 3
+    assert with_["ok"].tolist() == [2] * 3 and with_["retimed"].tolist() == [1] * 3
+    assert with_["other_cpu"].tolist() == [0] * 3 and set(with_["cpu"]) == {cpu_name()}
+    # a name of another CPU model gets another file name, whatever its punctuation
+    slugs = {rp.cpu_slug(c) for c in ("Intel(R) Xeon(R) Processor",
+                                      "Intel(R) Xeon(R) Processor @ 2.00GHz",
+                                      "Intel Xeon Processor @ 2.00GHz")}
+    assert len(slugs) == 3 and all(s.replace("-", "").replace(".", "").isalnum() for s in slugs)
+
+
 def test_rules_study_runs_by_name_only_and_its_table_reads_the_runs(tmp_path):
     from bcda.studies import MLP_LABEL, rules_table
 

@@ -84,10 +84,13 @@ sel = nbparams.load(p)
 # EPYC of the earlier runs. So the means of a task compare runs of one CPU model only, the
 # one that holds the most runs of both arms (`bcda.results.timed_runs`); `other cpu`
 # counts the ok runs left out for that (their returns count in Fig. 3 and Table I).
+# `retimed` counts the runs among them that were stored on another CPU model and trained
+# again on the timing CPU for their time only (`python -m bcda reproduce --retime`); the
+# table below lists each, with its stored time and whether its curve came out the same.
 
 # %% tags=["nbval-check-output"]
 variants = [v.label for v in p.spec.variants]
-t = plots.time_stats(sel.runs, time_column)
+t = plots.time_stats(sel.runs, time_column, sel.retimes)
 ours, sd, ok, not_ok = (plots.wide(t, c, p.tasks, variants) for c in ("mean", "sd", "ok", "not_ok"))
 ours["improvement %"] = 100 * (1 - ours["BCDA-DDPG"] / ours["DDPG"])
 table2 = plots.side_by_side(ours, plots.PAPER_TABLE2.loc[list(p.tasks)],
@@ -102,6 +105,9 @@ for v in variants:
     path = t[t["variant"] == v].set_index("task")["bcn_path"]
     if (path.dropna() != "-").any():  # the broad critics' rounding paths
         table2[f"{v} bcn path"] = path.reindex(table2.index).fillna("")
+    retimed = t[t["variant"] == v].set_index("task")["retimed"]
+    if retimed.gt(0).any():  # ok runs timed again on the timing CPU (reproduce --retime)
+        table2[f"{v} retimed"] = retimed.reindex(table2.index).fillna(0).astype(int)
     other = t[t["variant"] == v].set_index("task")["other_cpu"]
     if other.gt(0).any():  # ok runs timed on another CPU model: left out of the mean
         table2[f"{v} other cpu"] = other.reindex(table2.index).fillna(0).astype(int)
@@ -110,6 +116,22 @@ table2["timed on"] = (t.groupby("task", sort=False)["cpu"]
                       .reindex(table2.index).fillna(""))
 plots.save_table(table2, p.out, "table2")
 table2
+
+# %% tags=["nbval-check-output"]
+if len(sel.retimes):  # stored runs of another CPU model, trained again for their time
+    stored = sel.runs.set_index("file")
+    retimed = sel.retimes.assign(stored_file=sel.retimes["file"].str.split("@").str[0] + ".json")
+    retimed = pd.DataFrame({
+        "task": retimed["task"], "variant": retimed["variant"], "seed": retimed["seed"],
+        "stored on": retimed["stored_file"].map(stored["cpu"]),
+        "stored s": retimed["stored_file"].map(stored[time_column]).round(0),
+        "retimed on": retimed["cpu"], "retimed s": retimed[time_column].round(0),
+        "same curve": retimed["same_curve"], "status": retimed["status"]})
+    retimed["retimed / stored"] = (retimed["retimed s"] / retimed["stored s"]).round(2)
+    plots.save_table(retimed, p.out, "table2_retimes")
+else:
+    retimed = "no stored run has been retimed"
+retimed
 
 # %% [markdown]
 # ## Where the time goes
@@ -120,7 +142,7 @@ table2
 phases = [c for c in sel.runs.columns if c.endswith("_cpu_s") and c != "cpu_s"] if len(sel.runs) else []
 rows = []
 for ph in phases:
-    s = plots.time_stats(sel.runs, ph)
+    s = plots.time_stats(sel.runs, ph, sel.retimes)
     s["phase"] = ph.removesuffix("_cpu_s")
     rows.append(s)
 if rows:

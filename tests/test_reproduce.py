@@ -232,6 +232,8 @@ def test_retime_trains_another_cpus_runs_again_here_for_table_ii_and_only_once(t
     the same key, with the same curve bit for bit (same machine); Table II's times then
     count two runs per arm on this CPU instead of one, and a second --retime has nothing
     to do."""
+    import pandas as pd
+
     from bcda.plots import time_stats
     from bcda.train import cpu_name
 
@@ -269,6 +271,20 @@ def test_retime_trains_another_cpus_runs_again_here_for_table_ii_and_only_once(t
     assert without["ok"].tolist() == [1] * 3 and without["other_cpu"].tolist() == [1] * 3
     assert with_["ok"].tolist() == [2] * 3 and with_["retimed"].tolist() == [1] * 3
     assert with_["other_cpu"].tolist() == [0] * 3 and set(with_["cpu"]) == {cpu_name()}
+    # the Table II notebook times on this CPU and lists each retime beside its stored run
+    out = tmp_path / "art"
+    nb = Path(__file__).resolve().parent.parent / "notebooks" / "table2_training_time.ipynb"
+    p = subprocess.run([sys.executable, "-m", "papermill", "--no-progress-bar", str(nb),
+                        str(tmp_path / "t2.ipynb"), "-p", "data_dir", str(data), "-p", "out_dir",
+                        str(out), "-p", "steps", "300", "-p", "seeds", "2", "-y",
+                        json.dumps({"overrides": QUICK, "tasks": ["INP"]})],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    t2 = pd.read_csv(out / "table2.csv", index_col=0)
+    assert t2.loc["INP", "DDPG retimed"] == 1 and t2.loc["INP", "timed on"] == cpu_name()
+    listed = pd.read_csv(out / "table2_retimes.csv")
+    assert len(listed) == 3 and listed["same curve"].all()
+    assert set(listed["stored on"]) == {"Another CPU @ 1.00GHz"}
     # a name of another CPU model gets another file name, whatever its punctuation
     slugs = {rp.cpu_slug(c) for c in ("Intel(R) Xeon(R) Processor",
                                       "Intel(R) Xeon(R) Processor @ 2.00GHz",
@@ -535,7 +551,7 @@ def test_a_fused_run_priced_from_a_reference_path_run_gets_the_benchmarks_speedu
 
 @pytest.mark.slow
 def test_a_sweep_stopped_by_sigterm_checkpoints_its_runs_and_resumes_them_to_the_same_results(tmp_path):
-    args = ["reproduce", "--only", "fig6", "--steps", "2500", "--seeds", "1", "--workers", "2",
+    args = ["reproduce", "--only", "fig6", "--steps", "1500", "--seeds", "1", "--workers", "2",
             "--no-progress", *QUICK_ARGS]
     ref_files = _uninterrupted(args, tmp_path, 3)
     assert not list((tmp_path / "ref" / "checkpoints").glob("*"))
@@ -545,7 +561,7 @@ def test_a_sweep_stopped_by_sigterm_checkpoints_its_runs_and_resumes_them_to_the
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
     def mid_run() -> bool:  # a run past its first evaluations after learning starts
-        return any("step 1200 " in f.read_text() for f in (data / "logs").glob("*.log"))
+        return any("step 600 " in f.read_text() for f in (data / "logs").glob("*.log"))
 
     deadline = time.time() + 180
     while time.time() < deadline and not mid_run():

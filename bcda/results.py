@@ -387,27 +387,34 @@ def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.Da
     """Measured cost of the stored protocol runs, per task and variant (the first spec that
     plans a run names it; a run two specs share is counted once): runs, mean thread-CPU
     hours per run, thread-CPU ms per step, and the malloc settings they ran under; one row
-    per CPU model the runs were timed on (:func:`cpu_model`)."""
+    per CPU model the runs were timed on (:func:`cpu_model`). A retime (a stored run trained
+    again on another CPU model, ``reproduce --retime``) is a timing of its CPU: ``runs``
+    counts the stored runs of a row and ``retimed`` its retimes, and the means take both."""
     from .reproduce import spec_names
 
-    seen: dict[str, dict[str, Any]] = {}
+    seen: dict[str, list[dict[str, Any]]] = {}
     for name in spec_names():
         res = SpecResults(name, data, steps, seeds)
         for r in res.expected:
             d = res.raw.get(r.key)
             if d is None or r.key in seen:
                 continue
-            t = d["timing"]
-            seen[r.key] = {"task": _abbr(r), "variant": f"{name}: {r.label}",
-                           "cpu_h": t["cpu_s"] / 3600,
-                           "ms_step": 1000 * t["cpu_s"] / max(t["steps_done"], 1),
-                           "allocator": allocator(d), "bcn_path": bcn_path(d),
-                           "cpu": cpu_model(d)}
-    cols = ["task", "variant", "cpu", "runs", "cpu_h", "ms_step", "allocator", "bcn_path"]
+            timings = [(d, False)] + [(t, True) for _, t in res.retimed.get(r.key, [])]
+            seen[r.key] = [{"task": _abbr(r), "variant": f"{name}: {r.label}",
+                            "cpu_h": t["timing"]["cpu_s"] / 3600,
+                            "ms_step": 1000 * t["timing"]["cpu_s"]
+                            / max(t["timing"]["steps_done"], 1),
+                            "allocator": allocator(t), "bcn_path": bcn_path(t),
+                            "cpu": cpu_model(t), "retime": retime}
+                           for t, retime in timings if not retime or t["status"] == "ok"]
+    cols = ["task", "variant", "cpu", "runs", "retimed", "cpu_h", "ms_step", "allocator",
+            "bcn_path"]
     if not seen:
         return pd.DataFrame(columns=cols)
-    f = pd.DataFrame(seen.values())
+    f = pd.DataFrame([e for entries in seen.values() for e in entries])
+    f["stored"] = ~f["retime"]
     out = f.groupby(["task", "variant", "cpu"], sort=False).agg(
-        runs=("cpu_h", "size"), cpu_h=("cpu_h", "mean"), ms_step=("ms_step", "mean"),
-        allocator=("allocator", distinct), bcn_path=("bcn_path", distinct))
+        runs=("stored", "sum"), retimed=("retime", "sum"), cpu_h=("cpu_h", "mean"),
+        ms_step=("ms_step", "mean"), allocator=("allocator", distinct),
+        bcn_path=("bcn_path", distinct))
     return out.reset_index()[cols]

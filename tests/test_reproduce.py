@@ -434,8 +434,9 @@ def test_cost_table_counts_a_run_two_specs_share_once_and_names_its_malloc(tmp_p
     assert t.loc[("INP", "fig3: DDPG"), "allocator"] == "default"
 
 
-def _store_timed(run, cpu: str, cpu_s: float, data) -> None:
-    """Store ``run`` as a finished 100k-step run of ``cpu_s`` CPU seconds on ``cpu``."""
+def _store_timed(run, cpu: str, cpu_s: float, data, retime: bool = False) -> None:
+    """Store ``run`` as a finished 100k-step run of ``cpu_s`` CPU seconds on ``cpu`` (with
+    ``retime``, as its retime on ``cpu``)."""
     from bcda.train import RunResult, provenance
 
     timing = {"cpu_s": cpu_s, "wall_s": cpu_s, "steps_done": 100_000,
@@ -444,7 +445,28 @@ def _store_timed(run, cpu: str, cpu_s: float, data) -> None:
     prov = {**prov, "machine": {**prov["machine"], "cpu": cpu}}
     res = RunResult(config=run.config.to_dict(), steps=[100_000], returns=[1.0],
                     returns_std=[0.0], timing=timing, provenance=prov)
-    rp.write_result(run.path(data), res, run.key)
+    path = rp.Retime(run.spec, run.label, run.config, cpu).path(data) if retime else run.path(data)
+    rp.write_result(path, res, run.key)
+
+
+def test_a_retime_is_a_timing_of_its_cpu_in_prices_factors_and_the_cost_table(tmp_path):
+    """REA DDPG seed 0, stored on another CPU at 20 ms a step, is retimed here at 8 ms."""
+    from bcda.results import cost_table
+    from bcda.train import cpu_name
+
+    rea = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["REA"])["fig3"]
+    _store_timed(rea[0], "another CPU", 2000.0, tmp_path)
+    _store_timed(rea[0], cpu_name(), 800.0, tmp_path, retime=True)
+    assert rp.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
+    assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.008)
+    assert rp.step_cost(rea[1].config, tmp_path, "another CPU") == pytest.approx(0.020)
+    t = cost_table(tmp_path, seeds=2).set_index(["task", "variant", "cpu"])
+    assert t.loc[("REA", "fig3: DDPG", cpu_name()), ["runs", "retimed"]].tolist() == [0, 1]
+    assert t.loc[("REA", "fig3: DDPG", "another CPU"), ["runs", "retimed"]].tolist() == [1, 0]
+    assert t.loc[("REA", "fig3: DDPG", cpu_name()), "cpu_h"] == pytest.approx(800 / 3600)
+    todo, stored = rp.retime_todo(rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["REA"]),
+                                  tmp_path)
+    assert todo == [] and stored == 1  # retimed here already
 
 
 def test_run_costs_are_those_of_this_cpu_where_it_has_runs_and_one_row_per_cpu(tmp_path):

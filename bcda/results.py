@@ -172,23 +172,23 @@ class SpecResults:
         self._check_mix()
 
     def _check_mix(self) -> None:
-        seen: dict[tuple[str, str], tuple[str, str]] = {}
+        """Refuse a file whose key or code version is not its name's, and a spec whose
+        files (retimes included: their times are Table II's) ran on mixed versions of
+        :data:`VERSIONED` packages."""
+        seen: dict[str, tuple[str, str]] = {}
         for r in self.expected:
-            d = self.raw.get(r.key)
-            if d is None:
-                continue
-            if d["code_version"] != CODE_VERSION or d["key"] != r.key:
-                raise ResultsError(f"{r.path(self.data)}: key/code version do not match its name")
-            for p, t in self.retimed.get(r.key, []):
-                if t["code_version"] != CODE_VERSION or t["key"] != r.key:
-                    raise ResultsError(f"{p}: key/code version do not match its name")
-            for pkg in VERSIONED:
-                v = d["provenance"]["versions"].get(pkg)
-                if (pkg, "") in seen and seen[(pkg, "")][0] != v:
-                    raise ResultsError(
-                        f"{self.spec.name}: mixed {pkg} versions: {seen[(pkg, '')][1]} has "
-                        f"{seen[(pkg, '')][0]}, {r.path(self.data).name} has {v}")
-                seen.setdefault((pkg, ""), (v, r.path(self.data).name))
+            files = ([(r.path(self.data), self.raw[r.key])] if r.key in self.raw else []) \
+                + self.retimed.get(r.key, [])
+            for path, d in files:
+                if d["code_version"] != CODE_VERSION or d["key"] != r.key:
+                    raise ResultsError(f"{path}: key/code version do not match its name")
+                for pkg in VERSIONED:
+                    v = d["provenance"]["versions"].get(pkg)
+                    if pkg in seen and seen[pkg][0] != v:
+                        raise ResultsError(
+                            f"{self.spec.name}: mixed {pkg} versions: {seen[pkg][1]} has "
+                            f"{seen[pkg][0]}, {path.name} has {v}")
+                    seen.setdefault(pkg, (v, path.name))
 
     @property
     def complete(self) -> bool:

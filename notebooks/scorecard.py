@@ -80,7 +80,9 @@ verdicts.set_index("claim")
 # against the protocol's; `diverged` the diverged runs of the claimed arm and of the
 # baseline, which are stored but left out of the statistics. Run times compare only on one
 # CPU model: where a task's runs ran on two, Table II's row uses the CPU that holds runs of
-# both arms (`bcda.results.timed_runs`), and `runs` adds how many of each arm it timed.
+# both arms (`bcda.results.timed_runs`), and `runs` adds how many of each arm it timed. A
+# stored run trained again on that CPU for its time only (`reproduce --retime`) counts
+# among them.
 
 # %% tags=["nbval-check-output"]
 plots.save_table(card, out, "scorecard")

@@ -218,12 +218,17 @@ def test_ray_backend_runs_a_tiny_sweep_like_the_local_pool(tmp_path):
     assert p.returncode == 0 and "to run: 0 of 2" in p.stdout
 
 
-def _move_to_cpu(path: Path, cpu: str) -> None:
-    """Rewrite a stored result as if it had been timed on ``cpu`` (its checksum too)."""
+def _rewrite(path: Path, edit) -> None:
+    """Rewrite a stored result by ``edit(dict)``, with a matching checksum."""
     d = json.loads(path.read_text())
-    d["provenance"]["machine"]["cpu"] = cpu
+    edit(d)
     d["sha256"] = rp.checksum(d)
     path.write_text(json.dumps(d))
+
+
+def _move_to_cpu(path: Path, cpu: str) -> None:
+    """Rewrite a stored result as if it had been timed on ``cpu``."""
+    _rewrite(path, lambda d: d["provenance"]["machine"].update(cpu=cpu))
 
 
 def test_retime_trains_another_cpus_runs_again_here_for_table_ii_and_only_once(tmp_path):
@@ -467,6 +472,26 @@ def test_a_retime_is_a_timing_of_its_cpu_in_prices_factors_and_the_cost_table(tm
     todo, stored = rp.retime_todo(rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["REA"]),
                                   tmp_path)
     assert todo == [] and stored == 1  # retimed here already
+
+
+def test_the_loader_refuses_runs_or_retimes_of_mixed_package_versions_naming_the_files(tmp_path):
+    from bcda.train import cpu_name
+
+    inp = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP"])["fig3"]
+    _store_timed(inp[0], "another CPU", 720.0, tmp_path)
+    _store_timed(inp[1], "another CPU", 720.0, tmp_path)
+    _store_timed(inp[1], cpu_name(), 300.0, tmp_path, retime=True)
+    load = lambda: SpecResults("fig3", tmp_path, seeds=2, tasks=["INP"])  # noqa: E731
+    assert len(load().runs()) == 2 and len(load().retimes()) == 1
+    retime = next((tmp_path / rp.RETIMES).glob("*.json"))
+    _rewrite(retime, lambda d: d["provenance"]["versions"].update(torch="2.0.0"))
+    with pytest.raises(ResultsError, match="mixed torch versions: .* has 2.0.0") as e:
+        load()
+    assert retime.name in str(e.value) and inp[0].path(tmp_path).name in str(e.value)
+    retime.unlink()
+    _rewrite(inp[1].path(tmp_path), lambda d: d["provenance"]["versions"].update(mujoco="0.1"))
+    with pytest.raises(ResultsError, match=f"mixed mujoco versions: .*{inp[1].path(tmp_path).name}"):
+        load()
 
 
 def test_run_costs_are_those_of_this_cpu_where_it_has_runs_and_one_row_per_cpu(tmp_path):

@@ -295,18 +295,23 @@ def cpu_factors(data: Path, cpu: str | None = None) -> dict[str, tuple[float, in
 
 @functools.lru_cache(maxsize=8)
 def _cpu_factors(dirs: tuple[tuple[str, int], ...], here: str) -> dict[str, tuple[float, int]]:
-    per: dict[str, dict[str, list[float]]] = {}  # config (seed left out) -> cpu -> s/step
+    # A config is a run's key with its seed left out (what the run computes: fields added
+    # later at their old value and an MLP run's broad-critic settings stay out, as in the
+    # run key), plus a broad critic's rounding path, which the key leaves out but the time
+    # depends on.
+    per: dict[tuple[str, Any], dict[str, list[float]]] = {}  # config -> cpu -> s/step
     for p in (p for d, _ in dirs for p in Path(d).glob("*.json")):
         try:
             d = json.loads(p.read_text())
-            config = {k: v for k, v in d["config"].items() if k not in ("seed", *NON_SEMANTIC)}
-            config["bcn"] = {**BCN_ADDED_LATER, **config.get("bcn", {})}  # as it was run
+            config = config_from_dict(d["config"])
+            cell = (config_key(replace(config, seed=0)),
+                    config.bcn.fused if config.critic == "bcn" else None)
             cost = d["timing"]["cpu_s"] / max(d["timing"]["steps_done"], 1)
             cpu = _run_cpu(d)
-        except (OSError, ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError):  # ConfigError is a ValueError
             continue
         if cpu and d.get("status") == "ok":
-            per.setdefault(json.dumps(config, sort_keys=True), {}).setdefault(cpu, []).append(cost)
+            per.setdefault(cell, {}).setdefault(cpu, []).append(cost)
     ratios: dict[str, list[float]] = {}
     for by_cpu in per.values():
         if here in by_cpu:

@@ -524,6 +524,13 @@ def test_another_cpus_run_is_priced_by_the_factor_measured_on_configs_both_cpus_
     assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.020)
     _store_timed(inp[1], "another CPU", 1800.0, tmp_path)  # INP DDPG's config, seed 1, there
     assert rp.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
+    # stored before fields were added (no precision, fused_adam; an older bcn block, which
+    # an MLP run ignores): still the same config, as its key says
+    _rewrite(inp[1].path(tmp_path), lambda d: (d["config"].pop("precision"),
+                                               d["config"].pop("fused_adam"),
+                                               d["config"]["bcn"].pop("ensemble_q"),
+                                               d["config"]["bcn"].update(ensemble=1)))
+    assert rp.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
     assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.008)
     assert rp.step_cost(inp[0].config, tmp_path) == pytest.approx(0.0072)  # its own, here
     # priced for the other CPU, as the book's projection is (reference_cpu: the most runs)

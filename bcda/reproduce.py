@@ -523,13 +523,19 @@ def plan(names: Iterable[str], steps: int, seeds: int, critic: str | None = None
     return out
 
 
-def unique_todo(planned: dict[str, list[Run]], data: Path) -> tuple[list[Run], int]:
-    """Distinct runs with no result yet, cheapest first; and the number of distinct runs."""
+def _distinct(planned: dict[str, list[Run]]) -> list[Run]:
+    """The planned runs, a run that two specs share once (under the first)."""
     seen: dict[str, Run] = {}
     for runs in planned.values():
         for r in runs:
             seen.setdefault(r.key, r)
-    todo = [r for r in seen.values() if not r.path(data).exists()]
+    return list(seen.values())
+
+
+def unique_todo(planned: dict[str, list[Run]], data: Path) -> tuple[list[Run], int]:
+    """Distinct runs with no result yet, cheapest first; and the number of distinct runs."""
+    seen = _distinct(planned)
+    todo = [r for r in seen if not r.path(data).exists()]
     todo.sort(key=lambda r: (step_cost(r.config, data) * r.config.steps, r.name))
     return todo, len(seen)
 
@@ -541,11 +547,7 @@ def retime_todo(planned: dict[str, list[Run]], data: Path,
     on another CPU model, and not yet retimed on this one; and the number of distinct
     stored runs planned."""
     cpu = cpu or cpu_name()
-    seen: dict[str, Run] = {}
-    for runs in planned.values():
-        for r in runs:
-            seen.setdefault(r.key, r)
-    stored = [r for r in seen.values() if r.path(data).exists()]
+    stored = [r for r in _distinct(planned) if r.path(data).exists()]
     todo = []
     for r in stored:
         try:

@@ -210,12 +210,13 @@ class SpecResults:
 
     def retimes(self) -> pd.DataFrame:
         """One row per retime (a stored run trained again on another CPU model for its time,
-        ``reproduce --retime``), with the columns of :meth:`runs` (``retime`` True) and
-        ``same_curve``: whether its evaluation returns equal the stored run's, bit for bit
-        (on another CPU the rounding may differ). Only the times count
-        (:func:`timed_runs`); the curves are the stored runs'."""
+        ``reproduce --retime``), with the columns of :meth:`runs` (``retime`` True),
+        ``stored_file`` (the stored run's file, its row in :meth:`runs`) and ``same_curve``:
+        whether its evaluation returns equal the stored run's, bit for bit (on another CPU
+        the rounding may differ). Only the times count (:func:`timed_runs`); the curves are
+        the stored runs'."""
         return pd.DataFrame([
-            {**_row(r, d, p.name, True),
+            {**_row(r, d, p.name, True), "stored_file": r.path(self.data).name,
              "same_curve": d["returns"] == (self.raw.get(r.key) or {}).get("returns")}
             for r in self.expected for p, d in self.retimed.get(r.key, [])])
 

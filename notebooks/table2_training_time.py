@@ -120,7 +120,7 @@ table2
 # %% tags=["nbval-check-output"]
 if len(sel.retimes):  # stored runs of another CPU model, trained again for their time
     stored = sel.runs.set_index("file")
-    retimed = sel.retimes.assign(stored_file=sel.retimes["file"].str.split("@").str[0] + ".json")
+    retimed = sel.retimes
     retimed = pd.DataFrame({
         "task": retimed["task"], "variant": retimed["variant"], "seed": retimed["seed"],
         "stored on": retimed["stored_file"].map(stored["cpu"]),

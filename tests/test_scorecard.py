@@ -32,6 +32,21 @@ def test_ratio_interval_and_lower_is_better():
     assert sc._verdict(lo, hi, 1.0, "lower") == "yes"
 
 
+def test_a_variance_ratio_whose_resample_has_no_spread_is_unbounded_not_an_error():
+    # Table III: a resample that draws one seed for every row has a seed variance of 0.
+    # With two seeds that is half the resamples, so the interval's upper end is infinite.
+    a, b = _arm(0.0, n_seeds=5, sd=2.0, seed=6), _arm(0.0, n_seeds=2, sd=1.0, seed=7)
+    v, lo, hi = sc.two_sample(a, b, sc.seed_variance, "ratio", n=200)
+    assert v == pytest.approx(sc.seed_variance(a) / sc.seed_variance(b))
+    assert np.isfinite(lo) and 0 < lo < v and hi == np.inf
+    assert sc._verdict(lo, hi, 1.0, "lower") in ("tie", "no")
+    # both arms without spread in a resample (0 / 0) is left out, not a NaN interval
+    same = np.tile(np.arange(40.0), (2, 1))
+    v, lo, hi = sc.two_sample(same + _arm(0, n_seeds=2, seed=8), same + _arm(0, n_seeds=2, seed=9),
+                              sc.seed_variance, "ratio", n=200)
+    assert not np.isnan(lo) and not np.isnan(hi)
+
+
 def test_early_and_final_return_read_the_right_ends():
     m = np.tile(np.arange(40.0), (3, 1))
     assert sc.early_return(m) == pytest.approx(np.arange(10).mean())

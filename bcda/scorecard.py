@@ -13,10 +13,13 @@ seeds (each arm resampled on its own). One row per task or setting:
 * ``verdict``: ``yes`` (the interval is on the claimed side), ``no`` (on the other side),
   ``tie`` (the interval straddles the no-effect value: five seeds do not separate the
   arms), ``missing`` (a run is not stored yet, or fewer than two runs of an arm are ok) or
-  ``partly`` (Table II: faster, but not by the paper's factor).
+  ``partly`` (Table II: faster, but not by the paper's factor) or ``hollow`` (a variance
+  claim: the claimed arm's seed variance is lower, but its final return is below the
+  baseline's over the whole interval, so the seeds agree because they fail alike: a policy
+  that does not learn has nothing to fluctuate about, and that is not the paper's claim).
 
 :func:`summary` folds the rows of a claim into one verdict: **holds** (every row yes),
-**does not hold** (no row yes), **partly holds** (some rows yes), **not measured** (a row
+**does not hold** (no row yes; a hollow row is not a yes), **partly holds** (some rows yes), **not measured** (a row
 missing). Every number comes from ``data/`` through :mod:`bcda.results`; nothing is typed
 in, except the paper's own values, quoted from its tables.
 """
@@ -189,7 +192,10 @@ def _task(r) -> str:
 
 def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: str, b: str,
          stat: Stat, op: str, better: str, n_boot: int, paper: float = np.nan,
-         matrices: Callable | None = None) -> dict:
+         matrices: Callable | None = None, must_learn: bool = False) -> dict:
+    """One row of the card, ``a`` the claimed arm and ``b`` the baseline. ``must_learn``
+    (the claims of lower variance) turns a yes into ``hollow`` where ``a``'s final return is
+    below ``b``'s over the whole 95 % interval."""
     get = matrices or cells.matrix
     ma, mb = get(task, a), get(task, b)
     (ha, ea), (hb, eb) = cells.stored(task, a), cells.stored(task, b)
@@ -212,6 +218,10 @@ def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: 
     if claim == "time-ddpg" and verdict in ("yes", "tie"):
         verdict = "yes" if np.isfinite(paper) and hi <= paper else \
             "partly" if hi < 1 else "tie"
+    if must_learn and verdict == "yes":
+        _, _, worse_hi = two_sample(ma, mb, final_return, "diff", n_boot)
+        if worse_hi < 0:
+            verdict = "hollow"
     row["verdict"] = verdict
     return row
 
@@ -267,18 +277,20 @@ def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5, n_boot: i
                              f"BCDA-{algo}", algo, early_return, "diff", "higher", n_boot))
             if algo == "TD3":
                 rows.append(_row("td3-variance", t, "seed variance, BCDA-TD3 / TD3", c, t,
-                                 "BCDA-TD3", "TD3", seed_variance, "ratio", "lower", n_boot))
+                                 "BCDA-TD3", "TD3", seed_variance, "ratio", "lower", n_boot,
+                                 must_learn=True))
     f6 = _Cells("fig6", data, steps, seeds)
     rows.append(_row("lambda", "2**-20 vs 2**-30", "seed variance ratio", f6, "INP", "lam=2**-20",
                      "lam=2**-30", seed_variance, "ratio", "lower", n_boot,
-                     paper=PAPER_VAR_RATIO["lam=2**-20"]))
+                     paper=PAPER_VAR_RATIO["lam=2**-20"], must_learn=True))
     rows.append(_row("lambda", "2**-40 vs 2**-30", "seed variance ratio", f6, "INP", "lam=2**-40",
                      "lam=2**-30", seed_variance, "ratio", "higher", n_boot,
                      paper=PAPER_VAR_RATIO["lam=2**-40"]))
     f7 = _Cells("fig7", data, steps, seeds)
     labels7 = [v.label for v in f7.res.spec.variants]
     rows.append(_row("ensemble", "INP", "seed variance ratio, ensemble / plain", f7, "INP",
-                     labels7[1], labels7[0], seed_variance, "ratio", "lower", n_boot))
+                     labels7[1], labels7[0], seed_variance, "ratio", "lower", n_boot,
+                     must_learn=True))
     f8 = _Cells("fig8", data, steps, seeds)
     labels8 = [v.label for v in f8.res.spec.variants]
     best = next(v for v in labels8 if v.startswith("Scheme-3"))
@@ -302,7 +314,7 @@ def summary(card: pd.DataFrame) -> pd.DataFrame:
             word = "partly holds"
         else:
             word = "does not hold"
-        n = {k: v.count(k) for k in ("yes", "partly", "tie", "no", "missing")}
+        n = {k: v.count(k) for k in ("yes", "partly", "hollow", "tie", "no", "missing")}
         out.append({"claim": c.id, "source": c.source, "paper says": c.text,
                     "we measure": c.measure, "verdict": word,
                     "rows": ", ".join(f"{k} {x}" for k, x in n.items() if x)})

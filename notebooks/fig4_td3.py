@@ -101,3 +101,13 @@ for t in p.spec.tasks:
         glue(f"{SPEC}_var_{tag}_{t}", float(got), display=False)
 glue(f"{SPEC}_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue(f"{SPEC}_runs_expected", len(sel.expected), display=False)
+
+# %% [markdown]
+# **Reading the seed variance.** A lower seed variance supports "reduced fluctuations"
+# only for an arm that learns. On HalfCheetah BCDA-TD3's seed variance is
+# {glue:text}`fig4_var_bcda_HCH:.0f` against TD3's {glue:text}`fig4_var_mlp_HCH:.0f`, but
+# its final return is {glue:text}`fig4_final_bcda_HCH:.0f` against
+# {glue:text}`fig4_final_mlp_HCH:.0f`: the seeds agree because every one of them fails
+# the same way, not because a learned policy fluctuates less. The
+# {doc}`scorecard <scorecard>` marks such a row *hollow* (lower variance, final return
+# below the baseline's over the whole 95 % interval) and does not count it as a yes.

@@ -24,11 +24,13 @@
 # **How to read a verdict.** Per row (a task or a setting): *yes* when the whole 95 %
 # interval lies on the side the paper claims, *no* when it lies on the other side, *tie*
 # when it straddles "no effect" (five seeds do not separate the arms), *partly* (Table II
-# only) when BCDA is faster but not by the paper's factor, *missing* while a run is not
-# stored. A row with runs missing already shows `ours` (and its interval, from two seeds
+# only) when BCDA is faster but not by the paper's factor, *hollow* (the variance claims
+# only) when the claimed arm's seed variance is lower but its final return is below the
+# baseline's over the whole interval (its seeds agree because they fail alike), *missing*
+# while a run is not stored. A row with runs missing already shows `ours` (and its interval, from two seeds
 # per arm) on the runs stored so far: a provisional value, without a verdict. Per claim:
 # **holds** if every row is yes, **partly holds** if some are, **does not hold** if none
-# is, **not measured** while any row is missing.
+# is (a hollow row is not a yes), **not measured** while any row is missing.
 #
 # The intervals are percentile bootstraps over seeds, each arm resampled on its own.
 

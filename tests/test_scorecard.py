@@ -166,3 +166,21 @@ def test_table_ii_row_times_runs_of_one_cpu_only(tmp_path):
     row = card.loc[("time-ddpg", "INP")]
     assert row["ours"] == pytest.approx(0.5)  # 50 / 100, not 275 / 100
     assert row["runs"] == "4/4 (timed 1+2: one CPU)"
+
+
+def test_lower_variance_of_an_arm_that_fails_to_learn_is_hollow_not_yes():
+    rng = np.random.default_rng(3)
+    # the baseline learns (returns near 4000, seeds spread); the variant fails alike (-500)
+    base = 4000.0 + 600.0 * rng.standard_normal((5, 1)) + 50.0 * rng.standard_normal((5, 40))
+    failed = -500.0 + 5.0 * rng.standard_normal((5, 40))
+    steady = 4000.0 + 5.0 * rng.standard_normal((5, 40))  # learns, and agrees across seeds
+    row = lambda a, learn: sc._row("td3-variance", "HCH", "x",  # noqa: E731
+                                   _FakeCells({"A": (a, 5, 5, 0), "B": (base, 5, 5, 0)}),
+                                   "HCH", "A", "B", sc.seed_variance, "ratio", "lower", 500,
+                                   must_learn=learn)
+    assert row(failed, False)["verdict"] == "yes"  # the bare statistic
+    assert row(failed, True)["verdict"] == "hollow"
+    assert row(steady, True)["verdict"] == "yes"  # a learned, steadier arm keeps its yes
+    card = pd.DataFrame({"claim": ["td3-variance"] * 2, "verdict": ["hollow", "no"]})
+    summ = sc.summary(card).set_index("claim").loc["td3-variance"]
+    assert summ["verdict"] == "does not hold" and "hollow 1" in summ["rows"]

@@ -99,8 +99,10 @@ plt.show()
 #
 # Ours next to the paper's numbers. `%` is the change of the variance relative to
 # $\lambda = 2^{-30}$ (negative: a decrease). The paper's `stated %` is its own column,
-# and `% (paper)` is recomputed from its variances. `ok` counts the runs behind each
-# value. Diverged runs are left out of the values and counted in `not_ok`.
+# and `% (paper)` is recomputed from its variances. `ok` counts the runs behind the
+# variance; diverged runs are left out of the values and counted in `not_ok`. Training
+# times compare on one CPU model only (`bcda.results.timed_runs`): `timed` counts the
+# ok runs behind the time, all of them on `timing CPU` (the others ran on another model).
 
 # %% tags=["nbval-check-output"]
 base = "lam=2**-30"
@@ -122,8 +124,10 @@ table3["variance 95% CI (ours)"] = [
     f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.1f}]"
     if v in var.index and np.isfinite(var.loc[v, "ci_lo"]) else ""
     for v in table3.index]
-table3["ok"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in table3.index]
-table3["not_ok"] = [int(cpu.loc[v, "not_ok"]) if v in cpu.index else 0 for v in table3.index]
+table3["ok"] = [int(var.loc[v, "ok"]) if v in var.index else 0 for v in table3.index]
+table3["not_ok"] = [int(var.loc[v, "not_ok"]) if v in var.index else 0 for v in table3.index]
+table3["timed"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in table3.index]
+table3["timing CPU"] = [cpu.loc[v, "cpu"] if v in cpu.index else "" for v in table3.index]
 plots.save_table(table3, p.out, "table3")
 table3
 

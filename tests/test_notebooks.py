@@ -220,7 +220,7 @@ def test_papermill_runs_fig6_with_a_lam_string_and_writes_figures_and_tables(fak
     assert {"fig6_panels.png", "fig6_panels.svg", "fig6_overlay.png", "table3.csv"} <= files
     t3 = pd.read_csv(out / "table3.csv", index_col=0)
     assert list(t3.index) == ["lam=2**-20"] and np.isfinite(t3.loc["lam=2**-20", "variance (ours)"])
-    assert t3.loc["lam=2**-20", "ok"] == 2
+    assert t3.loc["lam=2**-20", "ok"] == 2 and t3.loc["lam=2**-20", "timed"] == 2
     text = (tmp_path / "out.ipynb").read_text()
     assert "2 of 2 selected runs stored" in text and "MISSING" not in text
 

@@ -19,8 +19,8 @@ seeds (each arm resampled on its own). One row per task or setting:
   that does not learn has nothing to fluctuate about, and that is not the paper's claim).
 
 :func:`summary` folds the rows of a claim into one verdict: **holds** (every row yes),
-**does not hold** (no row yes; a hollow row is not a yes), **partly holds** (some rows yes), **not measured** (a row
-missing). Every number comes from ``data/`` through :mod:`bcda.results`; nothing is typed
+**does not hold** (no row yes; a hollow row is not a yes), **partly holds** (some rows
+yes), **not measured** (a row missing). Every number comes from ``data/`` through :mod:`bcda.results`; nothing is typed
 in, except the paper's own values, quoted from its tables.
 """
 

@@ -27,8 +27,9 @@
 # only) when BCDA is faster but not by the paper's factor, *hollow* (the variance claims
 # only) when the claimed arm's seed variance is lower but its final return is below the
 # baseline's over the whole interval (its seeds agree because they fail alike), *missing*
-# while a run is not stored. A row with runs missing already shows `ours` (and its interval, from two seeds
-# per arm) on the runs stored so far: a provisional value, without a verdict. Per claim:
+# while a run is not stored. A row with runs missing already shows `ours` (and its
+# interval, from two seeds per arm) on the runs stored so far: a provisional value,
+# without a verdict. Per claim:
 # **holds** if every row is yes, **partly holds** if some are, **does not hold** if none
 # is (a hollow row is not a yes), **not measured** while any row is missing.
 #

@@ -43,6 +43,7 @@ steps = 100_000  # environment steps per run (paper: 100,000)
 n_boot = 2000  # bootstrap resamples per interval
 
 # %%
+import re
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -89,4 +90,15 @@ verdicts.set_index("claim")
 
 # %% tags=["nbval-check-output"]
 plots.save_table(card, out, "scorecard")
+
+
+def _num(x: float) -> str:
+    return "n/a" if pd.isna(x) else f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+
+
+for _, r in card.iterrows():  # e.g. score_row_sac_HCH_final(_value), for the book's prose
+    key = re.sub(r"\W+", "_", f"score_row_{r['claim']}_{r['setting']}").strip("_")
+    glue(key, r["verdict"], display=False)
+    glue(f"{key}_value", f"{_num(r['ours'])} [{_num(r['ci_lo'])}, {_num(r['ci_hi'])}]",
+         display=False)
 card.round(3)

@@ -80,8 +80,10 @@ plt.show()
 # %% [markdown]
 # ## Schemes compared
 #
-# `ok` counts the seeds behind each value. A diverged run is left out and counted in
-# `not_ok`.
+# `ok` counts the seeds behind the returns and the variance. A diverged run is left out
+# and counted in `not_ok`. Training times compare on one CPU model only
+# (`bcda.results.timed_runs`): `timed` counts the ok runs behind the time, all of them on
+# `timing CPU` and the broad critic's rounding `path` (the others ran on another model).
 
 # %% tags=["nbval-check-output"]
 stats = {
@@ -100,8 +102,13 @@ for name, s in stats.items():
                                for v in variants]
 cpu = plots.time_stats(sel.runs).set_index("variant")
 table["training time (s)"] = cpu["mean"].round(1)
-table["ok"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in variants]
-table["not_ok"] = [int(cpu.loc[v, "not_ok"]) if v in cpu.index else 0 for v in variants]
+seeds_ok = stats["final smoothed return"].set_index("variant")
+table["ok"] = [int(seeds_ok.loc[v, "ok"]) if v in seeds_ok.index else 0 for v in variants]
+table["not_ok"] = [int(seeds_ok.loc[v, "not_ok"]) if v in seeds_ok.index else 0
+                   for v in variants]
+table["timed"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in variants]
+table["timing CPU"] = [cpu.loc[v, "cpu"] if v in cpu.index else "" for v in variants]
+table["path"] = [cpu.loc[v, "bcn_path"] if v in cpu.index else "" for v in variants]
 plots.save_table(table, p.out, "fig8_schemes")
 best = table["max average reward"].dropna()
 if len(best):

@@ -90,8 +90,10 @@ plt.show()
 # ## Variance after convergence
 #
 # `ratio` is the ensemble's value divided by the plain BCN's; below 1 supports the
-# paper's claim. `ok` and `not_ok` count runs as in the other tables. The paper has no
-# numbers for Fig. 7, so there is no paper column.
+# paper's claim. `ok` counts the seeds behind the variance and the reward; a diverged run
+# is left out and counted in `not_ok`. Training times compare on one CPU model only
+# (`bcda.results.timed_runs`): `timed` counts the ok runs behind the time, all of them on
+# `timing CPU`. The paper has no numbers for Fig. 7, so there is no paper column.
 
 # %% tags=["nbval-check-output"]
 var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
@@ -104,12 +106,15 @@ table["variance 95% CI"] = [f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.
                             for v in variants]
 table["max average reward"] = mar["value"].round(2)
 table["training time (s)"] = cpu["mean"].round(1)
-table["ok"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in variants]
-table["not_ok"] = [int(cpu.loc[v, "not_ok"]) if v in cpu.index else 0 for v in variants]
+table["ok"] = [int(mar.loc[v, "ok"]) if v in mar.index else 0 for v in variants]
+table["not_ok"] = [int(mar.loc[v, "not_ok"]) if v in mar.index else 0 for v in variants]
+table["timed"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in variants]
+table["timing CPU"] = [cpu.loc[v, "cpu"] if v in cpu.index else "" for v in variants]
+counts = ("variance 95% CI", "ok", "not_ok", "timed", "timing CPU")
 table = table.astype(object)
 table.loc["ratio (ensemble / plain)"] = [
-    table.loc[ensemble, c] / table.loc[plain, c] if c not in ("variance 95% CI", "ok", "not_ok")
-    else "" for c in table.columns]
+    table.loc[ensemble, c] / table.loc[plain, c] if c not in counts else ""
+    for c in table.columns]
 plots.save_table(table, p.out, "fig7_variance")
 table
 

@@ -230,6 +230,24 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s",
     return out.reset_index()[cols]
 
 
+
+def run_counts(stats: pd.DataFrame, times: pd.DataFrame, variants: Sequence[str],
+               path: bool = False) -> pd.DataFrame:
+    """The run counts a table shows next to its values, one row per variant: ``ok`` and
+    ``not_ok``, the seeds behind the returns (from :func:`cell_stats`), and ``timed`` and
+    ``timing CPU``, the ok runs behind the training time and their CPU model (from
+    :func:`time_stats`, which compares on one CPU model only); with ``path``, also the
+    broad critic's rounding path of the timed runs. Both frames are indexed by variant."""
+    s, t = stats.reindex(list(variants)), times.reindex(list(variants))
+    out = pd.DataFrame(index=pd.Index(list(variants), name="variant"))
+    out["ok"] = s["ok"].fillna(0).astype(int)
+    out["not_ok"] = s["not_ok"].fillna(0).astype(int)
+    out["timed"] = t["ok"].fillna(0).astype(int)
+    out["timing CPU"] = t["cpu"].fillna("")
+    if path:
+        out["path"] = t["bcn_path"].fillna("")
+    return out
+
 # ------------------------------------------------------------------ tables
 def side_by_side(ours: pd.DataFrame, paper: pd.DataFrame, columns: Sequence[str] | None = None,
                  decimals: int | None = 2) -> pd.DataFrame:

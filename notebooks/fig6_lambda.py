@@ -124,10 +124,7 @@ table3["variance 95% CI (ours)"] = [
     f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.1f}]"
     if v in var.index and np.isfinite(var.loc[v, "ci_lo"]) else ""
     for v in table3.index]
-table3["ok"] = [int(var.loc[v, "ok"]) if v in var.index else 0 for v in table3.index]
-table3["not_ok"] = [int(var.loc[v, "not_ok"]) if v in var.index else 0 for v in table3.index]
-table3["timed"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in table3.index]
-table3["timing CPU"] = [cpu.loc[v, "cpu"] if v in cpu.index else "" for v in table3.index]
+table3 = table3.join(plots.run_counts(var, cpu, table3.index))
 plots.save_table(table3, p.out, "table3")
 table3
 

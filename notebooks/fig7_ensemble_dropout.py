@@ -106,10 +106,7 @@ table["variance 95% CI"] = [f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.
                             for v in variants]
 table["max average reward"] = mar["value"].round(2)
 table["training time (s)"] = cpu["mean"].round(1)
-table["ok"] = [int(mar.loc[v, "ok"]) if v in mar.index else 0 for v in variants]
-table["not_ok"] = [int(mar.loc[v, "not_ok"]) if v in mar.index else 0 for v in variants]
-table["timed"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in variants]
-table["timing CPU"] = [cpu.loc[v, "cpu"] if v in cpu.index else "" for v in variants]
+table = table.join(plots.run_counts(mar, cpu, variants))
 counts = ("variance 95% CI", "ok", "not_ok", "timed", "timing CPU")
 table = table.astype(object)
 table.loc["ratio (ensemble / plain)"] = [

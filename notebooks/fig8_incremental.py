@@ -102,13 +102,8 @@ for name, s in stats.items():
                                for v in variants]
 cpu = plots.time_stats(sel.runs).set_index("variant")
 table["training time (s)"] = cpu["mean"].round(1)
-seeds_ok = stats["final smoothed return"].set_index("variant")
-table["ok"] = [int(seeds_ok.loc[v, "ok"]) if v in seeds_ok.index else 0 for v in variants]
-table["not_ok"] = [int(seeds_ok.loc[v, "not_ok"]) if v in seeds_ok.index else 0
-                   for v in variants]
-table["timed"] = [int(cpu.loc[v, "ok"]) if v in cpu.index else 0 for v in variants]
-table["timing CPU"] = [cpu.loc[v, "cpu"] if v in cpu.index else "" for v in variants]
-table["path"] = [cpu.loc[v, "bcn_path"] if v in cpu.index else "" for v in variants]
+table = table.join(plots.run_counts(stats["final smoothed return"].set_index("variant"),
+                                   cpu, variants, path=True))
 plots.save_table(table, p.out, "fig8_schemes")
 best = table["max average reward"].dropna()
 if len(best):

@@ -50,7 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a data/runs/*.json result, or a run.json (or its directory) from train")
     rr.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    r = sub.add_parser("reproduce", help="run the paper's experiments (resumable) into data/")
+    r = sub.add_parser("reproduce", help="run the paper's experiments (resumable) into data/",
+                       epilog="Ctrl-C or SIGTERM stops the sweep (runs in progress checkpoint); "
+                              "SIGUSR1 drains it (runs in progress finish, no other starts).")
     r.add_argument("--only", default="", help="comma-separated specs, e.g. fig3,fig6 (default all)")
     r.add_argument("--workers", default="2", help="parallel runs, one thread each")
     r.add_argument("--steps", default="100000", help="steps per run (paper: 100000)")

@@ -665,10 +665,13 @@ def _on_sigterm(signum, frame) -> None:
     raise Terminated()
 
 
+DRAIN = signal.SIGUSR1  # "finish the runs in progress, start no more"
+
+
 def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
             hours: float | None = None, checkpoint_every: int = 10_000) -> list[dict]:
     """Run ``todo`` on a local process pool; Ctrl-C (or SIGTERM) stops cleanly, keeping
-    finished runs.
+    finished runs; SIGUSR1 drains the sweep: the runs in progress finish, no other starts.
 
     A run that raises is reported with status ``failed (...)``; the others go on. With
     ``hours``, a run starts only if its estimated CPU time (one thread, so about its wall
@@ -689,6 +692,21 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
     futures: dict[Future, Run] = {}
     sigint = signal.getsignal(signal.SIGINT) or signal.SIG_DFL  # None: set outside Python
     sigterm = signal.signal(signal.SIGTERM, _on_sigterm)
+    drained: list[Run] = []
+
+    def drain(signum, frame) -> None:
+        nonlocal left
+        if queue:
+            print(f"\ndraining: {len(futures) - len(done)} runs in progress finish, "
+                  f"{len(queue)} will not start", file=sys.stderr, flush=True)
+        left -= sum(cost[r.key] for r in queue)
+        bar.total -= len(queue)
+        bar.refresh()
+        drained.extend(queue)
+        queue.clear()
+
+    sigdrain = signal.getsignal(DRAIN) or signal.SIG_DFL
+    signal.signal(DRAIN, drain)
 
     def start_next() -> Future | None:
         nonlocal left
@@ -703,12 +721,15 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
             log = Path(data) / "logs" / f"{r.name}.log"
             # A worker spawned here inherits SIGINT ignored, so a Ctrl-C sent to the whole
             # process group reaches only this process, even while the worker is importing.
+            # Likewise SIGUSR1, so a drain sent to the group does not kill a new worker.
             signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(DRAIN, signal.SIG_IGN)
             try:
                 fut = pool.submit(run_one, r.config.to_dict(), str(r.path(data)), r.key,
                                   str(log), checkpoint_every)
             finally:
                 signal.signal(signal.SIGINT, sigint)
+                signal.signal(DRAIN, drain)
             futures[fut] = r
             return fut
         return None
@@ -738,6 +759,7 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut this short
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(DRAIN, signal.SIG_IGN)
         bar.close()
         _stop(pool)
         for r in todo:  # temp files of writes cut short; whole results stay
@@ -756,8 +778,13 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
     finally:
         signal.signal(signal.SIGINT, sigint)
         signal.signal(signal.SIGTERM, sigterm)
+        signal.signal(DRAIN, sigdrain)
     bar.close()
     pool.shutdown()
+    if drained:
+        print(f"not started, drained by SIGUSR1: {len(drained)} runs"
+              + "".join(f"\n  {r.name}" for r in drained)
+              + "\nrerun the same command to continue", file=sys.stderr)
     if late:
         print(f"not started, estimated to end after --hours {hours:g}: {len(late)} runs, "
               f"~{sum(cost[r.key] for r in late) / 3600:.1f} CPU h"
@@ -786,6 +813,7 @@ def _init_worker() -> None:
     from tqdm.auto import tqdm
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(DRAIN, signal.SIG_IGN)  # a drain is the runner's business
     # tqdm's default lock is a multiprocessing semaphore; a worker stopped by Ctrl-C could not
     # release it, and the resource tracker would warn about it at exit
     tqdm.set_lock(threading.RLock())

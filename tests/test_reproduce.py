@@ -604,6 +604,34 @@ def test_a_fused_run_priced_from_a_reference_path_run_gets_the_benchmarks_speedu
 
 
 @pytest.mark.slow
+def test_sigusr1_drains_a_sweep_the_run_in_progress_finishes_and_no_other_starts(tmp_path):
+    data = tmp_path / "drained"
+    args = ["reproduce", "--only", "fig6", "--steps", "1500", "--seeds", "1", "--workers", "1",
+            "--no-progress", *QUICK_ARGS, "--data", str(data)]
+    # its own session: the drain goes to the whole group, as `kill -USR1 -PGID` would send it,
+    # so a worker that did not ignore SIGUSR1 would die of it and fail its run
+    proc = subprocess.Popen([sys.executable, "-m", "bcda", *args], start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 180
+    while time.time() < deadline and not any(
+            "step 300 " in f.read_text() for f in (data / "logs").glob("*.log")):
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGUSR1)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert "draining: 1 runs in progress finish, 2 will not start" in err
+    assert "not started, drained by SIGUSR1: 2 runs" in err
+    assert "finished 1 runs; 0 not ok" in out
+    stored = list((data / "runs").glob("*.json"))
+    assert len(stored) == 1 and len(list((data / "logs").glob("*.log"))) == 1
+    result = json.loads(stored[0].read_text())
+    assert result["status"] == "ok" and result["steps"][-1] == 1500  # whole, not cut short
+    assert "resumed" not in result["provenance"] and not list((data / "checkpoints").glob("*"))
+    plan = _cli(*args, "--dry-run").stdout
+    assert plan.strip().splitlines()[-1] == "to run: 2 of 3"
+
+
+@pytest.mark.slow
 def test_a_sweep_stopped_by_sigterm_checkpoints_its_runs_and_resumes_them_to_the_same_results(tmp_path):
     args = ["reproduce", "--only", "fig6", "--steps", "1500", "--seeds", "1", "--workers", "2",
             "--no-progress", *QUICK_ARGS]

@@ -230,7 +230,6 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s",
     return out.reset_index()[cols]
 
 
-
 def run_counts(stats: pd.DataFrame, times: pd.DataFrame, variants: Sequence[str],
                path: bool = False) -> pd.DataFrame:
     """The run counts a table shows next to its values, one row per variant: ``ok`` and
@@ -247,6 +246,7 @@ def run_counts(stats: pd.DataFrame, times: pd.DataFrame, variants: Sequence[str]
     if path:
         out["path"] = t["bcn_path"].fillna("")
     return out
+
 
 # ------------------------------------------------------------------ tables
 def side_by_side(ours: pd.DataFrame, paper: pd.DataFrame, columns: Sequence[str] | None = None,

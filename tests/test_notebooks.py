@@ -168,7 +168,6 @@ def test_time_stats_name_the_malloc_settings_behind_each_mean():
     assert older.loc["A", "allocator"] == "default"  # runs stored before the setting
 
 
-
 def test_run_counts_take_seeds_from_the_returns_and_timed_runs_from_the_times():
     # A: 5 seeds behind its returns, only 2 of them timed (the others on another CPU)
     stats = pd.DataFrame({"variant": ["A", "B"], "ok": [5, 3], "not_ok": [0, 1]}).set_index("variant")
@@ -179,6 +178,7 @@ def test_run_counts_take_seeds_from_the_returns_and_timed_runs_from_the_times():
     assert c.loc["B", ["ok", "not_ok", "timed"]].tolist() == [3, 1, 3]
     assert c.loc["C", ["ok", "not_ok", "timed", "timing CPU", "path"]].tolist() == [0, 0, 0, "", ""]
     assert "path" not in plots.run_counts(stats, times, ["A"])
+
 
 def test_time_stats_compare_run_times_on_one_cpu_per_task():
     # INP: A has 2 runs on "amd" and 3 on "xeon", B 5 on "amd": only "amd" has both arms

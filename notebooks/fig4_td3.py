@@ -111,3 +111,9 @@ glue(f"{SPEC}_runs_expected", len(sel.expected), display=False)
 # the same way, not because a learned policy fluctuates less. The
 # {doc}`scorecard <scorecard>` marks such a row *hollow* (lower variance, final return
 # below the baseline's over the whole 95 % interval) and does not count it as a yes.
+#
+# On Humanoid BCDA-TD3 learns less than TD3 and does not fluctuate less: its final return
+# is {glue:text}`fig4_final_bcda_HUM:.0f` against {glue:text}`fig4_final_mlp_HUM:.0f`, and
+# its seed variance {glue:text}`fig4_var_bcda_HUM:.0f` against TD3's
+# {glue:text}`fig4_var_mlp_HUM:.0f`. Five seeds do not separate the two variances: the
+# {doc}`scorecard <scorecard>` gives the ratio's 95 % interval.

@@ -123,3 +123,52 @@ for n in (1, 2, 3, 4):
 glue("fig8_best_scheme", int(best.idxmax().split()[0][-1]) if len(best) else 0, display=False)
 glue("fig8_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("fig8_runs_expected", len(sel.expected), display=False)
+
+# %% [markdown]
+# ## When each maximum comes
+#
+# The maximum average reward is the maximum over evaluations of the seed-mean curve. It
+# need not come from training: until `learning_starts` the agent acts at random and
+# nothing is updated, so every evaluation up to then measures the same untrained actor, and
+# their maximum is the best of ten noisy looks at it. The table gives the step of each
+# scheme's maximum, the maximum up to `learning_starts` (the untrained actor's) and the
+# maximum after `bcn.il_step`, when IL has added its nodes.
+
+# %% tags=["nbval-check-output"]
+from bcda.config import BCNConfig, DDPGConfig
+from bcda.results import seed_matrix
+
+start, il_step = DDPGConfig().learning_starts, BCNConfig().il_step  # fig8.toml sets neither
+when = pd.DataFrame(index=pd.Index(variants, name="variant"),
+                    columns=["max average reward", "at step", f"max up to step {start}",
+                             f"max after step {il_step}"], dtype=float)
+for v in variants:
+    ok = sel.curves[(sel.curves["variant"] == v) & (sel.curves["status"] == "ok")]
+    if len(ok):
+        s, m = seed_matrix(ok)
+        mean = m.mean(0)
+        when.loc[v] = [mean.max(), s[mean.argmax()], mean[s <= start].max(),
+                       mean[s > il_step].max()]
+when = when.round(2).astype({"at step": "Int64"})
+untrained = int((when["at step"] <= start).sum())
+for n in (1, 2, 3, 4):
+    label = next(v.label for v in p.spec.variants if v.label.startswith(f"Scheme-{n} "))
+    glue(f"fig8_max_step_s{n}", int(when["at step"].get(label, 0)), display=False)
+glue("fig8_n_max_untrained", untrained, display=False)
+glue("fig8_learning_starts", start, display=False)
+print(f"{untrained} of {when['at step'].notna().sum()} schemes reach their maximum average "
+      f"reward with the untrained actor (step <= {start})")
+when
+
+# %% [markdown]
+# **Reading the ranking.** By final smoothed return Scheme-3 ranks first, as the paper
+# says: it ends at {glue:text}`fig8_final_s3:.1f`, against {glue:text}`fig8_final_s1:.1f`
+# (Scheme-1), {glue:text}`fig8_final_s2:.1f` (Scheme-2) and {glue:text}`fig8_final_s4:.1f`
+# (Scheme-4); the {doc}`scorecard <scorecard>` gives each difference's 95 % interval and
+# the claim's verdict. By the paper's own statistic, the maximum average reward, the
+# schemes barely differ: {glue:text}`fig8_n_max_untrained` of the four reach it with the
+# untrained actor, in an evaluation up to step {glue:text}`fig8_learning_starts` (before
+# any update, so before IL), and Scheme-3's {glue:text}`fig8_max_s3:.2f` is close to
+# their {glue:text}`fig8_max_s1:.2f`. Every scheme stays far below MLP-DDPG on Reacher
+# (the {doc}`Fig. 3 <fig3_ddpg>` page): IL ranks broad critics none of which learns the
+# task.

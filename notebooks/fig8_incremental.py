@@ -166,8 +166,8 @@ when
 # (Scheme-1), {glue:text}`fig8_final_s2:.1f` (Scheme-2) and {glue:text}`fig8_final_s4:.1f`
 # (Scheme-4); the {doc}`scorecard <scorecard>` gives each difference's 95 % interval and
 # the claim's verdict. By the paper's own statistic, the maximum average reward, the
-# schemes barely differ: {glue:text}`fig8_n_max_untrained` of the four reach it with the
-# untrained actor, in an evaluation up to step {glue:text}`fig8_learning_starts` (before
+# schemes barely differ: {glue:text}`fig8_n_max_untrained:.0f` of the four reach it with the
+# untrained actor, in an evaluation up to step {glue:text}`fig8_learning_starts:.0f` (before
 # any update, so before IL), and Scheme-3's {glue:text}`fig8_max_s3:.2f` is close to
 # their {glue:text}`fig8_max_s1:.2f`. Every scheme stays far below MLP-DDPG on Reacher
 # (the {doc}`Fig. 3 <fig3_ddpg>` page): IL ranks broad critics none of which learns the

@@ -147,7 +147,7 @@ for v in variants:
     if len(ok):
         s, m = seed_matrix(ok)
         mean = m.mean(0)
-        when.loc[v] = [mean.max(), s[mean.argmax()], mean[s <= start].max(),
+        when.loc[v] = [max_average_reward(m), s[mean.argmax()], mean[s <= start].max(),
                        mean[s > il_step].max()]
 when = when.round(2).astype({"at step": "Int64"})
 untrained = int((when["at step"] <= start).sum())

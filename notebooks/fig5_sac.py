@@ -99,5 +99,8 @@ for t in p.spec.tasks:
         glue(f"{SPEC}_final_{tag}_{t}", float(got), display=False)
         got = table.loc[t, f"{v} seed variance (ours)"] if t in table.index else np.nan
         glue(f"{SPEC}_var_{tag}_{t}", float(got), display=False)
+        got = table.loc[t, f"{v} ok"] if t in table.index else 0
+        glue(f"{SPEC}_ok_{tag}_{t}", int(got), display=False)  # seeds behind the final return
+    glue(f"{SPEC}_public_{t}", str(plots.PUBLIC_100K.loc[t, ALGO]), display=False)
 glue(f"{SPEC}_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue(f"{SPEC}_runs_expected", len(sel.expected), display=False)

@@ -95,13 +95,12 @@ plots.save_table(table, p.out, "fig3_final_returns")
 table
 
 # %% tags=["nbval-check-output"]
-ok = final.pivot(index="task", columns="variant", values="ok") if len(final) else pd.DataFrame()
+ok = plots.wide(final, "ok", p.spec.tasks, ("DDPG", "BCDA-DDPG")).fillna(0).astype(int)
 for t in p.spec.tasks:
     for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):
         val = wide.loc[t, v] if t in wide.index and v in wide else np.nan
         glue(f"fig3_final_{tag}_{t}", float(val), display=False)
-        n = ok.loc[t, v] if t in ok.index and v in ok else 0
-        glue(f"fig3_ok_{tag}_{t}", int(0 if pd.isna(n) else n), display=False)  # seeds behind it
+        glue(f"fig3_ok_{tag}_{t}", int(ok.loc[t, v]), display=False)  # seeds behind it
     glue(f"fig3_public_{t}", str(plots.PUBLIC_100K.loc[t, "DDPG"]), display=False)
 glue("fig3_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("fig3_runs_expected", len(sel.expected), display=False)

@@ -53,7 +53,7 @@ import pandas as pd
 from myst_nb import glue
 
 from bcda import nbparams, plots
-from bcda.results import max_average_reward
+from bcda.results import max_average_reward, seed_matrix
 
 p = nbparams.params("fig3", "table1_max_reward", tasks=tasks, seeds=seeds, steps=steps,
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
@@ -104,5 +104,12 @@ for t in p.spec.tasks:
     for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):
         val = ours.loc[t, v] if t in ours.index else np.nan
         glue(f"table1_{tag}_{t}", float(val), display=False)
+        sub = sel.curves[(sel.curves["task"] == t) & (sel.curves["variant"] == v)
+                         & (sel.curves["status"] == "ok")] if len(sel.curves) else sel.curves
+        if len(sub):  # the step at which the seed-mean curve peaks: where Table I's max is
+            steps, m = seed_matrix(sub)
+            glue(f"table1_peak_step_{tag}_{t}", int(steps[np.argmax(m.mean(0))]), display=False)
+glue("table1_learning_starts", min(r.config.learning_starts for r in sel.expected),
+     display=False)  # the first update; an evaluation before it shows the untrained actor
 glue("table1_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("table1_runs_expected", len(sel.expected), display=False)

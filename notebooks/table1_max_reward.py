@@ -100,15 +100,15 @@ plots.save_table(sign, p.out, "table1_sign")
 sign
 
 # %% tags=["nbval-check-output"]
+tags = {"DDPG": "ddpg", "BCDA-DDPG": "bcda"}
 for t in p.spec.tasks:
-    for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):
+    for v, tag in tags.items():
         val = ours.loc[t, v] if t in ours.index else np.nan
         glue(f"table1_{tag}_{t}", float(val), display=False)
-        sub = sel.curves[(sel.curves["task"] == t) & (sel.curves["variant"] == v)
-                         & (sel.curves["status"] == "ok")] if len(sel.curves) else sel.curves
-        if len(sub):  # the step at which the seed-mean curve peaks: where Table I's max is
-            steps, m = seed_matrix(sub)
-            glue(f"table1_peak_step_{tag}_{t}", int(steps[np.argmax(m.mean(0))]), display=False)
+if len(sel.curves):  # the step at which each Table I maximum lies
+    for (t, v), sub in sel.curves[sel.curves["status"] == "ok"].groupby(["task", "variant"]):
+        at, m = seed_matrix(sub)
+        glue(f"table1_peak_step_{tags[v]}_{t}", int(at[np.argmax(m.mean(0))]), display=False)
 glue("table1_learning_starts", min(r.config.learning_starts for r in sel.expected),
      display=False)  # the first update; an evaluation before it shows the untrained actor
 glue("table1_runs_stored", len(sel.expected) - len(sel.missing), display=False)

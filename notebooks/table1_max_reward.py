@@ -106,7 +106,8 @@ for t in p.spec.tasks:
         val = ours.loc[t, v] if t in ours.index else np.nan
         glue(f"table1_{tag}_{t}", float(val), display=False)
 if len(sel.curves):  # the step at which each Table I maximum lies
-    for (t, v), sub in sel.curves[sel.curves["status"] == "ok"].groupby(["task", "variant"]):
+    ok_curves = sel.curves[(sel.curves["status"] == "ok") & sel.curves["variant"].isin(tags)]
+    for (t, v), sub in ok_curves.groupby(["task", "variant"]):
         at, m = seed_matrix(sub)
         glue(f"table1_peak_step_{tags[v]}_{t}", int(at[np.argmax(m.mean(0))]), display=False)
 glue("table1_learning_starts", min(r.config.learning_starts for r in sel.expected),

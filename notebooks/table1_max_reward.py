@@ -65,17 +65,30 @@ sel = nbparams.load(p)
 # ## Ours against the paper
 #
 # `ok` counts the seeds behind each of our values. A run that diverged is left out of
-# the value and counted in `not_ok`.
+# the value and counted in `not_ok`. `peak step` is the evaluation at which the
+# seed-mean curve reaches its maximum; `(untrained)` marks one before the first update
+# (the config's `learning_starts`), where the maximum is the untrained actor's return,
+# not a result of training.
 
 # %% tags=["nbval-check-output"]
 stats = plots.cell_stats(sel.curves, max_average_reward, n_boot=n_boot)
 variants = [v.label for v in p.spec.variants]
 ours, lo, hi, ok, not_ok = (plots.wide(stats, c, p.tasks, variants)
                             for c in ("value", "ci_lo", "ci_hi", "ok", "not_ok"))
+peak = pd.DataFrame(np.nan, index=pd.Index(p.tasks, name="task"), columns=variants)
+if len(sel.curves):  # the step of each maximum: before learning_starts, the untrained actor's
+    ok_curves = sel.curves[(sel.curves["status"] == "ok") & sel.curves["variant"].isin(variants)]
+    for (t, v), sub in ok_curves.groupby(["task", "variant"]):
+        at, m = seed_matrix(sub)
+        peak.loc[t, v] = at[np.argmax(m.mean(0))]
+learning_starts = min(r.config.learning_starts for r in sel.expected)
 table1 = plots.side_by_side(ours, plots.PAPER_TABLE1.loc[list(p.tasks)], variants)
 for v in variants:
     table1[f"{v} 95% CI (ours)"] = [f"[{a:.2f}, {b:.2f}]" if np.isfinite(a) else ""
                                     for a, b in zip(lo[v], hi[v])]
+    table1[f"{v} peak step (ours)"] = [
+        "" if not np.isfinite(s) else f"{s:,.0f}" + (" (untrained)" if s <= learning_starts else "")
+        for s in peak[v]]
     table1[f"{v} ok"] = ok[v].fillna(0).astype(int)
     table1[f"{v} not_ok"] = not_ok[v].fillna(0).astype(int)
 plots.save_table(table1, p.out, "table1")
@@ -105,12 +118,8 @@ for t in p.spec.tasks:
     for v, tag in tags.items():
         val = ours.loc[t, v] if t in ours.index else np.nan
         glue(f"table1_{tag}_{t}", float(val), display=False)
-if len(sel.curves):  # the step at which each Table I maximum lies
-    ok_curves = sel.curves[(sel.curves["status"] == "ok") & sel.curves["variant"].isin(tags)]
-    for (t, v), sub in ok_curves.groupby(["task", "variant"]):
-        at, m = seed_matrix(sub)
-        glue(f"table1_peak_step_{tags[v]}_{t}", int(at[np.argmax(m.mean(0))]), display=False)
-glue("table1_learning_starts", min(r.config.learning_starts for r in sel.expected),
-     display=False)  # the first update; an evaluation before it shows the untrained actor
+        if t in peak.index and np.isfinite(peak.loc[t, v]):  # the step at which its Table I maximum lies
+            glue(f"table1_peak_step_{tag}_{t}", int(peak.loc[t, v]), display=False)
+glue("table1_learning_starts", learning_starts, display=False)  # the first update
 glue("table1_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("table1_runs_expected", len(sel.expected), display=False)

@@ -13,10 +13,12 @@ seeds (each arm resampled on its own). One row per task or setting:
 * ``verdict``: ``yes`` (the interval is on the claimed side), ``no`` (on the other side),
   ``tie`` (the interval straddles the no-effect value: five seeds do not separate the
   arms), ``missing`` (a run is not stored yet, or fewer than two runs of an arm are ok) or
-  ``partly`` (Table II: faster, but not by the paper's factor) or ``hollow`` (a variance
-  claim: the claimed arm's seed variance is lower, but its final return is below the
-  baseline's over the whole interval, so the seeds agree because they fail alike: a policy
-  that does not learn has nothing to fluctuate about, and that is not the paper's claim).
+  ``partly`` (Table II: faster, but not by the paper's factor) or ``hollow`` (a yes that
+  is not the paper's claim: for a variance claim, the claimed arm's seed variance is lower
+  but its final return is below the baseline's over the whole interval, so the seeds agree
+  because they fail alike, and a policy that does not learn has nothing to fluctuate about;
+  for Table I's max average reward, the claimed arm's seed-mean curve peaks at or before
+  its first update, so its maximum is its untrained actor's).
 
 :func:`summary` folds the rows of a claim into one verdict: **holds** (every row yes),
 **does not hold** (no row yes; a hollow row is not a yes), **partly holds** (some rows
@@ -60,7 +62,8 @@ CLAIMS = [
           "BCDA-DDPG minus DDPG"),
     Claim("accuracy-ddpg", "Table I", "BCDA-DDPG offers a higher maximum average reward "
           "(without compromising accuracy)",
-          "max average reward (max over evaluations of the seed-mean curve), BCDA-DDPG minus DDPG"),
+          "max average reward (max over evaluations of the seed-mean curve), BCDA-DDPG minus DDPG; "
+          "hollow where BCDA-DDPG's curve peaks at or before its first update"),
     Claim("time-ddpg", "Table II", "BCDA-DDPG trains in 0.32-0.78 of DDPG's time "
           "(its Table II ratios)",
           "mean run CPU time, BCDA-DDPG over DDPG; yes if at or below the paper's ratio, "
@@ -173,6 +176,16 @@ class _Cells:
         sub = self._ok(timed_runs(self.runs, self.retimes), task, variant)
         return sub["cpu_s"].to_numpy()[:, None] if len(sub) else None
 
+    def peaks_untrained(self, task: str, variant: str) -> bool:
+        """Whether the seed-mean curve of the cell's ok runs peaks at or before the first
+        update (``learning_starts``): a maximum its untrained actor reached."""
+        sub = self._ok(self.curves, task, variant)
+        if not len(sub):
+            return False
+        at, m = seed_matrix(sub)
+        return bool(at[np.argmax(m.mean(0))] <= min(r.config.learning_starts
+                                                      for r in self.res.expected))
+
     def stored(self, task: str, variant: str) -> tuple[int, int]:
         """Runs of a cell stored (ok or diverged), and expected."""
         exp = [r for r in self.res.expected if r.label == variant and _task(r) == task]
@@ -192,10 +205,13 @@ def _task(r) -> str:
 
 def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: str, b: str,
          stat: Stat, op: str, better: str, n_boot: int, paper: float = np.nan,
-         matrices: Callable | None = None, must_learn: bool = False) -> dict:
+         matrices: Callable | None = None, must_learn: bool = False,
+         must_train: bool = False) -> dict:
     """One row of the card, ``a`` the claimed arm and ``b`` the baseline. ``must_learn``
     (the claims of lower variance) turns a yes into ``hollow`` where ``a``'s final return is
-    below ``b``'s over the whole 95 % interval."""
+    below ``b``'s over the whole 95 % interval; ``must_train`` (Table I's maximum) turns it
+    into ``hollow`` where ``a``'s seed-mean curve peaks before training
+    (``cells.peaks_untrained``)."""
     get = matrices or cells.matrix
     ma, mb = get(task, a), get(task, b)
     (ha, ea), (hb, eb) = cells.stored(task, a), cells.stored(task, b)
@@ -222,6 +238,8 @@ def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: 
         _, _, worse_hi = two_sample(ma, mb, final_return, "diff", n_boot)
         if worse_hi < 0:
             verdict = "hollow"
+    if must_train and verdict == "yes" and cells.peaks_untrained(task, a):
+        verdict = "hollow"
     row["verdict"] = verdict
     return row
 
@@ -261,7 +279,7 @@ def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5, n_boot: i
     for t in f3.res.spec.tasks:
         rows.append(_row("accuracy-ddpg", t, "max average reward, BCDA - DDPG", f3, t,
                          "BCDA-DDPG", "DDPG", lambda m: float(np.max(m.mean(0))), "diff",
-                         "higher", n_boot))
+                         "higher", n_boot, must_train=True))
     for t in f3.res.spec.tasks:
         rows.append(_row("time-ddpg", t, "CPU time, BCDA / DDPG", f3, t, "BCDA-DDPG", "DDPG",
                          lambda m: float(m.mean()), "ratio", "lower", n_boot,

@@ -24,9 +24,12 @@
 # **How to read a verdict.** Per row (a task or a setting): *yes* when the whole 95 %
 # interval lies on the side the paper claims, *no* when it lies on the other side, *tie*
 # when it straddles "no effect" (five seeds do not separate the arms), *partly* (Table II
-# only) when BCDA is faster but not by the paper's factor, *hollow* (the variance claims
-# only) when the claimed arm's seed variance is lower but its final return is below the
-# baseline's over the whole interval (its seeds agree because they fail alike), *missing*
+# only) when BCDA is faster but not by the paper's factor, *hollow* when the statistic
+# says yes for a reason that is not the paper's claim (a variance claim: the claimed arm's
+# seed variance is lower but its final return is below the baseline's over the whole
+# interval, so its seeds agree because they fail alike; Table I: the claimed arm's
+# seed-mean curve peaks at or before its first update, so its maximum is its untrained
+# actor's), *missing*
 # while a run is not stored. A row with runs missing already shows `ours` (and its
 # interval, from two seeds per arm) on the runs stored so far: a provisional value,
 # without a verdict. Per claim:

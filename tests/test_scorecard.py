@@ -184,3 +184,44 @@ def test_lower_variance_of_an_arm_that_fails_to_learn_is_hollow_not_yes():
     card = pd.DataFrame({"claim": ["td3-variance"] * 2, "verdict": ["hollow", "no"]})
     summ = sc.summary(card).set_index("claim").loc["td3-variance"]
     assert summ["verdict"] == "does not hold" and "hollow 1" in summ["rows"]
+
+
+def test_a_higher_maximum_that_the_untrained_actor_reached_is_hollow_not_yes():
+    base = _arm(0.0, seed=4)
+    high = _arm(10.0, seed=5)  # clearly higher everywhere, so the bare verdict is yes
+
+    class Cells(_FakeCells):
+        def __init__(self, arms, untrained):
+            super().__init__(arms)
+            self.untrained = untrained
+
+        def peaks_untrained(self, task, v):
+            return self.untrained
+
+    row = lambda untrained, must: sc._row(  # noqa: E731
+        "accuracy-ddpg", "ANT", "x", Cells({"A": (high, 5, 5, 0), "B": (base, 5, 5, 0)}, untrained),
+        "ANT", "A", "B", lambda m: float(np.max(m.mean(0))), "diff", "higher", 300,
+        must_train=must)
+    assert row(False, True)["verdict"] == "yes"
+    assert row(True, False)["verdict"] == "yes"  # the bare statistic
+    assert row(True, True)["verdict"] == "hollow"
+
+
+def test_peaks_untrained_reads_the_step_of_the_seed_mean_maximum(tmp_path):
+    from bcda import reproduce as rp
+    from bcda.train import RunResult, provenance
+
+    planned = rp.plan(["fig3"], 20_000, 2, tasks=["INP"])["fig3"]
+    steps = list(range(500, 20_001, 500))
+    for run in planned:
+        early = run.config.critic == "bcn"  # BCDA peaks at step 1,000, DDPG at the end
+        rets = [5.0 if (s == 1000 if early else s == 20_000) else 1.0 for s in steps]
+        res = RunResult(config=run.config.to_dict(), steps=steps, returns=rets,
+                        returns_std=[0.0] * len(steps),
+                        timing={"cpu_s": 1.0, "wall_s": 1.0, "steps_done": 20_000, "phases": {}},
+                        provenance=provenance())
+        rp.write_result(run.path(tmp_path), res, run.key)
+    cells = sc._Cells("fig3", tmp_path, 20_000, 2)
+    assert cells.peaks_untrained("INP", "BCDA-DDPG")
+    assert not cells.peaks_untrained("INP", "DDPG")
+    assert not cells.peaks_untrained("REA", "BCDA-DDPG")  # no run stored

@@ -696,8 +696,9 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
 
     def drain(signum, frame) -> None:
         nonlocal left
-        if queue:
-            print(f"\ndraining: {len(futures) - len(done)} runs in progress finish, "
+        if queue:  # in progress: started and not done (one may be in its submit still)
+            running = len(todo) - len(queue) - len(late) - len(drained) - len(done)
+            print(f"\ndraining: {running} runs in progress finish, "
                   f"{len(queue)} will not start", file=sys.stderr, flush=True)
         left -= sum(cost[r.key] for r in queue)
         bar.total -= len(queue)
@@ -719,18 +720,21 @@ def execute(todo: list[Run], data: Path, workers: int, progress: bool = True,
                 bar.refresh()
                 continue
             log = Path(data) / "logs" / f"{r.name}.log"
-            # A worker spawned here inherits SIGINT ignored, so a Ctrl-C sent to the whole
-            # process group reaches only this process, even while the worker is importing.
-            # Likewise SIGUSR1, so a drain sent to the group does not kill a new worker.
+            # A worker spawned here inherits SIGINT ignored and SIGUSR1 blocked (dispositions
+            # and the signal mask survive fork and exec; _init_worker then ignores both), so a
+            # Ctrl-C or a drain sent to the whole process group does not kill it while it
+            # imports. SIGUSR1 is blocked, not ignored (an ignored signal is discarded), so a
+            # drain that arrives meanwhile is handled, not lost. A Ctrl-C then is lost (press
+            # it again): handled inside the submit, it could leave a worker the pool misses.
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-            signal.signal(DRAIN, signal.SIG_IGN)
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {DRAIN})
             try:
                 fut = pool.submit(run_one, r.config.to_dict(), str(r.path(data)), r.key,
                                   str(log), checkpoint_every)
+                futures[fut] = r
             finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
                 signal.signal(signal.SIGINT, sigint)
-                signal.signal(DRAIN, drain)
-            futures[fut] = r
             return fut
         return None
 

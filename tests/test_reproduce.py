@@ -17,6 +17,9 @@ from bcda.results import ResultsError, SpecResults, read_run
 QUICK = {"learning_starts": "100", "eval_every": "100", "eval_episodes": "2",
          "batch_size": "64", "hidden": "32,32"}
 QUICK_ARGS = [a for k, v in QUICK.items() for a in ("--set", f"{k}={v}")]
+# The 1,500-step sweeps test the runner (signals, checkpoints), not the BCN's cost: 100
+# enhancement nodes instead of 500 halve a run's CPU time.
+SMALL_BCN = ["--set", "bcn.enhancement_nodes=100"]
 
 
 def _cli(*args, **kw):
@@ -604,10 +607,36 @@ def test_a_fused_run_priced_from_a_reference_path_run_gets_the_benchmarks_speedu
 
 
 @pytest.mark.slow
+def test_a_drain_that_arrives_while_a_worker_starts_is_handled_after_not_lost(tmp_path,
+                                                                               monkeypatch, capsys):
+    """SIGUSR1 sent while the runner submits a run (and spawns its worker): it is blocked
+    there, not ignored, so it is handled as the submit returns: that run finishes and the
+    other two do not start. (Ignored during the submit, it was lost and all three ran.)"""
+    from concurrent.futures import ProcessPoolExecutor
+
+    submit, sent = ProcessPoolExecutor.submit, []
+
+    def submit_during_a_drain(self, *args, **kwargs):
+        if not sent:
+            sent.append(os.kill(os.getpid(), rp.DRAIN))
+        return submit(self, *args, **kwargs)
+
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", submit_during_a_drain)
+    todo = rp.plan(["fig6"], 300, 1, overrides=QUICK)["fig6"]
+    assert len(todo) == 3
+    (tmp_path / "logs").mkdir()
+    done = rp.execute(todo, tmp_path, workers=1, progress=False)
+    err = capsys.readouterr().err
+    assert sent and "draining: 1 runs in progress finish, 2 will not start" in err
+    assert "not started, drained by SIGUSR1: 2 runs" in err
+    assert [d["status"] for d in done] == ["ok"] and len(list((tmp_path / "runs").glob("*.json"))) == 1
+
+
+@pytest.mark.slow
 def test_sigusr1_drains_a_sweep_the_run_in_progress_finishes_and_no_other_starts(tmp_path):
     data = tmp_path / "drained"
     args = ["reproduce", "--only", "fig6", "--steps", "1500", "--seeds", "1", "--workers", "1",
-            "--no-progress", *QUICK_ARGS, "--data", str(data)]
+            "--no-progress", *QUICK_ARGS, *SMALL_BCN, "--data", str(data)]
     # its own session: the drain goes to the whole group, as `kill -USR1 -PGID` would send it,
     # so a worker that did not ignore SIGUSR1 would die of it and fail its run
     proc = subprocess.Popen([sys.executable, "-m", "bcda", *args], start_new_session=True,
@@ -634,7 +663,7 @@ def test_sigusr1_drains_a_sweep_the_run_in_progress_finishes_and_no_other_starts
 @pytest.mark.slow
 def test_a_sweep_stopped_by_sigterm_checkpoints_its_runs_and_resumes_them_to_the_same_results(tmp_path):
     args = ["reproduce", "--only", "fig6", "--steps", "1500", "--seeds", "1", "--workers", "2",
-            "--no-progress", *QUICK_ARGS]
+            "--no-progress", *QUICK_ARGS, *SMALL_BCN]
     ref_files = _uninterrupted(args, tmp_path, 3)
     assert not list((tmp_path / "ref" / "checkpoints").glob("*"))
 

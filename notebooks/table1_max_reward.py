@@ -118,7 +118,7 @@ for t in p.spec.tasks:
     for v, tag in tags.items():
         val = ours.loc[t, v] if t in ours.index else np.nan
         glue(f"table1_{tag}_{t}", float(val), display=False)
-        if t in peak.index and np.isfinite(peak.loc[t, v]):  # the step at which its Table I maximum lies
+        if t in peak.index and np.isfinite(peak.loc[t, v]):  # where its maximum lies
             glue(f"table1_peak_step_{tag}_{t}", int(peak.loc[t, v]), display=False)
 glue("table1_learning_starts", learning_starts, display=False)  # the first update
 glue("table1_runs_stored", len(sel.expected) - len(sel.missing), display=False)

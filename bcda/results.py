@@ -283,6 +283,13 @@ def max_average_reward(m: np.ndarray) -> float:
     return float(np.max(m.mean(0)))
 
 
+def peak_step(curves: pd.DataFrame) -> int:
+    """The evaluation step of Table I's maximum: where the seed-mean curve of one
+    task/variant's runs peaks (at or before ``learning_starts``: the untrained actor's)."""
+    steps, m = seed_matrix(curves)
+    return int(steps[np.argmax(m.mean(0))])
+
+
 def seed_variance(m: np.ndarray) -> float:
     """Table III: mean over the second half of evaluations of the across-seed variance
     (undefined, NaN, for a single seed)."""

@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 
 from .plots import PAPER_TABLE2, PAPER_TABLE3
-from .results import DATA, SpecResults, seed_matrix, seed_variance, timed_runs
+from .results import DATA, SpecResults, peak_step, seed_matrix, seed_variance, timed_runs
 
 Stat = Callable[[np.ndarray], float]
 
@@ -182,9 +182,7 @@ class _Cells:
         sub = self._ok(self.curves, task, variant)
         if not len(sub):
             return False
-        at, m = seed_matrix(sub)
-        return bool(at[np.argmax(m.mean(0))] <= min(r.config.learning_starts
-                                                      for r in self.res.expected))
+        return peak_step(sub) <= min(r.config.learning_starts for r in self.res.expected)
 
     def stored(self, task: str, variant: str) -> tuple[int, int]:
         """Runs of a cell stored (ok or diverged), and expected."""

@@ -53,7 +53,7 @@ import pandas as pd
 from myst_nb import glue
 
 from bcda import nbparams, plots
-from bcda.results import max_average_reward, seed_matrix
+from bcda.results import max_average_reward, peak_step
 
 p = nbparams.params("fig3", "table1_max_reward", tasks=tasks, seeds=seeds, steps=steps,
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
@@ -79,8 +79,7 @@ peak = pd.DataFrame(np.nan, index=pd.Index(p.tasks, name="task"), columns=varian
 if len(sel.curves):  # the step of each maximum: before learning_starts, the untrained actor's
     ok_curves = sel.curves[(sel.curves["status"] == "ok") & sel.curves["variant"].isin(variants)]
     for (t, v), sub in ok_curves.groupby(["task", "variant"]):
-        at, m = seed_matrix(sub)
-        peak.loc[t, v] = at[np.argmax(m.mean(0))]
+        peak.loc[t, v] = peak_step(sub)
 learning_starts = min(r.config.learning_starts for r in sel.expected)
 table1 = plots.side_by_side(ours, plots.PAPER_TABLE1.loc[list(p.tasks)], variants)
 for v in variants:

@@ -36,7 +36,8 @@ import numpy as np
 import pandas as pd
 
 from .plots import PAPER_TABLE2, PAPER_TABLE3
-from .results import DATA, SpecResults, peak_step, seed_matrix, seed_variance, timed_runs
+from .results import (DATA, SpecResults, max_average_reward, peak_step, seed_matrix,
+                      seed_variance, timed_runs)
 
 Stat = Callable[[np.ndarray], float]
 
@@ -276,7 +277,7 @@ def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5, n_boot: i
                          "DDPG", early_return, "diff", "higher", n_boot))
     for t in f3.res.spec.tasks:
         rows.append(_row("accuracy-ddpg", t, "max average reward, BCDA - DDPG", f3, t,
-                         "BCDA-DDPG", "DDPG", lambda m: float(np.max(m.mean(0))), "diff",
+                         "BCDA-DDPG", "DDPG", max_average_reward, "diff",
                          "higher", n_boot, must_train=True))
     for t in f3.res.spec.tasks:
         rows.append(_row("time-ddpg", t, "CPU time, BCDA / DDPG", f3, t, "BCDA-DDPG", "DDPG",

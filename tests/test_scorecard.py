@@ -200,7 +200,7 @@ def test_a_higher_maximum_that_the_untrained_actor_reached_is_hollow_not_yes():
 
     row = lambda untrained, must: sc._row(  # noqa: E731
         "accuracy-ddpg", "ANT", "x", Cells({"A": (high, 5, 5, 0), "B": (base, 5, 5, 0)}, untrained),
-        "ANT", "A", "B", lambda m: float(np.max(m.mean(0))), "diff", "higher", 300,
+        "ANT", "A", "B", sc.max_average_reward, "diff", "higher", 300,
         must_train=must)
     assert row(False, True)["verdict"] == "yes"
     assert row(True, False)["verdict"] == "yes"  # the bare statistic

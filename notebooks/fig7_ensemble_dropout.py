@@ -98,6 +98,8 @@ plt.show()
 # %% tags=["nbval-check-output"]
 var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
 mar = plots.cell_stats(sel.curves, max_average_reward, n_boot=0).set_index("variant")
+final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed",
+                         n_boot=n_boot).set_index("variant")
 cpu = plots.time_stats(sel.runs).set_index("variant")
 table = pd.DataFrame(index=pd.Index(variants, name="variant"))
 table["seed variance, 2nd half"] = var["value"].round(2)
@@ -105,9 +107,13 @@ table["variance 95% CI"] = [f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.
                             if v in var.index and np.isfinite(var.loc[v, "ci_lo"]) else ""
                             for v in variants]
 table["max average reward"] = mar["value"].round(2)
+table["final smoothed return"] = final["value"].round(2)
+table["final 95% CI"] = [f"[{final.loc[v, 'ci_lo']:.1f}, {final.loc[v, 'ci_hi']:.1f}]"
+                         if v in final.index and np.isfinite(final.loc[v, "ci_lo"]) else ""
+                         for v in variants]
 table["training time (s)"] = cpu["mean"].round(1)
 table = table.join(plots.run_counts(mar, cpu, variants))
-counts = ("variance 95% CI", "ok", "not_ok", "timed", "timing CPU")
+counts = ("variance 95% CI", "final 95% CI", "ok", "not_ok", "timed", "timing CPU")
 table = table.astype(object)
 table.loc["ratio (ensemble / plain)"] = [
     table.loc[ensemble, c] / table.loc[plain, c] if c not in counts else ""
@@ -119,7 +125,30 @@ table
 for v, tag in ((plain, "plain"), (ensemble, "ensemble")):
     glue(f"fig7_var_{tag}", float(var["value"].get(v, np.nan)), display=False)
     glue(f"fig7_cpu_s_{tag}", float(cpu["mean"].get(v, np.nan)), display=False)
+    glue(f"fig7_final_{tag}", float(final["value"].get(v, np.nan)), display=False)
 glue("fig7_var_ratio", float(var["value"].get(ensemble, np.nan) / var["value"].get(plain, np.nan)),
      display=False)
 glue("fig7_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("fig7_runs_expected", len(sel.expected), display=False)
+
+# %% [markdown]
+# **Reading the variance.** A lower seed variance is what the paper claims, but it is
+# only a steadier *policy* if the seeds also agree at a good return: seeds that all fall
+# back to a low return agree too. The next cell therefore sets the variance beside the
+# final smoothed return of each arm (InvertedPendulum's best return is 1000).
+
+# %% tags=["nbval-check-output"]
+v_p, v_e = var["value"].get(plain, np.nan), var["value"].get(ensemble, np.nan)
+f_p, f_e = final["value"].get(plain, np.nan), final["value"].get(ensemble, np.nan)
+if np.isfinite([v_p, v_e, f_p, f_e]).all():
+    print(f"seed variance, 2nd half: ensemble {v_e:,.0f} against plain {v_p:,.0f} "
+          f"(ratio {v_e / v_p:.3f})")
+    print(f"final smoothed return: ensemble {f_e:,.1f} against plain {f_p:,.1f}")
+    if v_e < v_p and f_e < f_p:
+        print("the ensemble's seeds vary less, and end lower: they agree at a worse return")
+    elif v_e < v_p:
+        print("the ensemble's seeds vary less and end at least as high")
+    else:
+        print("the ensemble's seeds vary as much or more")
+else:
+    print("too few stored runs in one arm to compare variance and final return")

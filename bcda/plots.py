@@ -172,6 +172,13 @@ def cell_stats(curves: pd.DataFrame, stat: Callable[[np.ndarray], float], *,
     return pd.DataFrame(rows, columns=["task", "variant", "value", "ci_lo", "ci_hi", "ok", "not_ok"])
 
 
+def ci_text(stats: pd.DataFrame, index: Sequence[str], digits: int = 1) -> list[str]:
+    """``[lo, hi]`` of each entry of ``index`` in ``stats`` (:func:`cell_stats` indexed by
+    variant), "" where it has no interval (a missing cell, or under two seeds)."""
+    return [f"[{stats.loc[v, 'ci_lo']:.{digits}f}, {stats.loc[v, 'ci_hi']:.{digits}f}]"
+            if v in stats.index and np.isfinite(stats.loc[v, "ci_lo"]) else "" for v in index]
+
+
 def wide(stats: pd.DataFrame, column: str, rows: Sequence[str], cols: Sequence[str],
          rows_by: str = "task", cols_by: str = "variant") -> pd.DataFrame:
     """One column of :func:`cell_stats` / :func:`time_stats` as a rows x cols table (NaN if absent)."""

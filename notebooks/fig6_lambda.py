@@ -120,10 +120,7 @@ else:
 paper = plots.PAPER_TABLE3.loc[[v for v in plots.PAPER_TABLE3.index if v in variants]]
 table3 = plots.side_by_side(ours, paper, ["training time (s)", "variance", "%"])
 table3["stated % (paper)"] = paper["stated %"]
-table3["variance 95% CI (ours)"] = [
-    f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.1f}]"
-    if v in var.index and np.isfinite(var.loc[v, "ci_lo"]) else ""
-    for v in table3.index]
+table3["variance 95% CI (ours)"] = plots.ci_text(var, table3.index)
 table3 = table3.join(plots.run_counts(var, cpu, table3.index))
 plots.save_table(table3, p.out, "table3")
 table3

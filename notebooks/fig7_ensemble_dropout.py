@@ -103,14 +103,10 @@ final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed",
 cpu = plots.time_stats(sel.runs).set_index("variant")
 table = pd.DataFrame(index=pd.Index(variants, name="variant"))
 table["seed variance, 2nd half"] = var["value"].round(2)
-table["variance 95% CI"] = [f"[{var.loc[v, 'ci_lo']:.1f}, {var.loc[v, 'ci_hi']:.1f}]"
-                            if v in var.index and np.isfinite(var.loc[v, "ci_lo"]) else ""
-                            for v in variants]
+table["variance 95% CI"] = plots.ci_text(var, variants)
 table["max average reward"] = mar["value"].round(2)
 table["final smoothed return"] = final["value"].round(2)
-table["final 95% CI"] = [f"[{final.loc[v, 'ci_lo']:.1f}, {final.loc[v, 'ci_hi']:.1f}]"
-                         if v in final.index and np.isfinite(final.loc[v, "ci_lo"]) else ""
-                         for v in variants]
+table["final 95% CI"] = plots.ci_text(final, variants)
 table["training time (s)"] = cpu["mean"].round(1)
 table = table.join(plots.run_counts(mar, cpu, variants))
 counts = ("variance 95% CI", "final 95% CI", "ok", "not_ok", "timed", "timing CPU")

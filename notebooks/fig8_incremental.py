@@ -97,9 +97,7 @@ table = pd.DataFrame(index=pd.Index(variants, name="variant"))
 for name, s in stats.items():
     s = s.set_index("variant")
     table[name] = s["value"].round(2)
-    table[f"{name} 95% CI"] = [f"[{s.loc[v, 'ci_lo']:.2f}, {s.loc[v, 'ci_hi']:.2f}]"
-                               if v in s.index and np.isfinite(s.loc[v, "ci_lo"]) else ""
-                               for v in variants]
+    table[f"{name} 95% CI"] = plots.ci_text(s, variants, digits=2)
 cpu = plots.time_stats(sel.runs).set_index("variant")
 table["training time (s)"] = cpu["mean"].round(1)
 table = table.join(plots.run_counts(stats["final smoothed return"].set_index("variant"),

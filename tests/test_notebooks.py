@@ -154,6 +154,11 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     stats = plots.cell_stats(curves, lambda m: float(m.max()), n_boot=0)
     assert stats.set_index("variant").loc["A", ["ok", "not_ok"]].tolist() == [2, 1]
     assert plots.learning_curves(curves, ["REA"]) is None
+    # intervals: two seeds give one, one seed none, an absent variant none
+    ci = plots.cell_stats(curves, lambda m: float(m.max()), n_boot=200).set_index("variant")
+    a = ci.loc["A"]
+    assert plots.ci_text(ci, ["A", "B", "C"], digits=2) == [
+        f"[{a['ci_lo']:.2f}, {a['ci_hi']:.2f}]", "", ""]
     matplotlib.pyplot.close(fig)
 
 

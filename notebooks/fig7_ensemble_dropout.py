@@ -124,27 +124,17 @@ for v, tag in ((plain, "plain"), (ensemble, "ensemble")):
     glue(f"fig7_final_{tag}", float(final["value"].get(v, np.nan)), display=False)
 glue("fig7_var_ratio", float(var["value"].get(ensemble, np.nan) / var["value"].get(plain, np.nan)),
      display=False)
+ens = sel.curves[(sel.curves["variant"] == ensemble) & (sel.curves["status"] == "ok")]
+first_1000 = ens[ens["return"] >= 1000].groupby("seed")["step"].min()  # seeds that reach 1000
+glue("fig7_ens_seeds_ok", ens["seed"].nunique(), display=False)
+glue("fig7_ens_seeds_1000", len(first_1000), display=False)
+glue("fig7_ens_last_first_1000", int(first_1000.max()) if len(first_1000) else 0, display=False)
 glue("fig7_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("fig7_runs_expected", len(sel.expected), display=False)
 
 # %% [markdown]
-# **Reading the variance.** A lower seed variance is what the paper claims, but it is
-# only a steadier *policy* if the seeds also agree at a good return: seeds that all fall
-# back to a low return agree too. The next cell therefore sets the variance beside the
-# final smoothed return of each arm (InvertedPendulum's best return is 1000).
-
-# %% tags=["nbval-check-output"]
-v_p, v_e = var["value"].get(plain, np.nan), var["value"].get(ensemble, np.nan)
-f_p, f_e = final["value"].get(plain, np.nan), final["value"].get(ensemble, np.nan)
-if np.isfinite([v_p, v_e, f_p, f_e]).all():
-    print(f"seed variance, 2nd half: ensemble {v_e:,.0f} against plain {v_p:,.0f} "
-          f"(ratio {v_e / v_p:.3f})")
-    print(f"final smoothed return: ensemble {f_e:,.1f} against plain {f_p:,.1f}")
-    if v_e < v_p and f_e < f_p:
-        print("the ensemble's seeds vary less, and end lower: they agree at a worse return")
-    elif v_e < v_p:
-        print("the ensemble's seeds vary less and end at least as high")
-    else:
-        print("the ensemble's seeds vary as much or more")
-else:
-    print("too few stored runs in one arm to compare variance and final return")
+# **Reading the variance.** A lower seed variance is only a steadier *policy* if the seeds
+# also agree at a good return: seeds that all fall back to a low return agree too. Hence
+# the final smoothed return beside the variance in the table above (InvertedPendulum's best
+# return is 1000); the {doc}`scorecard <scorecard>` calls a lower variance *hollow* where the
+# final return is lower over its whole 95 % interval.

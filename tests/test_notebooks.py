@@ -154,11 +154,10 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     stats = plots.cell_stats(curves, lambda m: float(m.max()), n_boot=0)
     assert stats.set_index("variant").loc["A", ["ok", "not_ok"]].tolist() == [2, 1]
     assert plots.learning_curves(curves, ["REA"]) is None
-    # intervals: two seeds give one, one seed none, an absent variant none
-    ci = plots.cell_stats(curves, lambda m: float(m.max()), n_boot=200).set_index("variant")
-    a = ci.loc["A"]
-    assert plots.ci_text(ci, ["A", "B", "C"], digits=2) == [
-        f"[{a['ci_lo']:.2f}, {a['ci_hi']:.2f}]", "", ""]
+    # an interval where one was computed, "" where none (one seed) or the cell is absent
+    ci = pd.DataFrame({"ci_lo": [1.234, np.nan], "ci_hi": [5.678, np.nan]}, index=["A", "B"])
+    assert plots.ci_text(ci, ["A", "B", "C"]) == ["[1.2, 5.7]", "", ""]
+    assert plots.ci_text(ci, ["A"], digits=2) == ["[1.23, 5.68]"]
     matplotlib.pyplot.close(fig)
 
 

@@ -334,9 +334,13 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
     depends on the CPU: a BCDA-DDPG run on Reacher took 2.3 times as long on a 2.0 GHz Xeon
     as on an AMD EPYC).
     Where there are none, another CPU's run is converted by that CPU's measured factor
-    (:func:`cpu_factors`), if there is one.
+    (:func:`cpu_factors`), if there is one. Among the runs kept, those stored with ``K``
+    BCNs per critic are preferred in the same way: a rescaled run underprices an ensemble
+    (Fig. 7's ensemble of 5 with dropout was priced at 1.27 CPU h from the rescaled pairs of
+    its task and took 1.53-1.57 on the same AMD EPYC).
     """
-    costs, here = [], []
+    costs: list[tuple[float, int]] = []  # (s per step, BCNs per critic) of other CPUs
+    here: list[tuple[float, int]] = []  # ... and of `cpu`
     cpu = cpu or cpu_name()
     factors = cpu_factors(data, cpu)
     files = [*(Path(data) / "runs").glob(pattern), *(Path(data) / RETIMES).glob(pattern)]
@@ -357,12 +361,15 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
         except (OSError, ValueError, KeyError):
             continue
         if run_cpu == cpu:
-            here.append(cost)
+            here.append((cost, k))
         else:
-            costs.append(cost * factors.get(run_cpu or "", (1.0, 0))[0])
-        if len(here) == 10:
-            break
-    return here or costs[:10]
+            costs.append((cost * factors.get(run_cpu or "", (1.0, 0))[0], k))
+
+    def kept(found: list[tuple[float, int]]) -> list[float]:
+        same = [c for c, k in found if k == K]
+        return (same or [c for c, _ in found])[:10]
+
+    return kept(here) or kept(costs)
 
 
 BENCH_FUSED = Path("bench") / "bcn_fused.csv"  # under data/: python -m bcda bench --fused

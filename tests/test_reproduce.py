@@ -331,6 +331,13 @@ def test_step_cost_of_a_broad_critic_scales_its_critic_phase_with_the_ensemble(t
     assert rp.step_cost(one, tmp_path) == pytest.approx(0.1)
     five = with_overrides(one, ["bcn.ensemble=5"])
     assert rp.step_cost(five, tmp_path) == pytest.approx((100 + 4 * 40) / 1000)
+    # a stored run of the same ensemble size is its price, not the rescaled one's
+    stored = with_overrides(five, ["bcn.dropout=0.2"])
+    rp.Run("x", "five", stored).path(tmp_path).write_text(json.dumps({
+        "config": stored.to_dict(), "timing": {
+            "cpu_s": 200.0, "steps_done": 1000, "phases": {"critic": {"cpu_s": 100.0}}}}))
+    assert rp.step_cost(five, tmp_path) == pytest.approx(0.2)  # not the rescaled run's 0.26
+    assert rp.step_cost(one, tmp_path) == pytest.approx(0.1)
 
 
 def test_step_cost_of_a_broad_critic_prefers_stored_runs_of_its_shape(tmp_path):

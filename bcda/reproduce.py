@@ -337,7 +337,7 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
     (:func:`cpu_factors`), if there is one. Among the runs kept, those stored with ``K``
     BCNs per critic are preferred in the same way: a rescaled run underprices an ensemble
     (Fig. 7's ensemble of 5 with dropout was priced at 1.27 CPU h from the rescaled pairs of
-    its task and took 1.53-1.57 on the same AMD EPYC).
+    its task and took 1.53-1.66 on the same AMD EPYC).
     """
     costs: list[tuple[float, int]] = []  # (s per step, BCNs per critic) of other CPUs
     here: list[tuple[float, int]] = []  # ... and of `cpu`

@@ -72,7 +72,7 @@ def test_keeping_freed_memory_removes_the_broad_critics_page_faults():
     """The A/B runs both settings in fresh processes; with glibc's default malloc a
     BCDA-DDPG update page-faults hundreds of times (its 1-3 MB float64 blocks are mmapped
     and trimmed anew), with freed memory kept almost never. 40 updates, not fewer: one
-    late first touch of a 2-3 MB block (~650 faults) once made 8 kept updates average 82
+    late first touch of a 2-3 MB block (~600 faults) once made 8 kept updates average 82
     faults against the default's 1,608 (under the other xdist worker's load)."""
     f = bench.allocator_ab(tasks=("INP",), rounds=1, reps=40, warmup=10)
     assert len(f) == 4 and set(f["allocator"]) == {"default", "keep freed"}

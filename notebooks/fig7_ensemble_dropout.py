@@ -122,6 +122,7 @@ for v, tag in ((plain, "plain"), (ensemble, "ensemble")):
     glue(f"fig7_var_{tag}", float(var["value"].get(v, np.nan)), display=False)
     glue(f"fig7_cpu_s_{tag}", float(cpu["mean"].get(v, np.nan)), display=False)
     glue(f"fig7_final_{tag}", float(final["value"].get(v, np.nan)), display=False)
+    glue(f"fig7_timed_{tag}", float(table["timed"].get(v, np.nan)), display=False)
 glue("fig7_var_ratio", float(var["value"].get(ensemble, np.nan) / var["value"].get(plain, np.nan)),
      display=False)
 ens = sel.curves[(sel.curves["variant"] == ensemble) & (sel.curves["status"] == "ok")]

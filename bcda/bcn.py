@@ -241,29 +241,58 @@ def _aug(x: Tensor) -> Tensor:
 
 
 class _Window(_Fixed):
-    """A window of feature-mapping nodes, Eq. (3)."""
+    """A window of feature-mapping nodes, Eq. (3): ``theta([x, 0.1] W_f + beta_f)``.
 
-    def __init__(self, in_dim: int, nodes: int, act: str, gen: torch.Generator):
+    ``inputs`` (an input slice) feeds the window from some inputs only (an action window
+    reads the action alone); the other rows of ``W_f`` are zero. The weights give the
+    pre-activation about unit variance on standardised inputs; ``biased`` draws each node's
+    ``beta_f`` at that scale, ``U(-sqrt 3, sqrt 3)`` (``bcn.features="v2"``), else zero.
+    """
+
+    def __init__(self, in_dim: int, nodes: int, act: str, gen: torch.Generator,
+                 inputs: slice | None = None, biased: bool = False):
         super().__init__()
-        self.register_buffer("weight", _uniform((in_dim + 1, nodes), gen) * math.sqrt(3 / (in_dim + 1)))
+        if inputs is None:
+            weight = _uniform((in_dim + 1, nodes), gen) * math.sqrt(3 / (in_dim + 1))
+        else:
+            k = len(range(in_dim)[inputs])
+            weight = torch.zeros(in_dim + 1, nodes, dtype=DTYPE)
+            rows = torch.cat([torch.arange(in_dim)[inputs], torch.tensor([in_dim])])
+            weight[rows] = _uniform((k + 1, nodes), gen) * math.sqrt(3 / (k + 1))
+        self.register_buffer("weight", weight)
+        self.register_buffer("bias", math.sqrt(3) * _uniform((nodes,), gen) if biased
+                             else torch.zeros(nodes, dtype=DTYPE))
+        self.biased = biased
         self.act = act
 
     def forward(self, x: Tensor) -> Tensor:
         z = _aug(x) @ self.cast("weight", x.dtype)
+        if self.biased:
+            z = z + self.cast("bias", x.dtype)
         return _tanh(z) if self.act == "tanh" else z
 
 
 class _Enhancement(_Fixed):
-    """A block of enhancement nodes fed by some feature windows, Eq. (5)."""
+    """A block of enhancement nodes fed by some feature windows, Eq. (5):
+    ``tanh(shrink * (pre - shift) / scale + beta_h)`` with ``pre = [Z, 0.1] W_h``.
+
+    ``biased`` (``bcn.features="v2"``) centres each node on its calibration mean
+    (``shift``) and draws ``beta_h ~ U(-sqrt 3, sqrt 3)``, at the scale of the scaled
+    pre-activation; otherwise both are zero (BLS as its authors wrote it).
+    """
 
     def __init__(self, sources: tuple[int, ...], in_dim: int, nodes: int, shrink: float,
-                 mode: str, gen: torch.Generator):
+                 mode: str, gen: torch.Generator, biased: bool = False):
         super().__init__()
         self.sources = sources
         self.shrink = shrink
         self.mode = mode
+        self.biased = biased
         self.register_buffer("weight", _orthogonal(in_dim + 1, nodes, gen))
         self.register_buffer("scale", torch.ones(nodes if mode == "std" else 1, dtype=DTYPE))
+        self.register_buffer("shift", torch.zeros(nodes, dtype=DTYPE))
+        self.register_buffer("bias", math.sqrt(3) * _uniform((nodes,), gen) if biased
+                             else torch.zeros(nodes, dtype=DTYPE))
         self.calibrated = False
 
     def pre(self, zs: list[Tensor]) -> Tensor:
@@ -272,19 +301,30 @@ class _Enhancement(_Fixed):
 
     def calibrate(self, zs: list[Tensor]) -> None:
         pre = self.pre(zs)
+        if self.biased:
+            self.shift.copy_(pre.mean(dim=0))
+            pre = pre - self.shift
         s = pre.abs().max() if self.mode == "max" else pre.std(dim=0)
         self.scale.copy_(torch.clamp(s, min=1e-8))
         self.calibrated = True
         self.uncache()
 
     def forward(self, zs: list[Tensor]) -> Tensor:
-        # tanh(shrink * pre / scale) = 2 sigmoid(aug(z) @ (2 W shrink / scale)) - 1
+        # tanh(u) = 2 sigmoid(2u) - 1 with u = shrink (pre - shift) / scale + beta_h, folded
+        # into one product: 2u = aug(z) @ (2 W shrink / scale) + 2 (beta_h - shrink shift / scale)
         z = torch.cat([zs[i] for i in self.sources], dim=1)
-        return 2 * torch.sigmoid(_aug(z) @ self.cast("folded", z.dtype)) - 1
+        u2 = _aug(z) @ self.cast("folded", z.dtype)
+        if self.biased:
+            u2 = u2 + self.cast("offset", z.dtype)
+        return 2 * torch.sigmoid(u2) - 1
 
     @property
     def folded(self) -> Tensor:
         return self.weight * (2 * self.shrink / self.scale)
+
+    @property
+    def offset(self) -> Tensor:
+        return 2 * (self.bias - self.shrink * self.shift / self.scale)
 
 
 class BroadFeatures(nn.Module):
@@ -299,27 +339,35 @@ class BroadFeatures(nn.Module):
         self.register_buffer("std", torch.ones(in_dim, dtype=DTYPE))
         self.calibrated = False
         self.dtype = torch.float32 if cfg.precision == "float32" else DTYPE
+        self.biased = cfg.features != "v1"
         self.windows = nn.ModuleList()
         self.enhancements = nn.ModuleList()
-        self.order: list[tuple[str, int]] = []  # column blocks of A, in order of creation
+        # column blocks of A, in order of creation; "c" is the intercept column (v2)
+        self.order: list[tuple[str, int]] = [("c", 0)] if self.biased else []
         for _ in range(cfg.windows):
             self._add_window(cfg.feature_nodes, gen)
-        self._add_enhancement(tuple(range(cfg.windows)), cfg.enhancement_nodes, gen)
+        actions = slice(in_dim - act_dim, in_dim) if act_dim else None
+        for _ in range(cfg.action_windows if actions else 0):
+            self._add_window(cfg.feature_nodes, gen, actions)
+        self._add_enhancement(tuple(range(len(self.windows))), cfg.enhancement_nodes, gen)
 
     # -- structure
-    def _add_window(self, nodes: int, gen: torch.Generator) -> None:
-        self.windows.append(_Window(self.in_dim, nodes, self.cfg.feature_act, gen))
+    def _add_window(self, nodes: int, gen: torch.Generator, inputs: slice | None = None) -> None:
+        self.windows.append(_Window(self.in_dim, nodes, self.cfg.feature_act, gen, inputs,
+                                    self.biased))
         self.order.append(("z", len(self.windows) - 1))
 
     def _add_enhancement(self, sources: tuple[int, ...], nodes: int, gen: torch.Generator) -> None:
         if nodes == 0:
             return
         width = sum(self.windows[i].weight.shape[1] for i in sources)
-        self.enhancements.append(
-            _Enhancement(sources, width, nodes, self.cfg.shrink, self.cfg.enh_scale, gen))
+        self.enhancements.append(_Enhancement(sources, width, nodes, self.cfg.shrink,
+                                              self.cfg.enh_scale, gen, self.biased))
         self.order.append(("h", len(self.enhancements) - 1))
 
     def _block_width(self, kind: str, i: int) -> int:
+        if kind == "c":
+            return 1
         mod = self.windows[i] if kind == "z" else self.enhancements[i]
         return mod.weight.shape[1]
 
@@ -355,25 +403,33 @@ class BroadFeatures(nn.Module):
         if not self.cfg.fused:
             return [w(xs) for w in self.windows]
         # bcn.fused: every window's Eq. (3) in one product, then split into the windows
-        W, widths = self._fused_weight(x.dtype)
+        W, b, widths = self._fused_weight(x.dtype)
         z = _aug(xs) @ W
+        if self.biased:
+            z = z + b
         return list(torch.split(_tanh(z) if self.cfg.feature_act == "tanh" else z, widths, 1))
 
-    def _fused_weight(self, dtype: torch.dtype) -> tuple[Tensor, list[int]]:
-        """The windows' weights side by side, cast once per dtype and number of windows."""
+    def _fused_weight(self, dtype: torch.dtype) -> tuple[Tensor, Tensor, list[int]]:
+        """The windows' weights and biases side by side, cast once per dtype and number of
+        windows."""
         key = (dtype, len(self.windows))
         cache = self.__dict__.setdefault("_fused", {})
         if key not in cache:
             cache.clear()
             cache[key] = (torch.cat([w.weight for w in self.windows], 1).to(dtype),
+                          torch.cat([w.bias for w in self.windows]).to(dtype),
                           [w.weight.shape[1] for w in self.windows])
         return cache[key]
 
     def forward(self, x: Tensor) -> Tensor:
-        """A = [Z | H] for inputs x (N, d), in ``bcn.precision``, differentiable in x."""
-        zs = self._windows(x.to(self.dtype))
+        """A = [1 | Z | H] (v2; [Z | H] for v1) for inputs x (N, d), in ``bcn.precision``,
+        differentiable in x."""
+        x = x.to(self.dtype)
+        zs = self._windows(x)
         hs = [e(zs) for e in self.enhancements]
-        return torch.cat([zs[i] if k == "z" else hs[i] for k, i in self.order], dim=1)
+        ones = torch.ones(x.shape[0], 1, dtype=x.dtype) if self.biased else None
+        return torch.cat([ones if k == "c" else zs[i] if k == "z" else hs[i]
+                          for k, i in self.order], dim=1)
 
     def grow(self, feature_nodes: int, enhancement_nodes: int, gen: torch.Generator,
              x: Tensor) -> list[tuple[str, int]]:

@@ -83,11 +83,16 @@ def _is_int(v: Any) -> bool:
 
 
 PAPER_LITERAL: dict[str, Any] = {
-    "fit": "batch", "windows": 1, "enh_scale": "max", "policy_weights": "online",
-    "solve_every": 1, "ensemble": 1, "actor_lr": None}
+    "fit": "batch", "windows": 1, "action_windows": 0, "enh_scale": "max",
+    "policy_weights": "online", "solve_every": 1, "ensemble": 1, "actor_lr": None}
 """Algorithm 1 read literally: a ridge fit on each minibatch alone, one window of 10
-feature nodes, BLS's max-scaled enhancement nodes, the actor on the online weights of one BCN,
-at the algorithm's own actor learning rate."""
+feature nodes (no action windows), BLS's max-scaled enhancement nodes, the actor on the
+online weights of one BCN, at the algorithm's own actor learning rate. With
+``features="v2"`` its nodes carry the random biases of Eq. (3) and (5)."""
+
+FEATURES = ("v1", "v2")
+"""Constructions of the broad critic's nodes (``bcn.features``): 'v1' as first stored (no
+node biases, no intercept, scales from the first minibatch), 'v2' the fixed one."""
 
 BCN_RULES: dict[str, dict[str, Any]] = {
     "paper-literal": PAPER_LITERAL,
@@ -113,6 +118,14 @@ class BCNConfig:
 
     rule: str = "default"
     """Training rule these fields implement: 'default', 'paper-literal' or 'custom' (any)."""
+    features: str = "v2"
+    """Node construction: 'v2' (random biases at each pre-activation's scale, Eq. (3) and
+    (5); an intercept column in A; input and enhancement scales from the whole warm-up
+    buffer) or 'v1' (no biases or intercept, scales from the first minibatch: the critic
+    of the first stored runs, which cannot fit a constant)."""
+    action_windows: int = 10
+    """Extra windows of ``feature_nodes`` fed by the action alone, so the nodes resolve how
+    Q depends on a (the capability tests); 0 under 'v1' and Algorithm 1."""
     feature_nodes: int = 10
     """Feature-mapping nodes per window (paper: 10)."""
     windows: int = 10
@@ -179,7 +192,11 @@ class BCNConfig:
         object.__setattr__(self, "shrink", parse_float("bcn.shrink", self.shrink, positive=True))
         object.__setattr__(self, "action_scale",
                            parse_float("bcn.action_scale", self.action_scale, positive=True))
-        for name in ("feature_nodes", "windows", "enhancement_nodes", "il_feature_nodes",
+        _check(self.features in FEATURES, "bcn.features", "'v1' or 'v2'", self.features)
+        _check(self.features != "v1" or self.action_windows == 0, "bcn.action_windows",
+               "0 under bcn.features='v1'", self.action_windows)
+        for name in ("feature_nodes", "windows", "action_windows", "enhancement_nodes",
+                     "il_feature_nodes",
                      "il_enhancement_nodes", "il_step", "il_max_events"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 0, f"bcn.{name}", "an integer >= 0", v)
@@ -222,7 +239,8 @@ class BCNConfig:
                    (self.il_feature_nodes, self.il_enhancement_nodes))
 
 
-BCN_ADDED_LATER: dict[str, Any] = {"actor_lr": None, "fused": False}
+BCN_ADDED_LATER: dict[str, Any] = {"actor_lr": None, "fused": False, "features": "v1",
+                                   "action_windows": 0}
 """BCN fields added after results were first stored, with the behaviour those results had:
 a stored config without the field is read with this value, and at this value the field
 stays out of the run key (:func:`bcda.reproduce.config_key`; ``fused`` never enters it)."""
@@ -466,6 +484,8 @@ def with_overrides(config: Config, overrides: list[str] | dict[str, Any]) -> Con
         rule = BCN_RULES[config.bcn.rule]
         if any(rule.get(k, v) != v for k, v in bcn.items() if k in rule_fields):
             bcn["rule"] = "custom"  # a hand-set rule field leaves the named rule
+    if bcn.get("features") == "v1":  # v1 has no action windows unless asked
+        bcn.setdefault("action_windows", 0)
     if "rule" in bcn:  # a named rule sets its fields unless they are given too
         _check(bcn["rule"] in BCN_RULES, "bcn.rule", f"one of {', '.join(BCN_RULES)}", bcn["rule"])
         bcn = {**BCN_RULES[bcn["rule"]], **bcn}

@@ -37,6 +37,10 @@ class Critic(Protocol):
         """Polyak-average the targets toward the online critics, Eq. (14)."""
         ...
 
+    def calibrate(self, obs: Tensor, act: Tensor) -> None:
+        """Measure input statistics on the warm-up data before the first fit (or nothing)."""
+        ...
+
 
 def mlp(sizes: list[int]) -> nn.Sequential:
     """Linear layers with ReLU between them (none after the last)."""
@@ -111,6 +115,9 @@ class MLPCritic:
 
     def soft_update(self, tau: float) -> None:
         polyak(self.qf_target, self.qf, tau)
+
+    def calibrate(self, obs: Tensor, act: Tensor) -> None:
+        pass  # an MLP standardises nothing
 
 
 def combine(qs: Tensor, how: str) -> Tensor:
@@ -191,6 +198,18 @@ class BCNCritic:
         for members in self.qf:
             for m in members:
                 m.soft_update(tau)
+
+    def calibrate(self, obs: Tensor, act: Tensor) -> None:
+        """v2: freeze each BCN's input and enhancement scales on the whole warm-up buffer
+        (v1 measured them on its first minibatch, inside the first fit). A BCN already
+        calibrated, as after a resumed checkpoint, is left as it is."""
+        if self.cfg.features == "v1":
+            return
+        x = torch.cat([obs, act], dim=1)
+        for members in self.qf:
+            for m in members:
+                if not m.features.calibrated:
+                    m.features.calibrate(x)
 
     @property
     def nodes(self) -> int:

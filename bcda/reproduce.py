@@ -71,6 +71,9 @@ class Spec:
     description: str
     tasks: tuple[str, ...]
     variants: tuple[Variant, ...]
+    bcn_features: str | None = None
+    """The broad-critic construction (``bcn.features``) of every BCN variant; None: today's
+    default. A spec stored on the v1 critic names "v1", so its runs keep their keys."""
 
     def runs(self, steps: int = 100_000, seeds: int = 5,
              overrides: dict[str, Any] | None = None) -> list["Run"]:
@@ -80,10 +83,12 @@ class Spec:
             for v in self.variants:
                 if v.tasks is not None and task not in v.tasks:
                     continue
+                pin = ({"bcn.features": self.bcn_features}
+                       if self.bcn_features and v.critic == "bcn" else {})
                 for seed in range(seeds):
                     base = config_class(v.algo)(env_id=TASKS.get(task, task), progress=False)
-                    cfg = with_overrides(base, {"critic": v.critic, "steps": steps,
-                                                "seed": seed, **(overrides or {}), **v.set})
+                    cfg = with_overrides(base, {"critic": v.critic, "steps": steps, "seed": seed,
+                                                **pin, **(overrides or {}), **v.set})
                     out.append(Run(self.name, v.label, cfg))
         return out
 
@@ -110,7 +115,7 @@ def load_spec(name: str) -> Spec:
     variants = tuple(Variant(v["label"], v["algo"], v["critic"], dict(v.get("set", {})),
                              tuple(v["tasks"]) if "tasks" in v else None)
                      for v in d["variants"])
-    return Spec(name, d["description"], tuple(d["tasks"]), variants)
+    return Spec(name, d["description"], tuple(d["tasks"]), variants, d.get("bcn_features"))
 
 
 def config_key(config: Config) -> str:

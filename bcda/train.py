@@ -262,6 +262,7 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
             "resumed": result.provenance.get("resumed", []), "rngs": ckpt.rng_states()})
 
     wall0, cpu0 = time.perf_counter(), time.thread_time()
+    calibrated = False
     bar = tqdm(total=config.steps, initial=first - 1, disable=not config.progress,
                mininterval=1.0, desc=f"{config.algo}-{config.critic} {config.env_id} s{config.seed}")
     for step in range(first, config.steps + 1):
@@ -274,6 +275,9 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
             buffer.add(obs, action, reward, next_obs, terminated)
             obs = env.reset()[0] if terminated or truncated else next_obs
         if step > config.learning_starts and buffer.size >= config.batch_size:
+            if not calibrated:  # the critic's input statistics, from the warm-up buffer
+                agent.critic.calibrate(*buffer.filled("obs", "act"))  # once; in no phase
+                calibrated = True
             batch = buffer.sample(config.batch_size)
             try:
                 info = agent.update(batch, step, timer)

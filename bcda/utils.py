@@ -65,6 +65,10 @@ class ReplayBuffer:
             state[name] = full
         self.__dict__.update(state)
 
+    def filled(self, *names: str) -> tuple[Tensor, ...]:
+        """The stored rows of the named arrays, as tensors (no copy)."""
+        return tuple(torch.from_numpy(getattr(self, n)[:self.size]) for n in names)
+
     def sample(self, n: int) -> Batch:
         idx = self.rng.integers(0, self.size, size=n)
         return Batch(*(torch.from_numpy(a[idx])

@@ -17,10 +17,12 @@ def cfg64(**kw):
     """The float64 reference path, for exact comparisons; a batch ridge and the actor on the
     online weights unless told."""
     return BCNConfig(**{"precision": "float64", "rule": "custom", "fit": "batch", "windows": 1,
-                        "policy_weights": "online", "ensemble": 1, "actor_lr": None, **kw})
+                        "policy_weights": "online", "ensemble": 1, "actor_lr": None, "action_windows": 0,
+                        **kw})
 
 
-LITERAL = dict(rule="paper-literal", fit="batch", windows=1, enh_scale="max", solve_every=1)
+LITERAL = dict(rule="paper-literal", fit="batch", windows=1, action_windows=0, enh_scale="max",
+               solve_every=1)
 
 
 def _data(n, d, seed=0):
@@ -88,7 +90,7 @@ def test_incremental_update_equals_full_refit(n, q, p):
     net.fit(x, y)
     form = net.state.form
     net.grow(q, p)
-    assert net.features.width == 10 + 300 + q + p
+    assert net.features.width == 1 + 10 + 300 + q + p  # the intercept, v2
     assert net.state is not None and net.state.form == form
     W_full, _ = ridge(net.features(x), y, cfg.lam)
     torch.testing.assert_close(net.weight, W_full, rtol=1e-6, atol=1e-7)
@@ -243,7 +245,7 @@ def test_fixed_incremental_learning_grows_once_at_its_step():
     obs, act = torch.randn(128, 3), torch.rand(128, 1)
     for step in range(1, 6):
         critic.fit(obs, act, obs.sum(1), step)
-        assert critic.nodes == (60 if step < 3 else 85)
+        assert critic.nodes == (61 if step < 3 else 86)  # with v2's intercept
     assert critic.il_events == 1
 
 
@@ -335,7 +337,7 @@ def test_fused_fast_path_matches_the_reference_bcn_in_q_weights_and_gradient():
             if i == 6:
                 net.grow(5, 50)
     ref, fast = nets[False], nets[True]
-    assert fast.features.width == ref.features.width == 655
+    assert fast.features.width == ref.features.width == 656  # with v2's intercept
     assert not torch.equal(ref.gram, fast.gram)  # the fast path does take another route
     scale = ref.weight.abs().max().item()
     torch.testing.assert_close(fast.weight, ref.weight, rtol=1e-4, atol=1e-4 * scale)

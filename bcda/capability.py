@@ -1,0 +1,162 @@
+"""Capability tests of a critic: can it represent the functions a Q-function must be?
+
+On real (s, a) samples of a task under the random policy, a regressor is fitted to four
+targets and scored on held-out samples:
+
+* ``constant``: Q = 100 everywhere (a value that sits at its bound, as on InvertedPendulum);
+* ``action_cost``: -|a|^2 (Reacher's control cost: even in the action);
+* ``reward``: the task's one-step reward r(s, a);
+* ``bowl``: -|(a - c(s)) / scale|^2, a concave bowl around a state-dependent best action
+  c(s) inside the action box (what Q looks like near a good policy).
+
+Scores: the held-out normalised squared error (NMSE, error over the target's variance; for
+a target constant on the sample, the RMSE over its mean magnitude) and, where the target
+has an action gradient, the mean cosine of dQ/da with it: the direction the actor climbs.
+The bounds (:data:`BOUNDS`) come from an MLP regressor's scores on the same data
+(:func:`mlp_regressor`, stored in ``data/diagnostics/capability_mlp.json``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from .bcn import BCN
+from .config import BCNConfig
+from .envs import make_env
+
+TARGETS = ("constant", "action_cost", "reward", "bowl")
+CONSTANT = 100.0
+DTYPE = torch.float64
+
+Regressor = Callable[["Sample", Tensor], Callable[[Tensor], Tensor]]
+"""``fit(train, y)`` returns ``predict(x)``, differentiable in ``x = [s, a]``."""
+
+
+@dataclass
+class Sample:
+    """Transitions of the random policy: observations, actions, rewards, the action box."""
+
+    obs: Tensor
+    act: Tensor
+    rew: Tensor
+    low: Tensor
+    high: Tensor
+
+    @property
+    def x(self) -> Tensor:
+        return torch.cat([self.obs, self.act], dim=1)
+
+    def split(self, n: int) -> tuple["Sample", "Sample"]:
+        """The first ``n`` samples and the rest (later episodes: held out)."""
+        def part(s: slice) -> Sample:
+            return Sample(self.obs[s], self.act[s], self.rew[s], self.low, self.high)
+        return part(slice(0, n)), part(slice(n, None))
+
+
+def random_policy_sample(task: str, steps: int, seed: int = 0) -> Sample:
+    """``steps`` transitions of uniform random actions on ``task`` (episodes reset as they end)."""
+    env = make_env(task)
+    env.action_space.seed(seed)
+    obs, _ = env.reset(seed=seed)
+    S, A, R = [], [], []
+    for _ in range(steps):
+        a = env.action_space.sample()
+        nxt, r, term, trunc, _ = env.step(a)
+        S.append(obs)
+        A.append(a)
+        R.append(r)
+        obs = env.reset()[0] if term or trunc else nxt
+    low, high = env.action_space.low, env.action_space.high
+    env.close()
+    t = lambda v: torch.as_tensor(np.asarray(v), dtype=DTYPE)  # noqa: E731
+    return Sample(t(S), t(A), t(R), t(low), t(high))
+
+
+def target(sample: Sample, name: str, reference: Sample) -> tuple[Tensor, Tensor | None]:
+    """Target values on ``sample`` and their action gradient (None for the reward: unknown).
+    The bowl's centre is a fixed random smooth map of the state, standardised on
+    ``reference`` (the training part), half-way to the box's edges at most."""
+    S, A = sample.obs, sample.act
+    if name == "constant":
+        return torch.full((len(S),), CONSTANT, dtype=DTYPE), torch.zeros_like(A)
+    if name == "action_cost":
+        return -(A ** 2).sum(1), -2 * A
+    if name == "reward":
+        return sample.rew, None
+    if name == "bowl":
+        gen = torch.Generator().manual_seed(123)
+        V = torch.randn(S.shape[1], A.shape[1], generator=gen, dtype=DTYPE) / math.sqrt(S.shape[1])
+        mean, std = reference.obs.mean(0), reference.obs.std(0).clamp(min=1e-6)
+        half = (sample.high - sample.low) / 2
+        centre = (sample.high + sample.low) / 2 + 0.5 * half * torch.tanh(((S - mean) / std) @ V)
+        u = (A - centre) / half
+        return -(u ** 2).sum(1), -2 * u / half
+    raise ValueError(f"target: expected one of {', '.join(TARGETS)}, got {name!r}")
+
+
+def bcn_regressor(cfg: BCNConfig, seed: int = 0) -> Regressor:
+    """One BCN of ``cfg``, its scales calibrated on the training sample as in a run (v2: the
+    whole warm-up buffer; v1: the first fit's data), then one ridge fit of Eq. (9)."""
+    def fit(train: Sample, y: Tensor) -> Callable[[Tensor], Tensor]:
+        gen = torch.Generator().manual_seed(seed)
+        net = BCN(train.x.shape[1], cfg, gen, act_dim=train.act.shape[1])
+        if cfg.features != "v1":
+            net.features.calibrate(train.x)
+        net.fit(train.x, y)
+        return lambda x: net(x).to(DTYPE)
+    return fit
+
+
+def mlp_regressor(steps: int = 3_000, lr: float = 3e-4, seed: int = 0) -> Regressor:
+    """A 256-256 ReLU MLP on standardised inputs, Adam on minibatches of 256: the reference
+    for the bounds (the critic of MLP-DDPG, trained as a plain regressor)."""
+    from .critics import mlp
+
+    def fit(train: Sample, y: Tensor) -> Callable[[Tensor], Tensor]:
+        torch.manual_seed(seed)
+        x = train.x.float()
+        mean, std = x.mean(0), x.std(0).clamp(min=1e-6)
+        net = mlp([x.shape[1], 256, 256, 1])
+        opt = torch.optim.Adam(net.parameters(), lr=lr)
+        yf = y.float()
+        for _ in range(steps):
+            i = torch.randint(0, len(x), (256,))
+            loss = ((net((x[i] - mean) / std).squeeze(1) - yf[i]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        return lambda q: net((q.float() - mean) / std).squeeze(1).to(DTYPE)
+    return fit
+
+
+def score(fit: Regressor, train: Sample, test: Sample, name: str) -> dict[str, float]:
+    """Held-out ``nmse`` and, where the target has an action gradient, ``cosine``."""
+    y_train, _ = target(train, name, train)
+    y, dy = target(test, name, train)
+    predict = fit(train, y_train)
+    x = test.x.clone().requires_grad_(True)
+    q = predict(x)
+    err = ((q.detach() - y) ** 2).mean()
+    flat = bool(y.std() <= 1e-9 * max(1.0, float(y.abs().mean())))
+    out = {"nmse": float(err.sqrt() / y.abs().mean() if flat else err / y.var())}
+    if dy is not None and name != "constant":
+        dq = torch.autograd.grad(q.sum(), x)[0][:, -test.act.shape[1]:]
+        out["cosine"] = float(torch.nn.functional.cosine_similarity(dq, dy, dim=1).mean())
+    return out
+
+
+BOUNDS: dict[str, dict[str, float]] = {}
+"""Filled below: per target, the NMSE a critic must stay under and the cosine it must reach."""
+
+TRAIN, HELD_OUT = 10_000, 2_000
+"""Random-policy steps the tests fit on, and the later steps they score on."""
+V2 = BCNConfig(ensemble=1)
+"""The default broad critic (one BCN of the default rule, v2 construction)."""
+V1 = BCNConfig(ensemble=1, features="v1", action_windows=0)
+"""The first stored construction: no node biases, no intercept."""

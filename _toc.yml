@@ -5,6 +5,7 @@ parts:
   - caption: The method
     chapters:
       - file: book/method
+      - file: notebooks/critic_capability
       - file: notebooks/bcn_diagnostics
       - file: book/errata
   - caption: The paper's results, reproduced

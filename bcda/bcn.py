@@ -148,8 +148,8 @@ def ridge_lstsq(A: Tensor, Y: Tensor, lam: float) -> Tensor:
     A = A.to(DTYPE)
     Y = Y.to(DTYPE).reshape(A.shape[0], -1)
     L = A.shape[1]
-    aug = torch.cat([A, math.sqrt(lam) * torch.eye(L, dtype=DTYPE)])
-    rhs = torch.cat([Y, torch.zeros(L, Y.shape[1], dtype=DTYPE)])
+    aug = torch.cat([A, math.sqrt(lam) * torch.eye(L, dtype=DTYPE, device=A.device)])
+    rhs = torch.cat([Y, torch.zeros(L, Y.shape[1], dtype=DTYPE, device=A.device)])
     return torch.linalg.lstsq(aug, rhs, driver="gelsd").solution
 
 
@@ -174,7 +174,7 @@ def ridge_add_columns(state: RidgeState, H: Tensor) -> tuple[Tensor, RidgeState 
             W, st = ridge(A_new, Y, lam)
             return W, st
         L = state.chol.shape[0]
-        chol = torch.zeros(L + p, L + p, dtype=DTYPE)
+        chol = torch.zeros(L + p, L + p, dtype=DTYPE, device=A.device)
         chol[:L, :L] = state.chol
         chol[L:, :L] = F.T
         chol[L:, L:] = chol_s
@@ -199,7 +199,7 @@ def lower_gram(A: Tensor, blocks: int = 4) -> Tensor:
     diagonal stay zero (within the diagonal blocks the upper part is filled too): read it
     with ``tril`` or a Cholesky factorisation of the lower triangle."""
     L = A.shape[1]
-    G = torch.zeros(L, L, dtype=A.dtype)
+    G = torch.zeros(L, L, dtype=A.dtype, device=A.device)
     edges = [round(i * L / blocks) for i in range(blocks + 1)]
     for r0, r1 in zip(edges[:-1], edges[1:]):
         G[r0:r1, :r1] = A[:, r0:r1].T @ A[:, :r1]
@@ -223,9 +223,10 @@ class _Fixed(nn.Module):
 
     def cast(self, name: str, dtype: torch.dtype) -> Tensor:
         cache = self.__dict__.setdefault("_cache", {})
-        if (name, dtype) not in cache:
-            cache[(name, dtype)] = getattr(self, name).to(dtype)
-        return cache[(name, dtype)]
+        key = (name, dtype, self.weight.device)  # a module moved to another device recasts
+        if key not in cache:
+            cache[key] = getattr(self, name).to(dtype)
+        return cache[key]
 
     def uncache(self) -> None:
         self.__dict__.pop("_cache", None)
@@ -237,7 +238,7 @@ def _tanh(x: Tensor) -> Tensor:
 
 
 def _aug(x: Tensor) -> Tensor:
-    return torch.cat([x, torch.full((x.shape[0], 1), BIAS, dtype=x.dtype)], dim=1)
+    return torch.cat([x, torch.full((x.shape[0], 1), BIAS, dtype=x.dtype, device=x.device)], dim=1)
 
 
 class _Window(_Fixed):
@@ -379,7 +380,8 @@ class BroadFeatures(nn.Module):
     @property
     def enhancement_mask(self) -> Tensor:
         """Boolean mask of the enhancement columns of A (where dropout applies)."""
-        return torch.cat([torch.full((self._block_width(k, i),), k == "h") for k, i in self.order])
+        return torch.cat([torch.full((self._block_width(k, i),), k == "h") for k, i in self.order]
+                         ).to(self.mean.device)
 
     # -- computation
     def calibrate(self, x: Tensor) -> None:
@@ -412,7 +414,7 @@ class BroadFeatures(nn.Module):
     def _fused_weight(self, dtype: torch.dtype) -> tuple[Tensor, Tensor, list[int]]:
         """The windows' weights and biases side by side, cast once per dtype and number of
         windows."""
-        key = (dtype, len(self.windows))
+        key = (dtype, len(self.windows), self.mean.device)
         cache = self.__dict__.setdefault("_fused", {})
         if key not in cache:
             cache.clear()
@@ -427,7 +429,7 @@ class BroadFeatures(nn.Module):
         x = x.to(self.dtype)
         zs = self._windows(x)
         hs = [e(zs) for e in self.enhancements]
-        ones = torch.ones(x.shape[0], 1, dtype=x.dtype) if self.biased else None
+        ones = torch.ones(x.shape[0], 1, dtype=x.dtype, device=x.device) if self.biased else None
         return torch.cat([ones if k == "c" else zs[i] if k == "z" else hs[i]
                           for k, i in self.order], dim=1)
 
@@ -487,7 +489,8 @@ class BCN(nn.Module):
             p = self.cfg.dropout
             if p > 0:  # inverted dropout on enhancement nodes, during the fit only
                 enh = self.features.enhancement_mask
-                drop = enh & (torch.rand(A.shape[1], generator=self.gen, dtype=DTYPE) < p)
+                drop = enh & (torch.rand(A.shape[1], generator=self.gen, dtype=DTYPE) < p
+                              ).to(A.device)  # drawn on the CPU generator of the random layers
                 A = A * torch.where(enh, (~drop).to(DTYPE) / (1 - p), 1.0)
             if self.cfg.fit == "accumulate":
                 W = self._accumulate(A, y)

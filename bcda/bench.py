@@ -248,7 +248,7 @@ def step_ratios(costs: pd.DataFrame, baseline: str = "DDPG") -> pd.DataFrame:
     """Per task and BCN variant: step ms of the variant and of ``baseline``, their ratio,
     the paper's Table II ratio (BCDA-DDPG / DDPG training time) and whether ours is at or
     below it."""
-    from .plots import PAPER_TABLE2
+    from .paper import PAPER_TABLE2
 
     paper = PAPER_TABLE2["BCDA-DDPG"] / PAPER_TABLE2["DDPG"]
     base = costs[costs["variant"] == baseline].set_index("task")["step_ms"]
@@ -394,3 +394,80 @@ def allocator_summary(frame: pd.DataFrame) -> pd.DataFrame:
     })
     out["speed-up"] = out["default ms"] / out["kept ms"]
     return out.reset_index()
+
+
+GPU_VARIANTS = {  # label -> (algorithm, overrides)
+    "DDPG": ("ddpg", ["critic=mlp"]),
+    "BCDA-DDPG": ("ddpg", ["critic=bcn"]),
+    "BCDA-DDPG (paper-literal)": ("ddpg", ["critic=bcn", "bcn.rule=paper-literal"]),
+    "TD3": ("td3", ["critic=mlp"]),
+    "BCDA-TD3": ("td3", ["critic=bcn"]),
+    "SAC": ("sac", ["critic=mlp"]),
+    "BCDA-SAC": ("sac", ["critic=bcn"]),
+}
+
+
+def device_name(device: str) -> str:
+    """The GPU's name for 'cuda[:N]', the CPU model for 'cpu'."""
+    from .train import cpu_name
+
+    if device.startswith("cuda"):
+        return torch.cuda.get_device_name(torch.device(device))
+    return cpu_name()
+
+
+def device_steps(device: str = "cuda", tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS",
+                 "ANT", "HCH", "HUM"), batch_size: int = 256, reps: int = 50, warmup: int = 10,
+                 variants: dict[str, tuple[str, list[str]]] | None = None) -> pd.DataFrame:
+    """Wall milliseconds of one update (critic, actor, target) per algorithm and critic on
+    each task's sizes, on ``device``, interleaved update by update after ``warmup``. On a
+    GPU each update ends with ``torch.cuda.synchronize()``, so the time is the kernels',
+    not their launch. Rows: task, variant, device, device_name, obs_dim, act_dim, update_ms
+    (mean), median_ms, ratio (to the variant's MLP algorithm), paper_ratio (Table II, DDPG)."""
+    import time
+
+    from .envs import make_env
+    from .paper import PAPER_TIME_RATIO
+    from .utils import torch_device
+
+    dev = torch_device(device)
+    sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)
+    torch.set_num_threads(1)
+    variants = variants or GPU_VARIANTS
+    rows = []
+    for task in tasks:
+        env = make_env(task)
+        obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+        env.close()
+        low, high = -np.ones(act_dim), np.ones(act_dim)
+        buf = _buffer(obs_dim, act_dim)
+        agents = {name: make_agent(with_overrides(CONFIGS[algo](batch_size=batch_size,
+                                                                device=device), ov),
+                                   obs_dim, act_dim, low, high)
+                  for name, (algo, ov) in variants.items()}
+        for agent in agents.values():
+            agent.critic.calibrate(*buf.filled("obs", "act", device=dev))
+        times: dict[str, list[float]] = {k: [] for k in agents}
+        for i in range(warmup + reps):
+            for name, agent in agents.items():
+                batch = buf.sample(batch_size, dev)
+                sync()
+                t0 = time.perf_counter()
+                agent.update(batch, 2 * i + 2, PhaseTimer())
+                sync()
+                if i >= warmup:
+                    times[name].append(1000 * (time.perf_counter() - t0))
+        for name, ts in times.items():
+            rows.append({"task": task, "variant": name, "device": device,
+                         "device_name": device_name(device), "obs_dim": obs_dim,
+                         "act_dim": act_dim, "batch_size": batch_size, "reps": reps,
+                         "update_ms": float(np.mean(ts)), "median_ms": float(np.median(ts))})
+    frame = pd.DataFrame(rows)
+    base = {"BCDA-DDPG": "DDPG", "BCDA-DDPG (paper-literal)": "DDPG", "BCDA-TD3": "TD3",
+            "BCDA-SAC": "SAC"}
+    ms = frame.set_index(["task", "variant"])["update_ms"]
+    frame["ratio"] = [r / ms[(t, base[v])] if v in base and (t, base[v]) in ms else np.nan
+                      for t, v, r in zip(frame["task"], frame["variant"], frame["update_ms"])]
+    frame["paper_ratio"] = [PAPER_TIME_RATIO.get(t, np.nan) if v.startswith("BCDA-DDPG")
+                            else np.nan for t, v in zip(frame["task"], frame["variant"])]
+    return frame

@@ -12,7 +12,7 @@ targets and scored on held-out samples:
 Scores: the held-out normalised squared error (NMSE, error over the target's variance; for
 a target constant on the sample, the RMSE over its mean magnitude) and, where the target
 has an action gradient, the mean cosine of dQ/da with it: the direction the actor climbs.
-The bounds (:data:`BOUNDS`) come from an MLP regressor's scores on the same data
+The bounds (:func:`bounds`) come from an MLP regressor's scores on the same data
 (:func:`mlp_regressor`, stored in ``data/diagnostics/capability_mlp.json``).
 """
 
@@ -151,8 +151,6 @@ def score(fit: Regressor, train: Sample, test: Sample, name: str) -> dict[str, f
     return out
 
 
-BOUNDS: dict[str, dict[str, float]] = {}
-"""Filled below: per target, the NMSE a critic must stay under and the cosine it must reach."""
 
 TRAIN, HELD_OUT = 10_000, 2_000
 """Random-policy steps the tests fit on, and the later steps they score on."""
@@ -160,3 +158,44 @@ V2 = BCNConfig(ensemble=1)
 """The default broad critic (one BCN of the default rule, v2 construction)."""
 V1 = BCNConfig(ensemble=1, features="v1", action_windows=0)
 """The first stored construction: no node biases, no intercept."""
+
+
+def reference_rows(path=None) -> list[dict]:
+    """The stored scores (``scripts/capability_scores.py``): v1, v2 and the MLP reference."""
+    import json
+    from pathlib import Path
+
+    path = Path(path or Path(__file__).resolve().parent.parent / "data" / "diagnostics"
+                / "capability.json")
+    return json.loads(path.read_text())["rows"]
+
+
+def bounds(task: str, name: str, rows: list[dict] | None = None) -> dict[str, float]:
+    """The bounds of one test, from the MLP reference on the same data: NMSE at most three
+    times the MLP's and at least 0.05 (a constant: the MLP's relative RMSE, at least 1 %),
+    cosine at least the MLP's less 0.1 and at most 0.9. The MLP meets every bound."""
+    mlp = next(r for r in rows or reference_rows()
+               if (r["task"], r["regressor"], r["target"]) == (task, "mlp", name))
+    if name == "constant":
+        return {"nmse": max(0.01, mlp["nmse"])}
+    out = {"nmse": max(0.05, 3 * mlp["nmse"])}
+    if "cosine" in mlp:
+        out["cosine"] = min(0.9, mlp["cosine"] - 0.1)
+    return out
+
+
+def passes(scores: dict[str, float], limit: dict[str, float]) -> bool:
+    """Whether ``scores`` meet ``limit``: NMSE at or under, cosine at or above."""
+    return scores["nmse"] <= limit["nmse"] and scores.get("cosine", 1.0) >= limit.get("cosine", -1.0)
+
+
+def even_fraction(net: BCN, x: Tensor) -> float:
+    """The share of the node energy (intercept left out) in the part of A that is even in the
+    standardised input: reflect x about the calibration mean, A_even = (A(x) + A(x')) / 2."""
+    f = net.features
+    mirror = 2 * f.mean - x.to(DTYPE)
+    with torch.no_grad():
+        a, b = f(x).to(DTYPE), f(mirror).to(DTYPE)
+    keep = torch.cat([torch.full((f._block_width(k, i),), k != "c") for k, i in f.order])
+    even, odd = (a + b)[:, keep] / 2, (a - b)[:, keep] / 2
+    return float((even ** 2).sum() / ((even ** 2).sum() + (odd ** 2).sum()))

@@ -44,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. batch_size=64 or bcn.lam=2**-20")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--device", default="cpu", help="cpu (default), cuda or cuda:N")
 
     rr = sub.add_parser("rerun", help="train a stored result again and compare it bitwise")
     rr.add_argument("file", type=Path,
@@ -81,6 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train the selected stored runs of other CPU models again on this one, "
                         "for Table II's times only (into data/retimes/)")
     r.add_argument("--dry-run", action="store_true", help="print the plan and exit")
+    r.add_argument("--device", default="cpu",
+                   help="cpu (default), cuda or cuda:N for every run (part of a run's key)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     v = sub.add_parser("verify", help="check every stored result file (schema, checksum)")
@@ -111,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="config override for every variant, e.g. bcn.fit=accumulate")
     b.add_argument("--out", type=Path, default=None, metavar="CSV",
                    help="also write the per-phase table to this CSV (the book reads data/bench/)")
+    b.add_argument("--device", default="cpu",
+                   help="--device-steps: cpu (default), cuda or cuda:N")
     for flag, text in BENCH_MODES.items():
         b.add_argument(f"--{flag}", type=Path, default=None, metavar="CSV",
                        help=f"instead: {text}")
@@ -125,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 BENCH_MODES = {  # bench --FLAG CSV: what each mode writes instead (see _bench_modes)
+    "device-steps": ("wall ms of one update of DDPG, BCDA-DDPG (default and paper-literal), TD3 "
+                     "and SAC with either critic on every task's sizes, on --device (CUDA-"
+                     "synchronised), interleaved, into this CSV (scripts/gpu_bench.sh)"),
     "scaling": ('the scaling curves (BCN fit vs nodes and batch, primal and dual; MLP step vs '
                 'width) into this CSV'),
     "steps": ('the cost of one DDPG training step (env + update) on each of the 7 tasks, MLP vs'
@@ -144,6 +152,17 @@ BENCH_MODES = {  # bench --FLAG CSV: what each mode writes instead (see _bench_m
 }
 
 
+def _device(name: str) -> str:
+    """``--device``, checked here: a CUDA device on a machine without one exits 2 at once."""
+    from .utils import torch_device
+
+    name = name.strip().lower()
+    if re.fullmatch(r"cpu|cuda(:\d+)?", name) is None:
+        raise ConfigError(f"--device: expected cpu, cuda or cuda:N, got {name!r}")
+    torch_device(name)
+    return name
+
+
 def _posint(name: str, text: str, least: int = 1) -> int:
     t = text.strip().replace("_", "")
     if not re.fullmatch(r"[0-9]+", t) or int(t) < least:
@@ -158,12 +177,22 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     only = [s.strip() for s in args.only.split(",") if s.strip()] or None
     return reproduce(only, _posint("workers", args.workers), _posint("steps", args.steps),
                      _posint("seeds", args.seeds), data, args.backend, args.dry_run,
-                     args.critic, not args.no_progress, dict(_split(o) for o in args.set),
+                     args.critic, not args.no_progress, _device_set(args),
                      args.address, [t.strip().upper() for t in args.tasks.split(",") if t.strip()]
                      or None, [g.strip() for g in args.runs.split(",") if g.strip()] or None,
                      _hours(args.hours), _posint("checkpoint-every", args.checkpoint_every, 0),
                      args.retime)
 
+
+
+def _device_set(args: argparse.Namespace) -> dict[str, str]:
+    """``--set`` overrides, with ``device`` from ``--device`` (cpu adds nothing: the stored
+    runs' keys)."""
+    overrides = dict(_split(o) for o in args.set)
+    device = _device(args.device)
+    if device != "cpu":
+        overrides["device"] = device
+    return overrides
 
 
 def _hours(text: str | None) -> float | None:
@@ -303,7 +332,11 @@ def _bench_modes(args: argparse.Namespace) -> dict:
         f = bench.fused_options(batch_size=batch(), reps=reps())
         return f, [f]
 
-    return {"options": options, "fused": fused, "allocator": allocator, "sb3": sb3, "sb3_full": sb3_full, "steps": steps,
+    def device_steps():
+        f = bench.device_steps(_device(args.device), batch_size=batch(), reps=reps())
+        return f, [f[["task", "variant", "device_name", "update_ms", "ratio", "paper_ratio"]]]
+
+    return {"device_steps": device_steps, "options": options, "fused": fused, "allocator": allocator, "sb3": sb3, "sb3_full": sb3_full, "steps": steps,
             "scaling": scaling}
 
 
@@ -344,7 +377,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     env_id = TASKS.get(args.env, args.env)
     base = cls(env_id=env_id, progress=not args.no_progress)
     config = with_overrides(base, [f"critic={args.critic}", f"steps={args.steps}",
-                                   f"seed={args.seed}", *args.set])
+                                   f"seed={args.seed}", f"device={_device(args.device)}",
+                                   *args.set])
     _check_env(config.env_id)
     _check_writable(args.out)
     result = train(config)

@@ -292,6 +292,9 @@ class Config:
     fused_adam: bool = False
     """Adam's fused kernel for every optimizer: the same update, rounded differently (~1e-8),
     and faster. Off keeps runs bitwise comparable with the committed results."""
+    device: str = "cpu"
+    """Where networks, replay minibatches and the broad critic's fit run: 'cpu' or 'cuda'
+    ('cuda:N' for one of several GPUs). The ridge solve stays float64 on either."""
     progress: bool = True
     """Show a tqdm progress bar."""
     bcn: BCNConfig = field(default_factory=BCNConfig)
@@ -307,6 +310,8 @@ class Config:
                "'float32' or 'bfloat16'", self.precision)
         _check(isinstance(self.fused_adam, bool), "fused_adam", "true or false",
                self.fused_adam)
+        _check(isinstance(self.device, str) and re.fullmatch(r"cpu|cuda(:\d+)?", self.device)
+               is not None, "device", "'cpu', 'cuda' or 'cuda:N'", self.device)
         _check(isinstance(self.env_id, str) and bool(self.env_id), "env_id",
                "a Gymnasium id", self.env_id)
         _check(_is_int(self.seed) and 0 <= self.seed < 2**32, "seed", "an integer in [0, 2**32)",
@@ -505,6 +510,11 @@ def config_from_dict(d: dict[str, Any]) -> Config:
     """Rebuild a config from :meth:`Config.to_dict` output (as stored in run.json)."""
     d = dict(d)
     cls = config_class(d.pop("algo"))
-    d["bcn"] = BCNConfig(**{**BCN_ADDED_LATER, **d.get("bcn", {})})
+    try:
+        d["bcn"] = BCNConfig(**{**BCN_ADDED_LATER, **d.get("bcn", {})})
+    except ConfigError:
+        if d.get("critic") != "mlp":
+            raise
+        d["bcn"] = BCNConfig()  # an MLP run's broad-critic block (of older rules) is unused
     d["hidden"] = tuple(d.get("hidden", (256, 256)))
     return cls(**d)

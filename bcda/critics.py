@@ -61,7 +61,7 @@ class BF16(nn.Module):
         self.net = net
 
     def forward(self, x: Tensor) -> Tensor:
-        with torch.autocast("cpu", dtype=torch.bfloat16):
+        with torch.autocast(x.device.type, dtype=torch.bfloat16):
             return self.net(x).float()
 
 
@@ -89,10 +89,11 @@ class MLPCritic:
     """``n`` MLP Q-networks ``Q(s, a)`` with target copies and one Adam optimizer."""
 
     def __init__(self, obs_dim: int, act_dim: int, n: int, hidden: tuple[int, ...], lr: float,
-                 precision: str = "float32", fused_adam: bool = False):
+                 precision: str = "float32", fused_adam: bool = False,
+                 device: torch.device | None = None):
         self.n = n
         self.qf = nn.ModuleList(network([obs_dim + act_dim, *hidden, 1], precision)
-                                for _ in range(n))
+                                for _ in range(n)).to(device)
         self.qf_target = copy.deepcopy(self.qf).requires_grad_(False)
         self.optimizer = adam(self.qf.parameters(), lr, fused_adam)
 
@@ -140,13 +141,14 @@ class BCNCritic:
     most ``il_max_events`` times.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, n: int, cfg: BCNConfig):
+    def __init__(self, obs_dim: int, act_dim: int, n: int, cfg: BCNConfig,
+                 device: torch.device | None = None):
         self.n = n
         self.cfg = cfg
         gen = torch.Generator().manual_seed(int(torch.randint(0, 2**62, (1,))))
-        self.qf = nn.ModuleList(
+        self.qf = nn.ModuleList(  # drawn on the CPU, then moved: the same layers on any device
             nn.ModuleList(BCN(obs_dim + act_dim, cfg, gen, act_dim) for _ in range(cfg.ensemble))
-            for _ in range(n))
+            for _ in range(n)).to(device)
         self.il_events = 0
         self._fits = 0
         self._held_out: list[float] = []
@@ -217,9 +219,10 @@ class BCNCritic:
         return self.qf[0][0].features.width
 
 
-def make_critic(config: Config, obs_dim: int, act_dim: int, n: int) -> Critic:
-    """The one factory of critics: an MLP or a BCN critic with ``n`` heads."""
+def make_critic(config: Config, obs_dim: int, act_dim: int, n: int,
+                device: torch.device | None = None) -> Critic:
+    """The one factory of critics: an MLP or a BCN critic with ``n`` heads, on ``device``."""
     if config.critic == "mlp":
         return MLPCritic(obs_dim, act_dim, n, config.hidden, config.critic_lr, config.precision,
-                         config.fused_adam)
-    return BCNCritic(obs_dim, act_dim, n, config.bcn)
+                         config.fused_adam, device)
+    return BCNCritic(obs_dim, act_dim, n, config.bcn, device)

@@ -25,39 +25,8 @@ from matplotlib.figure import Figure
 from .nbparams import shown
 from .results import band, bootstrap_ci, distinct, seed_matrix
 
-# ------------------------------------------------------------------ the paper's numbers
-# Table I: maximum average reward over 5 trials (caption says 10,000 steps, text 100,000).
-PAPER_TABLE1 = pd.DataFrame(
-    {"DDPG": [1000, 9359.95, -1.39, -31.27, 995.51, 3451.64, 928.105],
-     "BCDA-DDPG": [1000, 9359.97, -1.36, -27.43, 995.51, 3504.00, 928.10]},
-    index=pd.Index(["INP", "DIN", "REA", "PUS", "ANT", "HCH", "HUM"], name="task"))
-
-# Table II: average training time across 5 trials, seconds (TensorFlow on a Tesla T4 GPU).
-PAPER_TABLE2 = pd.DataFrame(
-    {"DDPG": [1324.22, 1309.80, 613.77, 700.51, 2433.38, 1519.29, 885.37],
-     "BCDA-DDPG": [429.12, 511.84, 256.98, 425.63, 1648.25, 985.32, 689.25],
-     "improvement %": [67.59, 60.92, 58.13, 39.24, 32.27, 35.15, 22.08]},
-    index=PAPER_TABLE1.index)
-
-# Table III: BCDA-DDPG on INP. "stated %" is the paper's column (signed: a decrease is
-# negative); "%" is recomputed from the paper's own variances (REFERENCE.md §2).
-_t3 = pd.DataFrame(
-    {"training time (s)": [485.52, 521.15, 435.25],
-     "variance": [12419.54, 6721.61, 19571.70],
-     "stated %": [np.nan, -18.12, 89.59]},
-    index=pd.Index(["lam=2**-30", "lam=2**-20", "lam=2**-40"], name="variant"))
-_t3["%"] = 100 * (_t3["variance"] / _t3.loc["lam=2**-30", "variance"] - 1)
-_t3.loc["lam=2**-30", "%"] = np.nan
-PAPER_TABLE3 = _t3
-
-# What public implementations reach at about 100k steps (REFERENCE.md §6: Tianshou, the TD3
-# paper's curves, Spinning Up; mostly Gym v1-v3), as context for the final returns.
-PUBLIC_100K = pd.DataFrame(
-    {"DDPG": ["900-1000", "8300 (some seeds fail)", "-4.6", "no public figure", "-290 to 50",
-              "4300-6300", "70-110"],
-     "TD3": ["1000", "7200-9300", "-4.6", "about -44", "580-1250", "5300-5800", "220-500"],
-     "SAC": ["1000", "9350", "-4.2", "no public figure", "800-1000", "5700-6500", "560-630"]},
-    index=PAPER_TABLE1.index)
+# the paper's numbers live in bcda.paper; re-exported here for the notebooks
+from .paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, PUBLIC_100K  # noqa: E402,F401
 
 
 # ------------------------------------------------------------------ curves
@@ -274,6 +243,37 @@ def side_by_side(ours: pd.DataFrame, paper: pd.DataFrame, columns: Sequence[str]
 
 
 # ------------------------------------------------------------------ output files
+def capability_figure(table: pd.DataFrame) -> Figure:
+    """The capability tests (:func:`bcda.studies.capability_table`): per target, the held-out
+    error of the v1 and v2 broad critics and the MLP reference on each task (log scale), with
+    each task's bound as a black tick."""
+    targets = list(dict.fromkeys(table.index.get_level_values("target")))
+    tasks = list(dict.fromkeys(table.index.get_level_values("task")))
+    regs = [("v1", "broad critic v1 (as stored)", "#d62728"), ("v2", "broad critic v2 (fixed)", "#1f77b4"),
+            ("mlp", "MLP reference", "#7f7f7f")]
+    fig, axes = plt.subplots(1, len(targets), figsize=(4 * len(targets), 3.6), sharey=True)
+    x = np.arange(len(tasks))
+    for ax, target in zip(np.atleast_1d(axes), targets):
+        sub = table.xs(target, level="target").reindex(tasks)
+        for j, (reg, label, color) in enumerate(regs):
+            if f"{reg} NMSE" in sub:
+                vals = sub[f"{reg} NMSE"].clip(lower=1e-6)
+                ax.bar(x + (j - 1) * 0.27, vals, 0.27, color=color, label=label)
+        ax.scatter(x, sub["NMSE bound"], marker="_", s=400, color="black", zorder=3,
+                   label="bound")
+        ax.set_yscale("log")
+        ax.set_xticks(x, tasks)
+        ax.set_title({"constant": "constant Q = 100 (rel. RMSE)", "action_cost": r"$-|a|^2$",
+                      "reward": "one-step reward r(s, a)",
+                      "bowl": r"bowl $-|a - c(s)|^2$"}.get(target, target))
+    np.atleast_1d(axes)[0].set_ylabel("held-out NMSE (log)")
+    handles, labels = np.atleast_1d(axes)[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, bbox_to_anchor=(0.5, -0.08),
+               frameon=False)
+    fig.tight_layout()
+    return fig
+
+
 def save_figure(fig: Figure | None, outdir: str | Path, stem: str) -> list[Path]:
     """Write ``stem.png`` and ``stem.svg`` into ``outdir``; print where. ``None`` writes nothing."""
     if fig is None:

@@ -50,7 +50,7 @@ NON_SEMANTIC = ("progress", "threads")  # config fields that do not enter the ru
 ROUNDING_ONLY = ("fused",)
 # Fields added after results were first written, with the behaviour those results had: at
 # that value a field stays out of the key, so adding a knob does not orphan committed runs.
-ADDED_LATER = {"precision": "float32", "fused_adam": False}
+ADDED_LATER = {"precision": "float32", "fused_adam": False, "device": "cpu"}
 ABBR = {v: k for k, v in TASKS.items()}
 
 

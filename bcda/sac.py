@@ -17,7 +17,7 @@ from torch import Tensor, nn
 
 from .config import SACConfig
 from .critics import adam, make_critic, network
-from .utils import Batch, PhaseTimer
+from .utils import Batch, PhaseTimer, torch_device
 
 
 class GaussianActor(nn.Module):
@@ -57,17 +57,19 @@ class SAC:
     def __init__(self, cfg: SACConfig, obs_dim: int, act_dim: int, low: np.ndarray,
                  high: np.ndarray):
         self.cfg = cfg
-        self.actor = GaussianActor(obs_dim, act_dim, cfg, low, high)
+        self.device = torch_device(cfg.device)
+        self.actor = GaussianActor(obs_dim, act_dim, cfg, low, high).to(self.device)
         self.actor_optimizer = adam(self.actor.parameters(), cfg.policy_lr, cfg.fused_adam)
-        self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics)
-        self.log_alpha = torch.tensor(math.log(cfg.alpha), requires_grad=cfg.autotune)
+        self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics, self.device)
+        self.log_alpha = torch.tensor(math.log(cfg.alpha), requires_grad=cfg.autotune,
+                                      device=self.device)
         self.alpha_optimizer = adam([self.log_alpha], cfg.alpha_lr, cfg.fused_adam)
         self.target_entropy = -cfg.target_entropy_scale * act_dim
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:
-        o = torch.as_tensor(obs, dtype=torch.float32)
-        return (self.actor.sample(o)[0] if explore else self.actor.mode(o)).numpy()
+        o = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        return (self.actor.sample(o)[0] if explore else self.actor.mode(o)).cpu().numpy()
 
     def update(self, batch: Batch, step: int, timer: PhaseTimer) -> dict[str, float]:
         cfg = self.cfg

@@ -35,15 +35,12 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from .plots import PAPER_TABLE2, PAPER_TABLE3
+from .paper import PAPER_TIME_RATIO, PAPER_VAR_RATIO
 from .results import (DATA, SpecResults, max_average_reward, peak_step, seed_matrix,
                       seed_variance, timed_runs)
 
 Stat = Callable[[np.ndarray], float]
 
-# The paper's ratios, from its own Tables II and III (bcda.plots.PAPER_TABLE*).
-PAPER_TIME_RATIO = (PAPER_TABLE2["BCDA-DDPG"] / PAPER_TABLE2["DDPG"]).to_dict()
-PAPER_VAR_RATIO = (PAPER_TABLE3["variance"] / PAPER_TABLE3.loc["lam=2**-30", "variance"]).to_dict()
 
 
 @dataclass(frozen=True)

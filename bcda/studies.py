@@ -2,7 +2,8 @@
 
 :func:`rules_table` is issue 3's comparison of the broad critic's training rules: the
 ``default`` and ``paper-literal`` rules against MLP-DDPG (spec ``rules``: INP, REA, HCH,
-50k steps, 3 seeds).
+50k steps, 3 seeds); ``spec="rules_v2"`` is issue 36's rerun on the v2 critic.
+:func:`capability_table` shows the capability tests' scores (``bcda.capability``).
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ MLP_LABEL = "DDPG (MLP)"
 
 
 def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
-                frac: float = 0.9, overrides: dict | None = None) -> pd.DataFrame:
+                frac: float = 0.9, overrides: dict | None = None,
+                spec: str = "rules") -> pd.DataFrame:
     """Per task and variant: ok seeds, diverged runs (and where), max average return, final return, the first step at
     which the seed-mean curve reaches ``frac`` of MLP-DDPG's final return, and CPU cost.
 
@@ -29,7 +31,7 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
       good": frac * final is then above final, so the threshold is final / frac);
     * ms/step: thread CPU per environment step, all phases; critic and actor ms per update.
     """
-    res = SpecResults("rules", data, steps, seeds, overrides=overrides)
+    res = SpecResults(spec, data, steps, seeds, overrides=overrides)
     curves, runs = res.curves(), res.runs()
     variants = [v.label for v in res.spec.variants]
     rows = []
@@ -74,3 +76,27 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
             "final return", f"step to {frac:.0%} of MLP final", "ms/step", "critic ms/update",
             "actor ms/update"]
     return pd.DataFrame(rows).set_index(["task", "variant"]).reindex(columns=cols)
+
+
+def capability_table(rows: list[dict] | None = None) -> pd.DataFrame:
+    """Per task and target: the held-out NMSE (a constant: relative RMSE) and action-gradient
+    cosine of the v1 and v2 broad critics and the MLP reference, with the test's bounds and
+    whether each critic passes (``bcda.capability``; scores from ``scripts/capability_scores.py``)."""
+    from .capability import bounds, passes, reference_rows
+
+    rows = rows or reference_rows()
+    by = {(r["task"], r["target"], r["regressor"]): r for r in rows}
+    out = []
+    for task, target in dict.fromkeys((r["task"], r["target"]) for r in rows):
+        limit = bounds(task, target, rows)
+        row = {"task": task, "target": target, "NMSE bound": limit["nmse"],
+               "cosine bound": limit.get("cosine", np.nan)}
+        for reg in ("v1", "v2", "mlp"):
+            r = by.get((task, target, reg))
+            if r is None:
+                continue
+            row[f"{reg} NMSE"] = r["nmse"]
+            row[f"{reg} cosine"] = r.get("cosine", np.nan)
+            row[f"{reg} passes"] = passes(r, limit)
+        out.append(row)
+    return pd.DataFrame(out).set_index(["task", "target"])

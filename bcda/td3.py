@@ -18,7 +18,7 @@ from torch import Tensor, nn
 
 from .config import DDPGConfig
 from .critics import adam, make_critic, network, polyak
-from .utils import Batch, PhaseTimer
+from .utils import Batch, PhaseTimer, torch_device
 
 
 class Actor(nn.Module):
@@ -41,24 +41,27 @@ class TD3:
     def __init__(self, cfg: DDPGConfig, obs_dim: int, act_dim: int, low: np.ndarray,
                  high: np.ndarray):
         self.cfg = cfg
-        self.actor = Actor(obs_dim, act_dim, cfg.hidden, low, high, cfg.precision)
-        self.actor_target = Actor(obs_dim, act_dim, cfg.hidden, low, high, cfg.precision)
+        self.device = torch_device(cfg.device)
+        self.actor = Actor(obs_dim, act_dim, cfg.hidden, low, high, cfg.precision).to(self.device)
+        self.actor_target = Actor(obs_dim, act_dim, cfg.hidden, low, high, cfg.precision
+                                  ).to(self.device)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.actor_target.requires_grad_(False)
         self.actor_optimizer = adam(self.actor.parameters(), cfg.policy_lr, cfg.fused_adam)
-        self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics)
-        self.low = torch.as_tensor(low, dtype=torch.float32)
-        self.high = torch.as_tensor(high, dtype=torch.float32)
+        self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics, self.device)
+        self.low = torch.as_tensor(low, dtype=torch.float32, device=self.device)
+        self.high = torch.as_tensor(high, dtype=torch.float32, device=self.device)
         self.rng = np.random.default_rng(cfg.seed + 2)
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:
         """Actions for a batch of observations; Gaussian exploration noise when exploring."""
-        a = self.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy()
+        o = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        a = self.actor(o).cpu().numpy()
         if explore:
-            scale = self.actor.scale.numpy()
+            scale = self.actor.scale.cpu().numpy()
             a = a + self.rng.normal(0.0, self.cfg.exploration_noise, a.shape) * scale
-        return np.clip(a, self.low.numpy(), self.high.numpy())
+        return np.clip(a, self.low.cpu().numpy(), self.high.cpu().numpy())
 
     def update(self, batch: Batch, step: int, timer: PhaseTimer) -> dict[str, float]:
         cfg = self.cfg

@@ -36,7 +36,7 @@ from .config import Config, ConfigError, SACConfig
 from .envs import VectorEval, make_env
 from .sac import SAC
 from .td3 import TD3
-from .utils import PhaseTimer, ReplayBuffer, keep_freed_memory, seed_everything
+from .utils import PhaseTimer, ReplayBuffer, keep_freed_memory, seed_everything, torch_device
 
 SCHEMA = 1
 CODE_VERSION = 1
@@ -215,6 +215,7 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
             or checkpoint_every < 0:
         raise ConfigError(f"checkpoint_every: expected an integer >= 0 (steps; 0: only when "
                           f"asked to stop), got {checkpoint_every!r}")
+    torch_device(config.device)  # a device that is not here fails before anything starts
     torch.set_num_threads(config.threads)
     allocator = keep_freed_memory()
     seed_everything(config.seed)
@@ -276,9 +277,9 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
             obs = env.reset()[0] if terminated or truncated else next_obs
         if step > config.learning_starts and buffer.size >= config.batch_size:
             if not calibrated:  # the critic's input statistics, from the warm-up buffer
-                agent.critic.calibrate(*buffer.filled("obs", "act"))  # once; in no phase
+                agent.critic.calibrate(*buffer.filled("obs", "act", device=agent.device))
                 calibrated = True
-            batch = buffer.sample(config.batch_size)
+            batch = buffer.sample(config.batch_size, agent.device)
             try:
                 info = agent.update(batch, step, timer)
             except (RuntimeError, ValueError) as e:

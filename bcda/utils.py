@@ -65,14 +65,30 @@ class ReplayBuffer:
             state[name] = full
         self.__dict__.update(state)
 
-    def filled(self, *names: str) -> tuple[Tensor, ...]:
-        """The stored rows of the named arrays, as tensors (no copy)."""
-        return tuple(torch.from_numpy(getattr(self, n)[:self.size]) for n in names)
+    def filled(self, *names: str, device: torch.device | None = None) -> tuple[Tensor, ...]:
+        """The stored rows of the named arrays, as tensors (on ``device``; no copy on the CPU)."""
+        return tuple(torch.from_numpy(getattr(self, n)[:self.size]).to(device) for n in names)
 
-    def sample(self, n: int) -> Batch:
+    def sample(self, n: int, device: torch.device | None = None) -> Batch:
+        """``n`` transitions drawn uniformly with replacement, as tensors on ``device``."""
         idx = self.rng.integers(0, self.size, size=n)
-        return Batch(*(torch.from_numpy(a[idx])
+        return Batch(*(torch.from_numpy(a[idx]).to(device)
                        for a in (self.obs, self.act, self.rew, self.next_obs, self.done)))
+
+
+def torch_device(name: str) -> torch.device:
+    """The torch device of ``Config.device``; a ConfigError where it is not here."""
+    from .config import ConfigError
+
+    if name.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise ConfigError(f"device: {name!r} asked for, but this torch "
+                              f"({torch.__version__}) sees no CUDA GPU; use --device cpu")
+        index = int(name.split(":")[1]) if ":" in name else 0
+        if index >= torch.cuda.device_count():
+            raise ConfigError(f"device: {name!r} asked for, but only "
+                              f"{torch.cuda.device_count()} CUDA GPU(s) are visible")
+    return torch.device(name)
 
 
 class PhaseTimer:

@@ -1,0 +1,132 @@
+"""The scorecard's statistics, from scipy, each calibrated by simulation (``tests/test_stats.py``).
+
+Two arms of 5 seeds each:
+
+* :func:`permutation_p`: the exact two-sided permutation test of any statistic of the two
+  arms' seed matrices (every one of the C(10, 5) = 252 splits; ``scipy.stats.permutation_test``).
+  It decides a row's verdict. Its false-positive rate is at most the nominal 5 %, whatever the
+  distribution of the seeds.
+* :func:`welch_interval`: Welch's t-interval of a difference of seed means, or of a ratio (on
+  log values: a ratio of geometric means). It is the interval shown where a statistic is a mean
+  over seeds.
+* :func:`percentile_bootstrap`: the scorecard's former interval, kept so that a test can show it
+  is anti-conservative at 5 seeds.
+
+Across tasks (Agarwal et al., 2021), on scores normalised per task: the interquartile mean
+(:func:`iqm_interval`), the probability of improvement (:func:`improvement_interval`) and the
+performance profile (:func:`performance_profile`). The intervals are stratified bootstraps:
+``scipy.stats.bootstrap`` resamples each task's runs on their own.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from scipy import stats
+
+Stat = Callable[[np.ndarray], float]
+ALPHA = 0.05
+
+
+def _combine(op: str) -> Callable[[float, float], float]:
+    if op == "diff":
+        return lambda x, y: x - y
+    return lambda x, y: float(np.log(x) - np.log(y)) if x > 0 and y > 0 else np.nan
+
+
+def permutation_p(a: np.ndarray, b: np.ndarray, stat: Stat, op: str = "diff") -> float:
+    """Two-sided p-value of ``stat(a) - stat(b)`` (op "diff") or ``log stat(a) / stat(b)``
+    ("ratio") under exchangeable seeds; rows of ``a`` and ``b`` are the seeds. The test
+    permutes seed indices, so ``stat`` sees whole seed-by-evaluation matrices."""
+    rows, f = _stack(a, b), _combine(op)
+    res = stats.permutation_test(
+        (np.arange(len(a)), np.arange(len(a), len(rows))),
+        lambda i, j: f(stat(rows[i]), stat(rows[j])), permutation_type="independent",
+        n_resamples=np.inf, alternative="two-sided", vectorized=False)
+    return float(res.pvalue)
+
+
+def _stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.concatenate([a.reshape(len(a), -1), b.reshape(len(b), -1)])
+
+
+def welch_interval(a: np.ndarray, b: np.ndarray, op: str = "diff",
+                   level: float = 1 - ALPHA) -> tuple[float, float]:
+    """Welch's interval of ``mean(a) - mean(b)``, or for op "ratio" of the ratio of geometric
+    means (the difference of log means, exponentiated). ``a``, ``b``: one value per seed."""
+    a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
+    if len(a) < 2 or len(b) < 2:
+        return np.nan, np.nan
+    if op == "ratio":
+        if (a <= 0).any() or (b <= 0).any():
+            return np.nan, np.nan
+        a, b = np.log(a), np.log(b)
+    ci = stats.ttest_ind(a, b, equal_var=False).confidence_interval(level)
+    lo, hi = float(ci.low), float(ci.high)
+    return (np.exp(lo), np.exp(hi)) if op == "ratio" else (lo, hi)
+
+
+def percentile_bootstrap(a: np.ndarray, b: np.ndarray, stat: Stat, op: str = "diff",
+                         n: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """The former interval: resample each arm's seeds on its own, 2.5 and 97.5 percentiles
+    (``scipy.stats.bootstrap``, method "percentile", over seed indices)."""
+    rows, f = _stack(a, b), _combine(op) if op == "ratio" else (lambda x, y: x - y)
+    res = stats.bootstrap((np.arange(len(a)), np.arange(len(a), len(rows))),
+                          lambda i, j: f(stat(rows[i]), stat(rows[j])), n_resamples=n,
+                          method="percentile", vectorized=False, paired=False,
+                          random_state=np.random.default_rng(seed))
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return (np.exp(lo), np.exp(hi)) if op == "ratio" else (lo, hi)
+
+
+def null_rejection_rate(test: Callable[[np.ndarray, np.ndarray], bool], draw: Callable,
+                        n_sim: int = 1000, seeds: int = 5, seed: int = 0) -> float:
+    """The share of ``n_sim`` simulated null experiments (both arms of ``seeds`` draws from
+    ``draw(rng, size)``) in which ``test(a, b)`` rejects."""
+    rng = np.random.default_rng(seed)
+    hits = sum(bool(test(draw(rng, seeds), draw(rng, seeds))) for _ in range(n_sim))
+    return hits / n_sim
+
+
+# ------------------------------------------------------------------ across tasks
+def normalise(score: np.ndarray, low: float, high: float) -> np.ndarray:
+    """``(score - low) / (high - low)``: 0 at ``low`` (the random policy), 1 at ``high``."""
+    return (np.asarray(score, float) - low) / (high - low)
+
+
+def iqm_interval(per_task: list[np.ndarray], n: int = 2000, seed: int = 0
+                 ) -> tuple[float, float, float]:
+    """IQM of all runs' normalised scores (``scipy.stats.trim_mean``, 25 % cut each side) with
+    a stratified percentile bootstrap (each task's runs resampled on their own)."""
+    def iqm(*xs, axis=-1):
+        return stats.trim_mean(np.concatenate(xs, axis=axis), 0.25, axis=axis)
+    point = float(iqm(*per_task))
+    res = stats.bootstrap(per_task, iqm, n_resamples=n, method="percentile", paired=False,
+                          random_state=np.random.default_rng(seed))
+    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def improvement_interval(x: list[np.ndarray], y: list[np.ndarray], n: int = 2000,
+                         seed: int = 0) -> tuple[float, float, float]:
+    """P(X > Y): per task, the Mann-Whitney probability that a run of X beats a run of Y
+    (ties count half), averaged over tasks; stratified percentile bootstrap."""
+    k = len(x)
+
+    def poi(*xy, axis=-1):
+        xs, ys = xy[:k], xy[k:]
+        vals = [stats.mannwhitneyu(a, b, axis=axis).statistic / (a.shape[axis] * b.shape[axis])
+                for a, b in zip(xs, ys)]
+        return np.mean(vals, axis=0)
+    point = float(poi(*x, *y))
+    res = stats.bootstrap([*x, *y], poi, n_resamples=n, method="percentile", paired=False,
+                          random_state=np.random.default_rng(seed))
+    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def performance_profile(scores: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """The share of runs whose normalised score exceeds each ``tau`` (``scipy.stats.ecdf``'s
+    survival function)."""
+    sf = stats.ecdf(np.asarray(scores, float).ravel()).sf
+    return np.asarray(sf.evaluate(taus))

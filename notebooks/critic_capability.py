@@ -1,0 +1,109 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Can the broad critic represent Q? v1 against the fixed critic
+#
+# **Why this page comes first.** A critic that cannot represent the value of a task
+# cannot train an actor on it, whatever the training rule. Every broad-critic run stored
+# before issue 36 used the `v1` construction. Its nodes had no effective bias and its
+# readout no intercept, so its $Q$ was nearly an odd function of the standardised input
+# ({doc}`method <../book/method>`). This page tests the `v1` critic and the fixed `v2`
+# critic, the default now, on the functions a $Q$ must be able to take.
+#
+# **The tests** (`bcda.capability`, run in `make test` by `tests/test_capability.py`). On
+# each task, 12,000 steps of the random policy give real $(s, a)$ samples. One BCN is
+# fitted by ridge regression on the first 10,000 and scored on the last 2,000 (later
+# episodes) against four targets:
+#
+# * a constant $Q = 100$, scored by the RMSE relative to 100;
+# * the control cost $-|a|^2$, even in the action;
+# * the task's one-step reward $r(s, a)$;
+# * a concave bowl $-|(a - c(s))/h|^2$ around a state-dependent centre $c(s)$, with $h$
+#   half the width of the action box.
+#
+# Each is scored by the held-out error over the target's variance (NMSE). Where the
+# target has an action gradient, the mean cosine of $\partial Q/\partial a$ with it is
+# scored too: the direction the actor climbs. The bounds come from an MLP regressor on
+# the same data: a 256-256 ReLU network trained by Adam for 3,000 minibatches. The NMSE
+# bound is three times the MLP's, at least 0.05; a constant's is 1 % of it. The cosine
+# bound is the MLP's less 0.1, at most 0.9. The scores are stored in
+# `data/diagnostics/capability.json` by `python scripts/capability_scores.py`.
+
+# %% tags=["parameters"]
+data_dir = None  # results directory with a diagnostics/ folder; None: bcda.results.DATA
+out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/critic_capability
+
+# %%
+import warnings
+
+warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
+
+import matplotlib.pyplot as plt
+from IPython.display import Markdown
+from myst_nb import glue
+
+from bcda import nbparams, plots
+from bcda.capability import reference_rows
+from bcda.studies import capability_table
+
+data = nbparams.data_path(data_dir)
+out = nbparams.out_path(out_dir, "critic_capability")
+table = capability_table(reference_rows(data / "diagnostics" / "capability.json"))
+
+# %% [markdown]
+# ## The tests, task by task
+
+# %%
+fig = plots.capability_figure(table)
+plots.save_figure(fig, out, "capability")
+plt.show()
+
+# %% tags=["nbval-check-output"]
+n = len(table)
+passed = {reg: int(table[f"{reg} passes"].sum()) for reg in ("v1", "v2", "mlp")}
+for reg, k in passed.items():
+    glue(f"cap_{reg}_passes", k, display=False)
+glue("cap_tests", n, display=False)
+v1_left = table.index[table["v1 passes"].astype(bool)]
+v2_gaps = table.index[~table["v2 passes"].astype(bool)]
+
+
+def cells(index):
+    return ", ".join(f"{t} {g.replace('_', ' ')}" for t, g in index) or "none"
+
+
+Markdown(
+    f"**The fixed critic (v2) passes {passed['v2']} of the {n} tests; v1 passes "
+    f"{passed['v1']}, and the MLP reference {passed['mlp']}.** v1 fails the constant on "
+    f"every task and passes only {cells(v1_left)}: the two pendulums, with one action "
+    "dimension, where its odd $Q$ is enough. v2 misses "
+    f"{cells(v2_gaps)}: a bowl around a state-dependent centre, and HalfCheetah's reward, "
+    "need interactions of state and action that 500 random enhancement nodes resolve less "
+    "well than the MLP. Bars below $10^{-6}$ are drawn at $10^{-6}$.")
+
+
+# %% [markdown]
+# ## The numbers
+#
+# `NMSE` is held-out error over the target's variance (for the constant, the RMSE over
+# 100); `cosine` is the mean cosine of $\partial Q/\partial a$ with the target's action
+# gradient.
+
+# %% tags=["nbval-check-output"]
+shown = table[["NMSE bound", "v1 NMSE", "v2 NMSE", "mlp NMSE", "cosine bound", "v1 cosine",
+               "v2 cosine", "mlp cosine"]]
+plots.save_table(shown, out, "capability")
+shown.map(lambda v: f"{v:.3g}" if v == v else "—")

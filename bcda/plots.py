@@ -274,6 +274,26 @@ def capability_figure(table: pd.DataFrame) -> Figure:
     return fig
 
 
+def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
+    """The share of runs (all tasks) whose normalised score exceeds tau, per arm
+    (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean."""
+    from .stats import performance_profile as profile
+
+    allv = np.concatenate([np.concatenate(list(x)) for x in scores.values()])
+    taus = np.linspace(min(-0.5, allv.min()), max(1.5, allv.max()), 201)
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for name, x in scores.items():
+        ax.step(taus, profile(np.concatenate(list(x)), taus), where="post", label=name)
+    ax.axvline(0, color="grey", lw=0.8, ls=":")
+    ax.axvline(1, color="grey", lw=0.8, ls=":")
+    ax.set(xlabel=r"normalised final return $\tau$ (0: untrained actor, 1: DDPG's mean)",
+           ylabel=r"share of runs above $\tau$", ylim=(0, 1.02),
+           title="Fig. 3, all tasks: performance profile")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+    fig.tight_layout()
+    return fig
+
+
 def save_figure(fig: Figure | None, outdir: str | Path, stem: str) -> list[Path]:
     """Write ``stem.png`` and ``stem.svg`` into ``outdir``; print where. ``None`` writes nothing."""
     if fig is None:

@@ -1,29 +1,29 @@
 """The scorecard: every claim of the paper, our measurement, a 95 % interval and a verdict.
 
-Each claim is a comparison of two cells (or of a cell with the paper's number) that the
-paper makes in words. We measure it on the stored runs of its spec and bootstrap over
-seeds (each arm resampled on its own). One row per task or setting:
+Each claim compares two cells (or a cell with the paper's number) that the paper names in
+words, on the stored runs of its spec. One row per task or setting:
 
-* ``ours``: the measured quantity (a difference, a ratio), ``ci_lo`` / ``ci_hi`` its 95 %
-  percentile-bootstrap interval (two or more seeds per arm). They are computed on the runs
-  stored so far, so a row with runs missing already shows a provisional value;
+* ``ours``: the measured quantity (a difference or a ratio of the two arms' statistics);
+  ``p``: the exact two-sided permutation test of it over the seeds
+  (:func:`bcda.stats.permutation_p`), which decides the verdict; ``ci_lo`` / ``ci_hi``:
+  Welch's 95 % interval where the statistic is a mean over seeds (final and early return,
+  run time), else empty. Both keep their nominal 5 % in simulation at 5 seeds per arm; the
+  percentile bootstrap used before rejected a true null 10-13 % of the time
+  (``tests/test_stats.py``);
 * ``runs``: stored / expected runs of both arms; ``diverged``: the diverged runs of the
-  claimed arm and of the baseline ("1/0"). A diverged run is stored but left out of the
-  statistics (its curve ends where it diverged);
-* ``verdict``: ``yes`` (the interval is on the claimed side), ``no`` (on the other side),
-  ``tie`` (the interval straddles the no-effect value: five seeds do not separate the
-  arms), ``missing`` (a run is not stored yet, or fewer than two runs of an arm are ok) or
-  ``partly`` (Table II: faster, but not by the paper's factor) or ``hollow`` (a yes that
-  is not the paper's claim: for a variance claim, the claimed arm's seed variance is lower
-  but its final return is below the baseline's over the whole interval, so the seeds agree
-  because they fail alike, and a policy that does not learn has nothing to fluctuate about;
-  for Table I's max average reward, the claimed arm's seed-mean curve peaks at or before
-  its first update, so its maximum is its untrained actor's).
+  claimed arm and of the baseline. A diverged run is stored but left out of the statistics;
+* ``verdict``: ``yes`` (p < 0.05, on the claimed side), ``no`` (p < 0.05, on the other side),
+  ``inconclusive`` (p >= 0.05: five seeds do not separate the arms), ``partly`` (Table II:
+  faster, but not by the paper's factor), ``hollow`` (a yes that is not the paper's claim:
+  the claimed arm's final return is below the baseline's (permutation p < 0.05), or no
+  better than its own untrained actor's; for Table I's maximum, its curve peaks at or before
+  its first update) or ``missing`` (a run not stored yet).
 
-:func:`summary` folds the rows of a claim into one verdict: **holds** (every row yes),
-**does not hold** (no row yes; a hollow row is not a yes), **partly holds** (some rows
-yes), **not measured** (a row missing). Every number comes from ``data/`` through :mod:`bcda.results`; nothing is typed
-in, except the paper's own values, quoted from its tables.
+:func:`summary` folds the rows of a claim into one verdict, by its scope (the paper's
+wording: "on every task" or "on several tasks"): **holds** (every row yes; for "several", at
+least two), **partly holds** (some rows yes or partly), and where no row is a yes: **does not
+hold** (a row no), **hollow** (a row hollow), **inconclusive** (every row inconclusive);
+**not measured** while a row is missing. :data:`RULES` states them for the book.
 """
 
 from __future__ import annotations
@@ -36,8 +36,9 @@ import numpy as np
 import pandas as pd
 
 from .paper import PAPER_TIME_RATIO, PAPER_VAR_RATIO
-from .results import (DATA, SpecResults, max_average_reward, peak_step, seed_matrix,
-                      seed_variance, timed_runs)
+from .results import (DATA, SpecResults, max_average_reward, moving_average, peak_step,
+                      seed_matrix, seed_variance, timed_runs)
+from .stats import ALPHA, permutation_p, welch_interval
 
 Stat = Callable[[np.ndarray], float]
 
@@ -51,6 +52,8 @@ class Claim:
     source: str
     text: str
     measure: str
+    scope: str = "every"
+    """'every': holds only if every row is a yes; 'several': if at least two are."""
 
 
 CLAIMS = [
@@ -61,7 +64,7 @@ CLAIMS = [
     Claim("accuracy-ddpg", "Table I", "BCDA-DDPG offers a higher maximum average reward "
           "(without compromising accuracy)",
           "max average reward (max over evaluations of the seed-mean curve), BCDA-DDPG minus DDPG; "
-          "hollow where BCDA-DDPG's curve peaks at or before its first update"),
+          "hollow where BCDA-DDPG's curve peaks at or before its first update", "several"),
     Claim("time-ddpg", "Table II", "BCDA-DDPG trains in 0.32-0.78 of DDPG's time "
           "(its Table II ratios)",
           "mean run CPU time, BCDA-DDPG over DDPG; yes if at or below the paper's ratio, "
@@ -70,7 +73,7 @@ CLAIMS = [
           "training step, measured side by side",
           "thread CPU ms of one training step (env step + update), BCDA-DDPG over DDPG, "
           "from the interleaved benchmark (data/bench/steps_7tasks.csv); yes if at or below "
-          "the paper's ratio, partly if below 0.95, tie within 5 % of 1"),
+          "the paper's ratio, partly if below 0.95, inconclusive within 5 % of 1"),
     Claim("td3", "Fig. 4", "BCDA-TD3 achieves higher accuracy and a faster learning rate than TD3",
           "final return (mean of the last 10 evaluations) and early return, BCDA-TD3 minus TD3"),
     Claim("td3-variance", "Fig. 4", "BCDA-TD3 shows reduced fluctuations in reward variance",
@@ -99,9 +102,38 @@ def final_return(m: np.ndarray) -> float:
     return float(m[:, -10:].mean())
 
 
+def early_per_seed(m: np.ndarray) -> np.ndarray:
+    """Each seed's mean return over the first quarter of evaluations."""
+    return m[:, :max(m.shape[1] // 4, 1)].mean(1)
+
+
+def final_per_seed(m: np.ndarray) -> np.ndarray:
+    """Each seed's mean return over its last 10 evaluations."""
+    return m[:, -10:].mean(1)
+
+
+PER_SEED = {early_return: early_per_seed, final_return: final_per_seed}
+"""Statistics that are a mean over seeds, with their per-seed values (for Welch's interval)."""
+
+
+def compare(a: np.ndarray, b: np.ndarray, stat: Stat, op: str,
+            per_seed: Callable[[np.ndarray], np.ndarray] | None = None
+            ) -> tuple[float, float, float, float]:
+    """``stat(a) - stat(b)`` (op "diff") or ``stat(a) / stat(b)`` ("ratio"), Welch's 95 %
+    interval where ``per_seed`` gives the statistic seed by seed, and the exact permutation
+    p-value; NaN where an arm has fewer than two seeds."""
+    value = stat(a) - stat(b) if op == "diff" else _ratio(stat(a), stat(b))
+    if len(a) < 2 or len(b) < 2:
+        return value, np.nan, np.nan, np.nan
+    per_seed = per_seed or PER_SEED.get(stat)
+    lo, hi = welch_interval(per_seed(a), per_seed(b), op) if per_seed else (np.nan, np.nan)
+    return value, lo, hi, permutation_p(a, b, stat, op)
+
+
 def two_sample(a: np.ndarray, b: np.ndarray, stat: Stat, op: str, n: int = 2000,
                seed: int = 0) -> tuple[float, float, float]:
-    """``stat(a) - stat(b)`` (op "diff") or ``stat(a) / stat(b)`` (op "ratio"), with a 95 %
+    """The former interval, kept to show its miscalibration (``tests/test_stats.py``):
+    ``stat(a) - stat(b)`` (op "diff") or ``stat(a) / stat(b)`` (op "ratio"), with a 95 %
     percentile bootstrap that resamples the seeds (rows) of each arm independently.
 
     A ratio over a zero is infinite (0 / 0 is NaN and left out of the interval): a resample
@@ -138,15 +170,14 @@ def _ratio(x: float, y: float) -> float:
         return float(np.float64(x) / np.float64(y))
 
 
-def _verdict(lo: float, hi: float, null: float, better: str) -> str:
-    """yes / no / tie for an interval against the no-effect value ``null``; an end may be
-    infinite (a ratio the data do not bound), a NaN end means not measured."""
-    if np.isnan(lo) or np.isnan(hi):
+def _verdict(p: float, value: float, null: float, better: str) -> str:
+    """yes / no / inconclusive from the permutation p-value and the side of ``value``."""
+    if np.isnan(p) or np.isnan(value):
         return "missing"
-    above, below = lo > null, hi < null
-    if better == "higher":
-        return "yes" if above else "no" if below else "tie"
-    return "yes" if below else "no" if above else "tie"
+    if p >= ALPHA:
+        return "inconclusive"
+    claimed = value > null if better == "higher" else value < null
+    return "yes" if claimed else "no"
 
 
 # ------------------------------------------------------------------ the card
@@ -182,6 +213,13 @@ class _Cells:
             return False
         return peak_step(sub) <= min(r.config.learning_starts for r in self.res.expected)
 
+    def untrained(self, task: str, variant: str) -> float:
+        """The seed-mean return of the cell's evaluations at or before its first update."""
+        sub = self._ok(self.curves, task, variant)
+        start = min(r.config.learning_starts for r in self.res.expected)
+        early = sub[sub["step"] <= start]["return"] if len(sub) else sub
+        return float(early.mean()) if len(early) else np.nan
+
     def stored(self, task: str, variant: str) -> tuple[int, int]:
         """Runs of a cell stored (ok or diverged), and expected."""
         exp = [r for r in self.res.expected if r.label == variant and _task(r) == task]
@@ -200,19 +238,19 @@ def _task(r) -> str:
 
 
 def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: str, b: str,
-         stat: Stat, op: str, better: str, n_boot: int, paper: float = np.nan,
-         matrices: Callable | None = None, must_learn: bool = False,
-         must_train: bool = False) -> dict:
-    """One row of the card, ``a`` the claimed arm and ``b`` the baseline. ``must_learn``
-    (the claims of lower variance) turns a yes into ``hollow`` where ``a``'s final return is
-    below ``b``'s over the whole 95 % interval; ``must_train`` (Table I's maximum) turns it
-    into ``hollow`` where ``a``'s seed-mean curve peaks before training
-    (``cells.peaks_untrained``)."""
+         stat: Stat, op: str, better: str, paper: float = np.nan,
+         matrices: Callable | None = None, must_train: bool = False,
+         per_seed: Callable | None = None) -> dict:
+    """One row of the card, ``a`` the claimed arm and ``b`` the baseline. A yes is
+    ``hollow`` where ``a``'s final return is below ``b``'s (permutation p < 0.05), or no
+    better than its untrained actor's; with ``must_train`` (Table I's maximum) also where
+    ``a``'s seed-mean curve peaks before training (``cells.peaks_untrained``)."""
     get = matrices or cells.matrix
     ma, mb = get(task, a), get(task, b)
     (ha, ea), (hb, eb) = cells.stored(task, a), cells.stored(task, b)
     row = {"claim": claim, "setting": setting, "statistic": stat_name, "paper": paper,
-           "ours": np.nan, "ci_lo": np.nan, "ci_hi": np.nan, "runs": f"{ha + hb}/{ea + eb}",
+           "ours": np.nan, "ci_lo": np.nan, "ci_hi": np.nan, "p": np.nan,
+           "runs": f"{ha + hb}/{ea + eb}",
            "diverged": f"{cells.diverged(task, a)}/{cells.diverged(task, b)}",
            "verdict": "missing"}
     if ma is None or mb is None:
@@ -221,29 +259,33 @@ def _row(claim: str, setting: str, stat_name: str, cells: _Cells, task: str, a: 
         ok = [len(cells._ok(cells.runs, task, x)) for x in (a, b)]
         if [len(ma), len(mb)] != ok:
             row["runs"] += f" (timed {len(ma)}+{len(mb)}: one CPU)"
-    v, lo, hi = two_sample(ma, mb, stat, op, n_boot)
-    row.update(ours=v, ci_lo=lo, ci_hi=hi)
+    v, lo, hi, p = compare(ma, mb, stat, op, per_seed)
+    row.update(ours=v, ci_lo=lo, ci_hi=hi, p=p)
     if ha < ea or hb < eb:  # provisional: the verdict waits for every run
         return row
-    null = 0.0 if op == "diff" else 1.0
-    verdict = _verdict(lo, hi, null, better)
-    if claim == "time-ddpg" and verdict in ("yes", "tie"):
-        verdict = "yes" if np.isfinite(paper) and hi <= paper else \
-            "partly" if hi < 1 else "tie"
-    if must_learn and verdict == "yes":
-        _, _, worse_hi = two_sample(ma, mb, final_return, "diff", n_boot)
-        if worse_hi < 0:
-            verdict = "hollow"
-    if must_train and verdict == "yes" and cells.peaks_untrained(task, a):
+    verdict = _verdict(p, v, 0.0 if op == "diff" else 1.0, better)
+    if claim == "time-ddpg" and verdict == "yes":
+        verdict = "yes" if np.isfinite(paper) and hi <= paper else "partly"
+    if verdict in ("yes", "partly") and _hollow(cells, task, a, b, must_train):
         verdict = "hollow"
     row["verdict"] = verdict
     return row
 
 
+def _hollow(cells: _Cells, task: str, a: str, b: str, must_train: bool) -> bool:
+    """Whether arm ``a``'s win is not the paper's claim (see :func:`_row`)."""
+    ca, cb = cells.matrix(task, a), cells.matrix(task, b)
+    if ca is None or cb is None:
+        return False
+    worse = final_return(ca) < final_return(cb) and permutation_p(ca, cb, final_return) < ALPHA
+    untrained = final_return(ca) <= cells.untrained(task, a)
+    return bool(worse or untrained or (must_train and cells.peaks_untrained(task, a)))
+
+
 def _step_rows(path: Path, tasks) -> list[dict]:
     """The per-step rows of Table II's claim, from the benchmark file (one measurement per
-    cell, interleaved: no seeds to resample, so no interval; a ratio within 5 % of 1 is a
-    tie, since two runs of the benchmark agreed within about 2 %)."""
+    cell, interleaved: no seeds to resample, so no interval; a ratio within 5 % of 1 is
+    inconclusive, since two runs of the benchmark agreed within about 2 %)."""
     from .bench import step_ratios
 
     ratios = step_ratios(pd.read_csv(path)) if path.is_file() else None
@@ -259,77 +301,153 @@ def _step_rows(path: Path, tasks) -> list[dict]:
             if r is not None and len(r):
                 v = float(r["ratio"].iloc[0])
                 row.update(ours=v, verdict="yes" if v <= PAPER_TIME_RATIO[t] else
-                           "tie" if abs(v - 1) < 0.05 else "partly" if v < 1 else "no")
+                           "inconclusive" if abs(v - 1) < 0.05 else "partly" if v < 1 else "no")
             rows.append(row)
     return rows
 
 
-def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5, n_boot: int = 2000
-              ) -> pd.DataFrame:
+def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
     """One row per (claim, setting); see the module docstring for the columns."""
     rows: list[dict] = []
     f3 = _Cells("fig3", data, steps, seeds)
     for t in f3.res.spec.tasks:
         rows.append(_row("speed-ddpg", t, "early return, BCDA - DDPG", f3, t, "BCDA-DDPG",
-                         "DDPG", early_return, "diff", "higher", n_boot))
+                         "DDPG", early_return, "diff", "higher"))
     for t in f3.res.spec.tasks:
         rows.append(_row("accuracy-ddpg", t, "max average reward, BCDA - DDPG", f3, t,
                          "BCDA-DDPG", "DDPG", max_average_reward, "diff",
-                         "higher", n_boot, must_train=True))
+                         "higher", must_train=True))
     for t in f3.res.spec.tasks:
         rows.append(_row("time-ddpg", t, "CPU time, BCDA / DDPG", f3, t, "BCDA-DDPG", "DDPG",
-                         lambda m: float(m.mean()), "ratio", "lower", n_boot,
-                         paper=PAPER_TIME_RATIO[t], matrices=f3.cpu))
+                         lambda m: float(m.mean()), "ratio", "lower",
+                         paper=PAPER_TIME_RATIO[t], matrices=f3.cpu,
+                         per_seed=lambda m: m[:, 0]))
     rows.extend(_step_rows(Path(data) / "bench" / "steps_7tasks.csv", f3.res.spec.tasks))
     for spec, algo in (("fig4", "TD3"), ("fig5", "SAC")):
         c = _Cells(spec, data, steps, seeds)
         claim = algo.lower()
         for t in c.res.spec.tasks:
             rows.append(_row(claim, f"{t} final", f"final return, BCDA-{algo} - {algo}", c, t,
-                             f"BCDA-{algo}", algo, final_return, "diff", "higher", n_boot))
+                             f"BCDA-{algo}", algo, final_return, "diff", "higher"))
             rows.append(_row(claim, f"{t} early", f"early return, BCDA-{algo} - {algo}", c, t,
-                             f"BCDA-{algo}", algo, early_return, "diff", "higher", n_boot))
+                             f"BCDA-{algo}", algo, early_return, "diff", "higher"))
             if algo == "TD3":
                 rows.append(_row("td3-variance", t, "seed variance, BCDA-TD3 / TD3", c, t,
-                                 "BCDA-TD3", "TD3", seed_variance, "ratio", "lower", n_boot,
-                                 must_learn=True))
+                                 "BCDA-TD3", "TD3", seed_variance, "ratio", "lower"))
     f6 = _Cells("fig6", data, steps, seeds)
     rows.append(_row("lambda", "2**-20 vs 2**-30", "seed variance ratio", f6, "INP", "lam=2**-20",
-                     "lam=2**-30", seed_variance, "ratio", "lower", n_boot,
-                     paper=PAPER_VAR_RATIO["lam=2**-20"], must_learn=True))
+                     "lam=2**-30", seed_variance, "ratio", "lower",
+                     paper=PAPER_VAR_RATIO["lam=2**-20"]))
     rows.append(_row("lambda", "2**-40 vs 2**-30", "seed variance ratio", f6, "INP", "lam=2**-40",
-                     "lam=2**-30", seed_variance, "ratio", "higher", n_boot,
+                     "lam=2**-30", seed_variance, "ratio", "higher",
                      paper=PAPER_VAR_RATIO["lam=2**-40"]))
     f7 = _Cells("fig7", data, steps, seeds)
     labels7 = [v.label for v in f7.res.spec.variants]
     rows.append(_row("ensemble", "INP", "seed variance ratio, ensemble / plain", f7, "INP",
-                     labels7[1], labels7[0], seed_variance, "ratio", "lower", n_boot,
-                     must_learn=True))
+                     labels7[1], labels7[0], seed_variance, "ratio", "lower"))
     f8 = _Cells("fig8", data, steps, seeds)
     labels8 = [v.label for v in f8.res.spec.variants]
     best = next(v for v in labels8 if v.startswith("Scheme-3"))
     for other in labels8:
         if other != best:
             rows.append(_row("il", f"vs {other.split(' ')[0]}", "final return, Scheme-3 - other",
-                             f8, "REA", best, other, final_return, "diff", "higher", n_boot))
+                             f8, "REA", best, other, final_return, "diff", "higher"))
     return pd.DataFrame(rows)
 
 
+RULES = pd.DataFrame(
+    [("holds", "every row yes; for a claim on several tasks, at least two rows yes"),
+     ("partly holds", "some rows yes (or Table II's partly), not enough to hold"),
+     ("inconclusive", "no row yes, no or hollow: five seeds per arm do not separate the arms"),
+     ("does not hold", "no row yes, and at least one no: the data contradict the claim"),
+     ("hollow", "no row yes or no, but a row hollow: better on the statistic, yet worse in "
+                "final return or no better than the untrained actor"),
+     ("not measured", "a run of the claim is not stored yet")],
+    columns=["verdict", "rule"]).set_index("verdict")
+"""The claim-level verdicts and their rules, for the book."""
+
+
+def claim_verdict(rows: list[str], scope: str = "every") -> str:
+    """One verdict from a claim's row verdicts (:data:`RULES`)."""
+    if not rows or "missing" in rows:
+        return "not measured"
+    yes, partly = rows.count("yes"), rows.count("partly")
+    if (scope == "every" and yes == len(rows)) or (scope == "several" and yes >= 2):
+        return "holds"
+    if yes + partly:
+        return "partly holds"
+    if "no" in rows:
+        return "does not hold"
+    return "hollow" if "hollow" in rows else "inconclusive"
+
+
 def summary(card: pd.DataFrame) -> pd.DataFrame:
-    """One verdict per claim: holds, partly holds, does not hold or not measured."""
+    """One verdict per claim, by :func:`claim_verdict`."""
     out = []
     for c in CLAIMS:
         v = card.loc[card["claim"] == c.id, "verdict"].tolist()
-        if not v or "missing" in v:
-            word = "not measured"
-        elif all(x == "yes" for x in v):
-            word = "holds"
-        elif any(x in ("yes", "partly") for x in v):
-            word = "partly holds"
-        else:
-            word = "does not hold"
-        n = {k: v.count(k) for k in ("yes", "partly", "hollow", "tie", "no", "missing")}
+        n = {k: v.count(k) for k in ("yes", "partly", "hollow", "inconclusive", "no", "missing")}
         out.append({"claim": c.id, "source": c.source, "paper says": c.text,
-                    "we measure": c.measure, "verdict": word,
+                    "we measure": c.measure, "scope": c.scope,
+                    "verdict": claim_verdict(v, c.scope),
                     "rows": ", ".join(f"{k} {x}" for k, x in n.items() if x)})
     return pd.DataFrame(out)
+
+
+TABLE1_DEFINITIONS = {
+    "max of the seed-mean curve": lambda m: float(m.mean(0).max()),
+    "mean of the per-seed maxima": lambda m: float(m.max(1).mean()),
+    "max of the smoothed seed-mean curve": lambda m: float(moving_average(m.mean(0)).max()),
+}
+"""Readings of Table I's "maximum average reward", which the paper does not define."""
+
+
+def definition_sensitivity(data: Path = DATA, steps: int = 100_000, seeds: int = 5
+                           ) -> pd.DataFrame:
+    """Table I's row verdicts (BCDA-DDPG minus DDPG) under each reading of its statistic,
+    and whether the claim's verdict flips between them."""
+    f3 = _Cells("fig3", data, steps, seeds)
+    rows = []
+    for name, stat in TABLE1_DEFINITIONS.items():
+        for t in f3.res.spec.tasks:
+            r = _row("accuracy-ddpg", t, name, f3, t, "BCDA-DDPG", "DDPG", stat, "diff",
+                     "higher", must_train=True)
+            rows.append({"definition": name, "task": t, "ours": r["ours"], "p": r["p"],
+                         "verdict": r["verdict"]})
+    frame = pd.DataFrame(rows)
+    claim = {d: claim_verdict(g["verdict"].tolist(), "several")
+             for d, g in frame.groupby("definition", sort=False)}
+    frame["claim verdict"] = frame["definition"].map(claim)
+    frame["flips"] = len(set(claim.values())) > 1
+    return frame
+
+
+# ------------------------------------------------------------------ across tasks
+def normalised_finals(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
+                      arms: tuple[str, str] = ("DDPG", "BCDA-DDPG")) -> dict[str, list[np.ndarray]]:
+    """Fig. 3's final returns, normalised per task: 0 is the untrained actor's return (the
+    seed mean of the evaluations before the first update, the same actor for both arms),
+    1 is DDPG's mean final return. Per arm, one array of seeds per task."""
+    f3 = _Cells("fig3", data, steps, seeds)
+    out: dict[str, list[np.ndarray]] = {a: [] for a in arms}
+    for t in f3.res.spec.tasks:
+        ms = [f3.matrix(t, a) for a in arms]
+        if any(m is None for m in ms):
+            continue
+        low, high = f3.untrained(t, arms[0]), final_return(ms[0])
+        for a, m in zip(arms, ms):
+            out[a].append((final_per_seed(m) - low) / (high - low))
+    return out
+
+
+def aggregates(scores: dict[str, list[np.ndarray]], n: int = 2000) -> pd.DataFrame:
+    """The IQM of each arm's normalised scores and the probability that a BCDA-DDPG run
+    beats a DDPG run on the same task, each with a stratified 95 % bootstrap interval."""
+    from .stats import improvement_interval, iqm_interval
+
+    (a, xa), (b, xb) = list(scores.items())[:2]
+    rows = [{"statistic": f"IQM, {name}", "value": v, "ci_lo": lo, "ci_hi": hi}
+            for name, x in ((a, xa), (b, xb)) for v, lo, hi in [iqm_interval(x, n)]]
+    v, lo, hi = improvement_interval(xb, xa, n)
+    rows.append({"statistic": f"P({b} > {a})", "value": v, "ci_lo": lo, "ci_hi": hi})
+    return pd.DataFrame(rows).set_index("statistic")

@@ -21,29 +21,29 @@
 # `bcda.scorecard` (the statistics and the verdict rules are in its docstring); the only
 # typed-in numbers are the paper's own, from its tables.
 #
-# **How to read a verdict.** Per row (a task or a setting): *yes* when the whole 95 %
-# interval lies on the side the paper claims, *no* when it lies on the other side, *tie*
-# when it straddles "no effect" (five seeds do not separate the arms), *partly* (Table II
-# only) when BCDA is faster but not by the paper's factor, *hollow* when the statistic
-# says yes for a reason that is not the paper's claim (a variance claim: the claimed arm's
-# seed variance is lower but its final return is below the baseline's over the whole
-# interval, so its seeds agree because they fail alike; Table I: the claimed arm's
-# seed-mean curve peaks at or before its first update, so its maximum is its untrained
-# actor's), *missing*
-# while a run is not stored. A row with runs missing already shows `ours` (and its
-# interval, from two seeds per arm) on the runs stored so far: a provisional value,
-# without a verdict. Per claim:
-# **holds** if every row is yes, **partly holds** if some are, **does not hold** if none
-# is (a hollow row is not a yes), **not measured** while any row is missing.
+# **How to read a verdict.** Per row (a task or a setting), the exact permutation test
+# over seeds decides: *yes* when it rejects "no effect" at 5 % on the side the paper
+# claims, *no* when it rejects it on the other side, *inconclusive* when it does not
+# reject (five seeds do not separate the arms). *partly* (Table II only) is faster, but not
+# by the paper's factor. *hollow* is a yes for a reason that is not the paper's claim: the
+# claimed arm's final return is below the baseline's, or no better than its own untrained
+# actor's (Table I also: its curve peaks at or before its first update). *missing* marks a
+# run not stored yet; such a row already shows `ours` on the runs stored so far. The
+# interval is Welch's, where the statistic is a mean over seeds. Both the test and the
+# interval keep their nominal 5 % in simulation at 5 seeds per arm; the percentile
+# bootstrap used before did not (`tests/test_stats.py`). The claim-level words and
+# their rules are in the table below.
 #
-# The intervals are percentile bootstraps over seeds, each arm resampled on its own.
+# **Which critic.** Every broad-critic verdict on this page rests on the `v1` broad
+# critic, which could not fit a constant (the {doc}`capability page <critic_capability>`).
+# They are redone on the fixed critic as its runs land (issue 37).
 
 # %% tags=["parameters"]
 data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
 out_dir = None  # CSV files go here; None: <repo>/_build/artefacts/scorecard
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
-n_boot = 2000  # bootstrap resamples per interval
+n_boot = 2000  # bootstrap resamples of the across-task aggregates
 
 # %%
 import re
@@ -51,6 +51,7 @@ import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
 
+import matplotlib.pyplot as plt
 import pandas as pd
 from myst_nb import glue
 
@@ -58,8 +59,9 @@ from bcda import nbparams, plots, scorecard
 
 data = nbparams.data_path(data_dir)
 out = nbparams.out_path(out_dir, "scorecard")
-card = scorecard.scorecard(data, nbparams.steps_count(steps), nbparams.seeds_count(seeds),
-                           nbparams.integer("n_boot", n_boot, 0))
+steps, seeds = nbparams.steps_count(steps), nbparams.seeds_count(seeds)
+n_boot = nbparams.integer("n_boot", n_boot, 100)
+card = scorecard.scorecard(data, steps, seeds)
 verdicts = scorecard.summary(card)
 
 # %% [markdown]
@@ -70,16 +72,64 @@ plots.save_table(verdicts.set_index("claim"), out, "scorecard_summary")
 for _, r in verdicts.iterrows():
     glue(f"score_{r['claim'].replace('-', '_')}", r["verdict"], display=False)
 counts = verdicts["verdict"].value_counts()
-for word in ("holds", "partly holds", "does not hold", "not measured"):
+for word in scorecard.RULES.index:
     glue(f"score_n_{word.replace(' ', '_')}", int(counts.get(word, 0)), display=False)
 pd.set_option("display.max_colwidth", 120)
 verdicts.set_index("claim")
 
 # %% [markdown]
-# Of {glue:text}`score_n_holds` claims that hold, {glue:text}`score_n_partly_holds` partly
-# hold, {glue:text}`score_n_does_not_hold` do not hold and {glue:text}`score_n_not_measured`
-# are not measured yet (some of their runs are not in `data/`).
+# Claims that hold: {glue:text}`score_n_holds`; partly hold:
+# {glue:text}`score_n_partly_holds`; inconclusive: {glue:text}`score_n_inconclusive`;
+# hollow: {glue:text}`score_n_hollow`; do not hold: {glue:text}`score_n_does_not_hold`;
+# not measured yet: {glue:text}`score_n_not_measured`.
 #
+# ## The rules behind the words
+
+# %%
+scorecard.RULES
+
+# %% [markdown]
+# ## All tasks at once
+#
+# The paper claims BCDA-DDPG is as good as DDPG "on every task". One number per question,
+# over Fig. 3's seven tasks (Agarwal et al., 2021): each run's final return (mean of its
+# last 10 evaluations) is normalised per task, 0 at the untrained actor's return (the
+# evaluations before the first update, the same actor for both arms) and 1 at DDPG's mean
+# final return. The interquartile mean (IQM) of all runs, and the probability that a
+# BCDA-DDPG run beats a DDPG run on the same task, each with a stratified bootstrap
+# interval (each task's runs resampled on their own; `scipy.stats.bootstrap`). rliable
+# 1.2.0 does not import beside pandas 3 (its `arch` dependency fails), so the same
+# statistics come from scipy (`bcda.stats`). On Ant, DDPG's final return is close to the
+# untrained actor's, so one Ant run moves far on this scale.
+
+# %% tags=["nbval-check-output"]
+finals = scorecard.normalised_finals(data, steps, seeds)
+agg = scorecard.aggregates(finals, n_boot)
+plots.save_table(agg, out, "aggregates")
+for key, r in zip(("ddpg", "bcda", "poi"), agg.itertuples()):
+    glue(f"score_agg_{key}", f"{r.value:.2f} [{r.ci_lo:.2f}, {r.ci_hi:.2f}]", display=False)
+agg.round(3)
+
+# %%
+fig = plots.performance_profile(finals)
+plots.save_figure(fig, out, "performance_profile")
+plt.show()
+
+# %% [markdown]
+# ## Does Table I's verdict depend on how "maximum average reward" is read?
+#
+# The paper does not define its statistic. Three readings: the maximum of the seed-mean
+# curve (the scorecard's), the mean of the per-seed maxima, and the maximum of the
+# seed-mean curve smoothed over 10 evaluations. `flips` says whether the claim's verdict
+# differs between them.
+
+# %% tags=["nbval-check-output"]
+sens = scorecard.definition_sensitivity(data, steps, seeds)
+plots.save_table(sens, out, "table1_definitions")
+glue("score_table1_flips", "flips" if sens["flips"].any() else "does not flip", display=False)
+sens.pivot(index="task", columns="definition", values="verdict")
+
+# %% [markdown]
 # ## Every row
 #
 # `paper` is the paper's own value of the statistic where its tables give one (Table II's
@@ -102,6 +152,6 @@ def _num(x: float) -> str:
 for _, r in card.iterrows():  # e.g. score_row_sac_HCH_final(_value), for the book's prose
     key = re.sub(r"\W+", "_", f"score_row_{r['claim']}_{r['setting']}").strip("_")
     glue(key, r["verdict"], display=False)
-    glue(f"{key}_value", f"{_num(r['ours'])} [{_num(r['ci_lo'])}, {_num(r['ci_hi'])}]",
-         display=False)
+    interval = "" if pd.isna(r["ci_lo"]) else f" [{_num(r['ci_lo'])}, {_num(r['ci_hi'])}]"
+    glue(f"{key}_value", f"{_num(r['ours'])}{interval}", display=False)
 card.round(3)

@@ -12,39 +12,33 @@ def _arm(mean, n_seeds=5, n_evals=40, sd=1.0, seed=0):
     return mean + sd * rng.standard_normal((n_seeds, n_evals))
 
 
-def test_two_sample_separates_clearly_different_arms_and_not_equal_ones():
+def test_compare_separates_clearly_different_arms_and_not_equal_ones():
     better, worse = _arm(10.0, seed=1), _arm(0.0, seed=2)
-    v, lo, hi = sc.two_sample(better, worse, sc.final_return, "diff", n=500)
+    v, lo, hi, p = sc.compare(better, worse, sc.final_return, "diff")
     assert lo > 0 and hi > lo and v == pytest.approx(sc.final_return(better) - sc.final_return(worse))
-    assert sc._verdict(lo, hi, 0.0, "higher") == "yes"
-    assert sc._verdict(-hi, -lo, 0.0, "higher") == "no"
-    # the same seeds in another order: no difference, the interval straddles 0
+    assert p == pytest.approx(2 / 252)  # every seed of one arm above every seed of the other
+    assert sc._verdict(p, v, 0.0, "higher") == "yes"
+    assert sc._verdict(p, -v, 0.0, "higher") == "no"
+    # the same seeds in another order: no difference, nothing to reject
     a = _arm(5.0, sd=20, seed=3)
-    v, lo, hi = sc.two_sample(a, a[[1, 2, 3, 4, 0]], sc.final_return, "diff", n=500)
-    assert v == pytest.approx(0.0, abs=1e-9)
-    assert lo < 0 < hi and sc._verdict(lo, hi, 0.0, "higher") == "tie"
+    v, lo, hi, p = sc.compare(a, a[[1, 2, 3, 4, 0]], sc.final_return, "diff")
+    assert v == pytest.approx(0.0, abs=1e-9) and p > 0.9
+    assert lo < 0 < hi and sc._verdict(p, v, 0.0, "higher") == "inconclusive"
 
 
 def test_ratio_interval_and_lower_is_better():
     fast, slow = np.full((5, 1), 30.0) + _arm(0, n_evals=1, seed=5), np.full((5, 1), 100.0)
-    v, lo, hi = sc.two_sample(fast, slow, lambda m: float(m.mean()), "ratio", n=500)
+    v, lo, hi, p = sc.compare(fast, slow, lambda m: float(m.mean()), "ratio",
+                              per_seed=lambda m: m[:, 0])
     assert 0.25 < lo <= v <= hi < 0.35
-    assert sc._verdict(lo, hi, 1.0, "lower") == "yes"
+    assert sc._verdict(p, v, 1.0, "lower") == "yes"
 
 
-def test_a_variance_ratio_whose_resample_has_no_spread_is_unbounded_not_an_error():
-    # Table III: a resample that draws one seed for every row has a seed variance of 0.
-    # With two seeds that is half the resamples, so the interval's upper end is infinite.
-    a, b = _arm(0.0, n_seeds=5, sd=2.0, seed=6), _arm(0.0, n_seeds=2, sd=1.0, seed=7)
-    v, lo, hi = sc.two_sample(a, b, sc.seed_variance, "ratio", n=200)
+def test_a_variance_ratio_has_a_permutation_p_value_and_no_welch_interval():
+    a, b = _arm(0.0, n_seeds=5, sd=2.0, seed=6), _arm(0.0, n_seeds=5, sd=1.0, seed=7)
+    v, lo, hi, p = sc.compare(a, b, sc.seed_variance, "ratio")
     assert v == pytest.approx(sc.seed_variance(a) / sc.seed_variance(b))
-    assert np.isfinite(lo) and 0 < lo < v and hi == np.inf
-    assert sc._verdict(lo, hi, 1.0, "lower") in ("tie", "no")
-    # both arms without spread in a resample (0 / 0) is left out, not a NaN interval
-    same = np.tile(np.arange(40.0), (2, 1))
-    v, lo, hi = sc.two_sample(same + _arm(0, n_seeds=2, seed=8), same + _arm(0, n_seeds=2, seed=9),
-                              sc.seed_variance, "ratio", n=200)
-    assert not np.isnan(lo) and not np.isnan(hi)
+    assert np.isnan(lo) and np.isnan(hi) and 0 < p <= 1
 
 
 def test_early_and_final_return_read_the_right_ends():
@@ -53,26 +47,27 @@ def test_early_and_final_return_read_the_right_ends():
     assert sc.final_return(m) == pytest.approx(np.arange(30, 40).mean())
 
 
-def test_one_bootstrap_needs_two_seeds_per_arm():
-    v, lo, hi = sc.two_sample(_arm(1, n_seeds=1), _arm(0), sc.final_return, "diff")
-    assert np.isfinite(v) and np.isnan(lo) and np.isnan(hi)
-    assert sc._verdict(lo, hi, 0.0, "higher") == "missing"
+def test_a_comparison_needs_two_seeds_per_arm():
+    v, lo, hi, p = sc.compare(_arm(1, n_seeds=1), _arm(0), sc.final_return, "diff")
+    assert np.isfinite(v) and np.isnan(lo) and np.isnan(hi) and np.isnan(p)
+    assert sc._verdict(p, v, 0.0, "higher") == "missing"
 
 
 def test_summary_folds_rows_into_one_verdict_per_claim():
     card = pd.DataFrame({"claim": ["speed-ddpg"] * 3 + ["accuracy-ddpg"] * 2 + ["time-ddpg"] * 2,
-                         "verdict": ["yes", "yes", "yes", "yes", "tie", "no", "missing"]})
+                         "verdict": ["yes", "yes", "yes", "yes", "inconclusive", "no",
+                                     "missing"]})
     got = sc.summary(card).set_index("claim")["verdict"]
     assert got["speed-ddpg"] == "holds"
-    assert got["accuracy-ddpg"] == "partly holds"
+    assert got["accuracy-ddpg"] == "partly holds"  # 'several tasks': one yes is not enough
     assert got["time-ddpg"] == "not measured"
     assert got["lambda"] == "not measured"  # no row at all
-    card = pd.DataFrame({"claim": ["sac", "sac"], "verdict": ["tie", "no"]})
+    card = pd.DataFrame({"claim": ["sac", "sac"], "verdict": ["inconclusive", "no"]})
     assert sc.summary(card).set_index("claim").loc["sac", "verdict"] == "does not hold"
 
 
 def test_scorecard_on_an_empty_data_dir_is_all_missing(tmp_path):
-    card = sc.scorecard(tmp_path, n_boot=0)
+    card = sc.scorecard(tmp_path)
     assert len(card) == 37 + 14 and set(card["verdict"]) == {"missing"}
     assert set(sc.summary(card)["verdict"]) == {"not measured"}
     # the paper's own ratios come from its tables, not from typing
@@ -90,11 +85,11 @@ def test_per_step_rows_read_the_benchmark_against_table_ii(tmp_path):
             rows.append({"task": task, "variant": variant, "step_ms": 10.0 * r})
     (tmp_path / "bench").mkdir()
     pd.DataFrame(rows).to_csv(tmp_path / "bench" / "steps_7tasks.csv", index=False)
-    card = sc.scorecard(tmp_path, n_boot=0).set_index(["claim", "setting"])
+    card = sc.scorecard(tmp_path).set_index(["claim", "setting"])
     got = lambda s: card.loc[("time-step", s)]  # noqa: E731
     assert got("INP (default rule)")["verdict"] == "yes"  # 0.30 <= the paper's 0.32
     assert got("INP (default rule)")["ours"] == pytest.approx(0.30)
-    assert got("INP (paper-literal rule)")["verdict"] == "tie"  # within 5 % of 1
+    assert got("INP (paper-literal rule)")["verdict"] == "inconclusive"  # within 5 % of 1
     assert got("HUM (default rule)")["verdict"] == "partly"  # below 1, above the paper's 0.78
     assert got("HUM (paper-literal rule)")["verdict"] == "no"
     assert got("ANT (default rule)")["verdict"] == "missing"  # not in the file
@@ -115,17 +110,24 @@ class _FakeCells:
     def diverged(self, task, v):
         return self.arms[v][3]
 
+    def untrained(self, task, v):
+        return -np.inf  # no arm is as bad as its untrained actor unless a test says so
+
+    def peaks_untrained(self, task, v):
+        return False
+
 
 def test_a_row_is_provisional_until_every_run_is_stored_and_leaves_out_diverged_runs():
     good, base = _arm(10.0, n_seeds=4, seed=1), _arm(0.0, seed=2)
     row = lambda cells: sc._row("speed-ddpg", "INP", "x", cells, "INP", "A", "B",  # noqa: E731
-                                sc.final_return, "diff", "higher", 300)
+                                sc.final_return, "diff", "higher")
     partial = row(_FakeCells({"A": (good[:1], 1, 5, 0), "B": (base, 5, 5, 0)}))
     assert partial["ours"] == pytest.approx(sc.final_return(good[:1]) - sc.final_return(base))
     assert np.isnan(partial["ci_lo"]) and partial["verdict"] == "missing"
     assert partial["runs"] == "6/10"
     two = row(_FakeCells({"A": (good[:2], 2, 5, 0), "B": (base, 5, 5, 0)}))
     assert two["ci_lo"] > 0 and two["verdict"] == "missing"  # an interval, but no verdict yet
+    assert two["p"] == pytest.approx(2 / 21)  # 2 against 5 seeds: no p below 0.095
     # all five stored, one diverged: the verdict is reached on the four ok runs
     done = row(_FakeCells({"A": (good, 5, 5, 1), "B": (base, 5, 5, 0)}))
     assert done["verdict"] == "yes" and done["diverged"] == "1/0" and done["runs"] == "10/10"
@@ -162,7 +164,7 @@ def test_table_ii_row_times_runs_of_one_cpu_only(tmp_path):
                         returns=[1.0] * 200, returns_std=[0.0] * 200, timing=timing,
                         provenance=prov)
         rp.write_result(run.path(tmp_path), res, run.key)
-    card = sc.scorecard(tmp_path, seeds=2, n_boot=50).set_index(["claim", "setting"])
+    card = sc.scorecard(tmp_path, seeds=2).set_index(["claim", "setting"])
     row = card.loc[("time-ddpg", "INP")]
     assert row["ours"] == pytest.approx(0.5)  # 50 / 100, not 275 / 100
     assert row["runs"] == "4/4 (timed 1+2: one CPU)"
@@ -174,16 +176,26 @@ def test_lower_variance_of_an_arm_that_fails_to_learn_is_hollow_not_yes():
     base = 4000.0 + 600.0 * rng.standard_normal((5, 1)) + 50.0 * rng.standard_normal((5, 40))
     failed = -500.0 + 5.0 * rng.standard_normal((5, 40))
     steady = 4000.0 + 5.0 * rng.standard_normal((5, 40))  # learns, and agrees across seeds
-    row = lambda a, learn: sc._row("td3-variance", "HCH", "x",  # noqa: E731
-                                   _FakeCells({"A": (a, 5, 5, 0), "B": (base, 5, 5, 0)}),
-                                   "HCH", "A", "B", sc.seed_variance, "ratio", "lower", 500,
-                                   must_learn=learn)
-    assert row(failed, False)["verdict"] == "yes"  # the bare statistic
-    assert row(failed, True)["verdict"] == "hollow"
-    assert row(steady, True)["verdict"] == "yes"  # a learned, steadier arm keeps its yes
+    row = lambda a: sc._row("td3-variance", "HCH", "x",  # noqa: E731
+                            _FakeCells({"A": (a, 5, 5, 0), "B": (base, 5, 5, 0)}),
+                            "HCH", "A", "B", sc.seed_variance, "ratio", "lower")
+    assert row(failed)["p"] < 0.05 and row(failed)["verdict"] == "hollow"
+    assert row(steady)["verdict"] == "yes"  # a learned, steadier arm keeps its yes
     card = pd.DataFrame({"claim": ["td3-variance"] * 2, "verdict": ["hollow", "no"]})
     summ = sc.summary(card).set_index("claim").loc["td3-variance"]
     assert summ["verdict"] == "does not hold" and "hollow 1" in summ["rows"]
+
+
+def test_a_win_no_better_than_the_untrained_actor_is_hollow():
+    base, better = _arm(-20.0, seed=8), _arm(-12.0, seed=9)  # REA-like: both below -11.6
+
+    class Cells(_FakeCells):
+        def untrained(self, task, v):
+            return -11.6
+
+    row = sc._row("il", "vs Scheme-1", "x", Cells({"A": (better, 5, 5, 0), "B": (base, 5, 5, 0)}),
+                  "REA", "A", "B", sc.final_return, "diff", "higher")
+    assert row["p"] < 0.05 and row["verdict"] == "hollow"
 
 
 def test_a_higher_maximum_that_the_untrained_actor_reached_is_hollow_not_yes():
@@ -193,15 +205,14 @@ def test_a_higher_maximum_that_the_untrained_actor_reached_is_hollow_not_yes():
     class Cells(_FakeCells):
         def __init__(self, arms, untrained):
             super().__init__(arms)
-            self.untrained = untrained
+            self.at_start = untrained
 
         def peaks_untrained(self, task, v):
-            return self.untrained
+            return self.at_start
 
     row = lambda untrained, must: sc._row(  # noqa: E731
         "accuracy-ddpg", "ANT", "x", Cells({"A": (high, 5, 5, 0), "B": (base, 5, 5, 0)}, untrained),
-        "ANT", "A", "B", sc.max_average_reward, "diff", "higher", 300,
-        must_train=must)
+        "ANT", "A", "B", sc.max_average_reward, "diff", "higher", must_train=must)
     assert row(False, True)["verdict"] == "yes"
     assert row(True, False)["verdict"] == "yes"  # the bare statistic
     assert row(True, True)["verdict"] == "hollow"

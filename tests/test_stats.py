@@ -1,0 +1,83 @@
+"""The scorecard's statistics keep their nominal level in simulation (issue 39): at 5 seeds
+per arm, a true null is rejected 3-7 % of the time at nominal 5 % by the permutation test
+and Welch's interval, from normal and from heavy-tailed seeds; the percentile bootstrap
+used before rejects it more than 7 % of the time. And the verdict rules, word by word."""
+
+import numpy as np
+import pytest
+
+from bcda import stats as S
+from bcda.scorecard import claim_verdict, final_per_seed, final_return, two_sample
+
+DRAWS = {
+    "normal": lambda rng, n: rng.normal(size=(n, 20)),
+    "heavy-tailed (t, 2 df)": lambda rng, n: rng.standard_t(2, size=(n, 20)),
+}
+
+
+def _permutation(a, b):
+    return S.permutation_p(a, b, final_return) < 0.05
+
+
+def _welch(a, b):
+    lo, hi = S.welch_interval(final_per_seed(a), final_per_seed(b))
+    return lo > 0 or hi < 0
+
+
+def _old_bootstrap(a, b):
+    _, lo, hi = two_sample(a, b, final_return, "diff", 1000)
+    return lo > 0 or hi < 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("draw", DRAWS)
+@pytest.mark.parametrize("test,n_sim", [(_permutation, 1000), (_welch, 2000)],
+                         ids=["permutation", "welch"])
+def test_the_new_tests_reject_a_true_null_at_their_nominal_rate(test, n_sim, draw):
+    rate = S.null_rejection_rate(test, DRAWS[draw], n_sim)
+    assert 0.03 <= rate <= 0.07, rate
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("draw", DRAWS)
+def test_the_old_percentile_bootstrap_rejects_a_true_null_too_often(draw):
+    rate = S.null_rejection_rate(_old_bootstrap, DRAWS[draw], 300)
+    assert rate > 0.07, rate
+
+
+def test_the_stratified_iqm_interval_covers_the_true_iqm():
+    """7 tasks x 5 runs, each run N(0, 1): the pooled IQM is 0; its 95 % interval covers it
+    in about 95 % of simulated experiments (percentile bootstraps run a little narrow)."""
+    rng = np.random.default_rng(0)
+    hits = 0
+    for i in range(200):
+        per_task = [rng.normal(size=5) for _ in range(7)]
+        _, lo, hi = S.iqm_interval(per_task, n=500, seed=i)
+        hits += lo <= 0 <= hi
+    assert 0.88 <= hits / 200 <= 0.99, hits / 200
+
+
+def test_the_probability_of_improvement_is_a_half_between_equals_and_one_when_all_win():
+    x = [np.arange(5.0) + 10 for _ in range(3)]
+    assert S.improvement_interval(x, [np.arange(5.0)] * 3, n=200)[0] == 1.0
+    same = [np.arange(5.0)] * 3
+    assert S.improvement_interval(same, same, n=200)[0] == 0.5
+
+
+def test_the_permutation_test_of_5_against_5_is_exact():
+    a, b = np.arange(5.0)[:, None] + 100, np.arange(5.0)[:, None]
+    assert S.permutation_p(a, b, final_return) == pytest.approx(2 / 252)  # the two extremes
+
+
+@pytest.mark.parametrize("rows,scope,word", [
+    (["yes", "yes"], "every", "holds"),
+    (["yes", "no"], "every", "partly holds"),
+    (["yes", "yes", "no"], "several", "holds"),
+    (["yes", "inconclusive"], "several", "partly holds"),
+    (["inconclusive", "no"], "every", "does not hold"),
+    (["hollow", "inconclusive"], "every", "hollow"),
+    (["inconclusive", "inconclusive"], "every", "inconclusive"),
+    (["yes", "missing"], "every", "not measured"),
+])
+def test_a_claim_verdict_follows_its_rows_and_its_scope(rows, scope, word):
+    assert claim_verdict(rows, scope) == word

@@ -279,8 +279,7 @@ def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean."""
     from .stats import performance_profile as profile
 
-    allv = np.concatenate([np.concatenate(list(x)) for x in scores.values()])
-    taus = np.linspace(min(-0.5, allv.min()), max(1.5, allv.max()), 201)
+    taus = np.linspace(-2.0, 2.0, 201)  # runs below -2 count as above no tau shown
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for name, x in scores.items():
         ax.step(taus, profile(np.concatenate(list(x)), taus), where="post", label=name)
@@ -288,10 +287,24 @@ def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     ax.axvline(1, color="grey", lw=0.8, ls=":")
     ax.set(xlabel=r"normalised final return $\tau$ (0: untrained actor, 1: DDPG's mean)",
            ylabel=r"share of runs above $\tau$", ylim=(0, 1.02),
-           title="Fig. 3, all tasks: performance profile")
+           xlim=(-2, 2), title="Fig. 3, all tasks: performance profile")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
     fig.tight_layout()
     return fig
+
+
+def readable(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
+    """A table as a reader scans it: "—" for a missing value, thousands separators, whole
+    numbers without decimals and the rest to ``digits`` decimals."""
+    def cell(v):
+        if v is None or (isinstance(v, float) and v != v):
+            return "—"
+        if isinstance(v, (int, np.integer)) or (isinstance(v, float) and float(v).is_integer()):
+            return f"{int(v):,}"
+        if isinstance(v, (float, np.floating)):
+            return f"{v:,.{digits}f}"
+        return v
+    return df.map(cell)
 
 
 def save_figure(fig: Figure | None, outdir: str | Path, stem: str) -> list[Path]:

@@ -16,6 +16,15 @@
 # %% [markdown]
 # # Diagnostics: why the literal broad critic fails, and the default rule
 #
+# ```{warning}
+# Every study on this page ran on the first broad critic, `bcn.features="v1"`. Its nodes
+# had no effective bias and its readout no intercept, so its $Q$ was nearly odd in its
+# input and could not fit a constant. The {doc}`capability page <critic_capability>` shows
+# v1 against the fixed critic (`v2`, the default now) on the functions a $Q$ must fit,
+# and the rules study on `v2`. The overestimation, the pair and the slower actor below were
+# treatments of v1's symptoms.
+# ```
+#
 # **The question.** Algorithm 1 of the paper fits the broad critic (BCN) by ridge
 # regression on each sampled minibatch. Read literally (`bcn.rule=paper-literal`, see
 # [the training rule](../book/method.md)), each fit sees only that minibatch of 256

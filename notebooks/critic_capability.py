@@ -107,3 +107,22 @@ shown = table[["NMSE bound", "v1 NMSE", "v2 NMSE", "mlp NMSE", "cosine bound", "
                "v2 cosine", "mlp cosine"]]
 plots.save_table(shown, out, "capability")
 shown.map(lambda v: f"{v:.3g}" if v == v else "—")
+
+# %% [markdown]
+# ## The training rule on the fixed critic
+#
+# Issue 36's rules study (spec `bcda/specs/studies/rules_v2.toml`, run with
+# `python -m bcda reproduce --only rules_v2 --steps 50000 --seeds 3`): MLP-DDPG against
+# BCDA-DDPG on the `v2` critic with one BCN of the default rule (the algorithm's actor
+# learning rate), the pessimistic pair with the slower actor (the `v1` default), and
+# Algorithm 1 as written (`paper-literal`). `step to 90% of MLP final` is the first
+# evaluation at which the seed-mean curve reaches 90 % of MLP-DDPG's final return. A row
+# with fewer than 3 seeds is not complete yet: no rule is chosen on it.
+
+# %% tags=["nbval-check-output"]
+from bcda.studies import rules_table
+
+rules = rules_table(data, spec="rules_v2")
+plots.save_table(rules, out, "rules_v2_table")
+plots.readable(rules[["seeds", "diverged", "diverged at", "max average return", "final return",
+                      "step to 90% of MLP final", "ms/step"]])

@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PYTEST_ARGS ?=
 
-.PHONY: venv test test-fast test-long nbval notebooks book clean
+.PHONY: venv browser test test-fast test-long nbval notebooks book clean
 
 $(VENV)/.installed: environment.txt pyproject.toml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -15,9 +15,19 @@ $(VENV)/.installed: environment.txt pyproject.toml
 
 venv: $(VENV)/.installed
 
+# The book's browser check needs Debian's chromium and chromium-driver: installed here when
+# missing (as root, or through sudo), so that `make test` runs it on a fresh machine too.
+browser:
+	@if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then \
+	    echo "installing Debian's chromium and chromium-driver for the browser check"; \
+	    SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	    $$SUDO apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium chromium-driver; \
+	fi
+
 # CI's command. Slow tests are scheduled first (tests/conftest.py) and the book's tests share
 # one worker, which builds the book once; --durations prints what the time went on.
-test: $(VENV)/.installed
+test: $(VENV)/.installed browser
 	$(VENV)/bin/python -m pytest -n 2 --dist loadgroup -q -m "not long" --durations=15 \
 		$(PYTEST_ARGS) tests
 	$(MAKE) nbval

@@ -132,6 +132,15 @@ Markdown(
 # ratios (interleaved variants) much less. The paper's ratio is Table II's
 # BCDA-DDPG / DDPG training time (TensorFlow on a Tesla T4). Rerun: `python -m bcda bench
 # --steps data/bench/steps_7tasks.csv --reps 100`.
+#
+# **On a GPU.** `--device cuda` runs the networks, the replay minibatches and the broad
+# critic's fit on the GPU; the ridge solve stays in float64 there. Its cost is the Gram
+# product of each fit ($256 \times 701^2$ multiply-adds for one BCN) and a Cholesky
+# factorisation every fourth fit. A T4 runs float64 at 1/32 of its float32 rate (about
+# 0.25 against 8 TFLOP/s): its fit runs a few times faster than on one CPU core, while the
+# MLP's float32 products run 32 times faster again, so the BCN's relative cost rises there.
+# Data-centre GPUs (A100, H100) run float64 at half their float32 rate.
+# `scripts/gpu_bench.sh` measures it (pending: no GPU machine yet).
 
 # %%
 from bcda import bench

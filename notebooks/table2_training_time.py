@@ -31,6 +31,12 @@
 # fit (`critic`), the actor step (`actor`), the target update (`target`) and the
 # evaluations (`eval`). The BCN changes only the critic phase and the actor's
 # backward pass through the critic.
+#
+# **On a GPU: pending.** The paper timed a GPU; every time here is CPU thread time.
+# `python -m bcda train --device cuda` trains on a GPU, and `scripts/gpu_bench.sh` times one
+# update of every algorithm with either critic on every task's sizes, CUDA-synchronised,
+# into `data/bench/gpu_steps.csv`. No GPU machine has been available to this project's runs
+# so far, so the GPU ratios are not measured yet.
 
 # %% tags=["parameters"]
 tasks = None  # paper abbreviations to show, e.g. ["INP", "REA"]; None: all seven

@@ -52,12 +52,14 @@ def _seed_or_fallback(algo: str, critic: str, seeds: tuple[int, ...],
 
 # ------------------------------------------------------------------ in CI (longest first)
 @pytest.mark.slow
-def test_bcda_ddpg_default_rule_solves_inverted_pendulum():
-    """Issue 3's learning criterion on the default (fused) path: 900 within 30k steps.
-    Seed 1 reaches it at 16,000 steps on the EPYC (the stored protocol run) and at 14,500
-    on the 2.6 GHz Xeon; seed 2 at 15,000 and 29,000. It reaches, it does not hold: see the
-    book's diagnostics page."""
-    _seed_or_fallback("ddpg", "bcn", (1, 2))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_bcda_ddpg_with_one_v2_bcn_solves_inverted_pendulum_on_each_seed(seed):
+    """Issue 36's criterion, no fallback seed: one BCN of the default rule on the fixed (v2)
+    critic, at the algorithm's actor learning rate, reaches 900 within 30k steps on seeds 0
+    and 1 alike. On the 2.0 GHz Xeon both reach 1000, at 7,000 and 6,500 steps (87-96 s
+    each). A critic that can represent Q should not need a lucky seed."""
+    best, at = _reaches("ddpg", "bcn", seed, ensemble=1, actor_lr="none")
+    assert best >= SOLVED, f"seed {seed}: best {best:.1f} by step {at}"
 
 
 @pytest.mark.slow
@@ -104,8 +106,6 @@ def test_mlp_baseline_solves_inverted_pendulum_on_each_seed(algo, seeds):
 
 @pytest.mark.long
 def test_bcda_ddpg_reference_path_solves_inverted_pendulum():
-    """Issue 3's criterion as it was set, on the reference path (``bcn.fused=false``, which
-    the stored reference-path runs took): seed 0, else seed 1. On the EPYC both reach 900
-    (at 10,500 and 9,000 steps); on the 2.6 GHz Xeon seed 0 reaches it at 8,000 steps; in
-    CI on a 2.0 GHz Xeon seed 1 did not (seed 0 was not tried there)."""
-    _seed_or_fallback("ddpg", "bcn", (0, 1), fused=False)
+    """The criterion above on the reference path (``bcn.fused=false``): one v2 BCN, seed 0,
+    else seed 1 (not yet measured on v2)."""
+    _seed_or_fallback("ddpg", "bcn", (0, 1), fused=False, ensemble=1, actor_lr="none")

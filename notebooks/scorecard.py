@@ -85,7 +85,7 @@ verdicts.set_index("claim")
 #
 # ## The rules behind the words
 
-# %%
+# %% tags=["nbval-check-output"]
 scorecard.RULES
 
 # %% [markdown]

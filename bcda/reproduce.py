@@ -265,7 +265,8 @@ BENCH_STEPS = Path("bench") / "steps_7tasks.csv"  # under data/: python -m bcda 
 
 # Fields of a broad critic that set its cost per step (its nodes, its fit, its IL); a run's
 # ensemble size is rescaled instead (see :func:`step_cost`), lam and the like cost nothing.
-COST_SHAPE = ("rule", "feature_nodes", "windows", "enhancement_nodes", "fit", "solve_every",
+COST_SHAPE = ("rule", "features", "feature_nodes", "windows", "action_windows",
+              "enhancement_nodes", "fit", "solve_every",
               "precision", "il", "il_step", "il_feature_nodes", "il_enhancement_nodes", "fused")
 
 

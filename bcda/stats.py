@@ -9,8 +9,8 @@ Two arms of 5 seeds each:
 * :func:`welch_interval`: Welch's t-interval of a difference of seed means, or of a ratio (on
   log values: a ratio of geometric means). It is the interval shown where a statistic is a mean
   over seeds.
-* :func:`percentile_bootstrap`: the scorecard's former interval, kept so that a test can show it
-  is anti-conservative at 5 seeds.
+* :func:`bcda.scorecard.two_sample` is the former percentile bootstrap, kept so that a test can
+  show it is anti-conservative at 5 seeds.
 
 Across tasks (Agarwal et al., 2021), on scores normalised per task: the interquartile mean
 (:func:`iqm_interval`), the probability of improvement (:func:`improvement_interval`) and the
@@ -68,19 +68,6 @@ def welch_interval(a: np.ndarray, b: np.ndarray, op: str = "diff",
     return (np.exp(lo), np.exp(hi)) if op == "ratio" else (lo, hi)
 
 
-def percentile_bootstrap(a: np.ndarray, b: np.ndarray, stat: Stat, op: str = "diff",
-                         n: int = 2000, seed: int = 0) -> tuple[float, float]:
-    """The former interval: resample each arm's seeds on its own, 2.5 and 97.5 percentiles
-    (``scipy.stats.bootstrap``, method "percentile", over seed indices)."""
-    rows, f = _stack(a, b), _combine(op) if op == "ratio" else (lambda x, y: x - y)
-    res = stats.bootstrap((np.arange(len(a)), np.arange(len(a), len(rows))),
-                          lambda i, j: f(stat(rows[i]), stat(rows[j])), n_resamples=n,
-                          method="percentile", vectorized=False, paired=False,
-                          random_state=np.random.default_rng(seed))
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    return (np.exp(lo), np.exp(hi)) if op == "ratio" else (lo, hi)
-
-
 def null_rejection_rate(test: Callable[[np.ndarray, np.ndarray], bool], draw: Callable,
                         n_sim: int = 1000, seeds: int = 5, seed: int = 0) -> float:
     """The share of ``n_sim`` simulated null experiments (both arms of ``seeds`` draws from
@@ -91,11 +78,6 @@ def null_rejection_rate(test: Callable[[np.ndarray, np.ndarray], bool], draw: Ca
 
 
 # ------------------------------------------------------------------ across tasks
-def normalise(score: np.ndarray, low: float, high: float) -> np.ndarray:
-    """``(score - low) / (high - low)``: 0 at ``low`` (the random policy), 1 at ``high``."""
-    return (np.asarray(score, float) - low) / (high - low)
-
-
 def iqm_interval(per_task: list[np.ndarray], n: int = 2000, seed: int = 0
                  ) -> tuple[float, float, float]:
     """IQM of all runs' normalised scores (``scipy.stats.trim_mean``, 25 % cut each side) with

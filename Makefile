@@ -47,10 +47,13 @@ test-fast: $(VENV)/.installed
 test-long: $(VENV)/.installed
 	$(VENV)/bin/python -m pytest -n 2 --dist load -q -m long --durations=15 $(PYTEST_ARGS) tests
 
-# Re-execute every notebook in place against data/ (after new results), keep the py pairs in
+# Re-execute every notebook in place against data/ (after new results), tag its cells for the
+# book (scripts/tag_cells.py: code hidden, parameter cells removed), keep the py pairs in
 # sync. Commit the notebooks together with the data they were executed on.
 notebooks: $(VENV)/.installed
+	$(VENV)/bin/jupytext --sync notebooks/*.ipynb
 	for f in notebooks/*.ipynb; do $(VENV)/bin/jupyter execute --inplace $$f || exit 1; done
+	$(VENV)/bin/python scripts/tag_cells.py
 	$(VENV)/bin/jupytext --sync notebooks/*.ipynb
 
 book: $(VENV)/.installed

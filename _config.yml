@@ -34,10 +34,26 @@ parse:
     - dollarmath
     - amsmath
 
+repository:
+  url: https://github.com/bcda-book/bcda-book  # the repository button's target: set it where the book is published
+  branch: main
+
 html:
-  use_repository_button: false
+  use_repository_button: true
   use_issues_button: false
   use_edit_page_button: false
+
+sphinx:
+  # MathJax from a package, not a CDN: the built book reads offline.
+  extra_extensions:
+    - sphinx-mathjax-offline
+  config:
+    html_static_path: [book/_static]
+    html_css_files: [bcda.css]
+    html_js_files: [bcda.js]
+    nb_code_prompt_show: "Show code"
+    nb_code_prompt_hide: "Hide code"
+    nb_render_markdown_format: myst  # markdown outputs get MyST, dollar maths included
 
 launch_buttons:
   notebook_interface: classic

@@ -5,6 +5,8 @@ Quoted, never computed: the book's verdicts compare our measurements with these.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pandas as pd
 
@@ -44,3 +46,24 @@ PUBLIC_100K = pd.DataFrame(
 # The paper's ratios, from its own Tables II and III.
 PAPER_TIME_RATIO = (PAPER_TABLE2["BCDA-DDPG"] / PAPER_TABLE2["DDPG"]).to_dict()
 PAPER_VAR_RATIO = (PAPER_TABLE3["variance"] / PAPER_TABLE3.loc["lam=2**-30", "variance"]).to_dict()
+
+
+def public_range(text: str) -> tuple[float, float] | None:
+    """A public figure of ``PUBLIC_100K`` as (low, high): "900-1000", "-290 to 50", "about
+    -44" (low = high); None where it gives no number."""
+    pair = re.search(r"(-?\d+(?:\.\d+)?)\s*(?:-|to)\s*(-?\d+(?:\.\d+)?)", text)
+    if pair:
+        return float(pair[1]), float(pair[2])
+    one = re.search(r"-?\d+(?:\.\d+)?", text)
+    return (float(one[0]),) * 2 if one else None
+
+
+def public_bands(algo: str) -> dict[str, tuple[float, float]]:
+    """Per task, the public ``algo`` return at about 100k steps as a (low, high) band."""
+    bands = {t: public_range(str(v)) for t, v in PUBLIC_100K[algo].items()}
+    return {t: b for t, b in bands.items() if b is not None}
+
+
+def table1_lines() -> dict[str, dict[str, float]]:
+    """Per task, the paper's Table I maximum average reward of each algorithm."""
+    return {t: row.to_dict() for t, row in PAPER_TABLE1.iterrows()}

@@ -9,7 +9,11 @@
   statistics of :mod:`bcda.results` and the number of runs behind each value.
 * :func:`side_by_side`: ours next to the paper's numbers (``PAPER_TABLE*``), plus the
   difference.
-* :func:`save_figure` (PNG and SVG) and :func:`save_table` (CSV) print where they wrote.
+* :func:`save_figure` (PNG and SVG) and :func:`save_table` (CSV) write files and, in a
+  notebook, show them with download links (:mod:`bcda.show`).
+
+Imported in a notebook, it renders every data frame as the book prints tables
+(:func:`bcda.show.book_tables`).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from . import show
 from .nbparams import shown
 from .results import band, bootstrap_ci, distinct, seed_matrix
 
@@ -46,14 +51,25 @@ def _colors(lines: Sequence[str]) -> dict[str, str]:
     return {k: cycle[i % len(cycle)] for i, k in enumerate(lines)}
 
 
+def steps_k(x: float, _pos=None) -> str:
+    """An axis tick in thousands of steps: 0, 25k, 100k."""
+    return "0" if x == 0 else f"{x / 1000:g}k"
+
+
 def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: str = "task",
                     lines: Sequence[str] | None = None, titles: Mapping[str, str] | None = None,
                     ncols: int = 3, suptitle: str | None = None,
-                    ylabel: str = "average return") -> Figure | None:
+                    ylabel: str = "average return", sharey: bool | None = None,
+                    paper: Mapping[str, Mapping[str, float]] | None = None,
+                    public: Mapping[str, tuple[float, float]] | None = None,
+                    public_label: str = "public, ~100k steps") -> Figure | None:
     """One panel per ``panels`` value of ``panel_by``, one line per value of the other key.
 
-    ``curves`` is :meth:`bcda.results.SpecResults.curves`. Returns ``None`` (and says so)
-    when no panel has a stored run.
+    ``curves`` is :meth:`bcda.results.SpecResults.curves`. One legend for the figure, in an
+    empty slot of the grid or below it; a panel notes its diverged runs. Panels share their y axis where they
+    compare variants of one task (``sharey`` None) . ``paper``: per panel, a value per line
+    drawn dashed in the line's colour (the paper's Table I); ``public``: per panel, a grey
+    band (public baselines). Returns ``None`` (and says so) when no panel has a stored run.
     """
     line_by = "variant" if panel_by == "task" else "task"
     titles = dict(titles or {})
@@ -69,47 +85,73 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
         return None
     ncols = min(ncols, len(drawn))
     nrows = -(-len(drawn) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 3.3 * nrows), squeeze=False)
-    for ax in axes.flat[len(drawn):]:
-        ax.remove()
+    sharey = panel_by == "variant" if sharey is None else sharey
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 3.1 * nrows + 0.8),
+                             squeeze=False, sharey=sharey, layout="constrained")
+    spare = list(axes.flat[len(drawn):])
+    for ax in spare:
+        ax.set_axis_off()
+    handles: dict[str, object] = {}
     for ax, k in zip(axes.flat, drawn):
         panel = curves[curves[panel_by] == k]
+        notes = []
         for line in lines:
             sub = panel[panel[line_by] == line]
             if sub.empty:
                 print(f"{_plain(titles.get(k, k))}: no stored runs of {line}")
                 continue
-            _draw_line(ax, sub, line, color[line])
-        ax.set_title(titles.get(k, k), fontsize=10)
+            handle, note = _draw_line(ax, sub, line, color[line])
+            handles.setdefault(line, handle)
+            notes += [note] if note else []
+            if paper and line in paper.get(k, {}):
+                h = ax.axhline(paper[k][line], color=color[line], lw=1.0, ls="--", alpha=0.8)
+                handles.setdefault("paper's Table I maximum (dashed)", h)
+        if public and k in public:
+            lo, hi = public[k]
+            h = (ax.axhspan(lo, hi, color="grey", alpha=0.18, lw=0) if hi > lo else
+                 ax.axhline(lo, color="grey", lw=2.0, alpha=0.5))
+            handles.setdefault(public_label, h)
+        if notes:
+            ax.text(0.01, 0.01, "\n".join(notes), transform=ax.transAxes, fontsize=8,
+                    va="bottom", color="0.3")
+        ax.set_title(titles.get(k, k), fontsize=11)
         ax.set_xlabel("environment steps")
+        ax.xaxis.set_major_formatter(steps_k)
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+    if spare:  # the legend fills the first empty slot of the grid
+        spare[0].legend(list(handles.values()), list(handles), loc="center", frameon=False,
+                        fontsize=10)
+    else:
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center",
+                   ncol=min(len(handles), 3), frameon=False, fontsize=10)
     if suptitle:
-        fig.suptitle(suptitle)
-    fig.tight_layout()
+        fig.suptitle(suptitle, fontsize=13)
     return fig
 
 
-def _draw_line(ax, sub: pd.DataFrame, line: str, color: str) -> None:
+def _draw_line(ax, sub: pd.DataFrame, line: str, color: str) -> tuple[object, str]:
+    """The band of the ok runs and each diverged run dotted, ending in a cross; returns a
+    legend handle and the panel's note on the runs left out of the band ("" if none)."""
     ok = sub[sub["status"] == "ok"]
     bad = sub[sub["status"] != "ok"]
     n_ok = ok["seed"].nunique()
     counts = bad.groupby("status")["seed"].nunique()
-    label = (f"{line} ({n_ok} seed{'s' * (n_ok != 1)}" + (" in band" if len(counts) else "")
-             + "".join(f", {n} {s} ×" for s, n in counts.items()) + ")")
+    note = (f"{line}: {n_ok} in band" + "".join(f", {n} {s} (×)" for s, n in counts.items())
+            if len(counts) else "")
+    handle = None
     if n_ok:
         b = band(ok)
-        ax.plot(b["step"], b["mean"], color=color, lw=1.6, label=label)
+        (handle,) = ax.plot(b["step"], b["mean"], color=color, lw=1.6)
         ax.fill_between(b["step"], b["lo"], b["hi"], color=color, alpha=0.25, lw=0)
-        label = None
     for (seed, status), run in bad.groupby(["seed", "status"]):
-        ax.plot(run["step"], run["smoothed"], color=color, lw=0.9, ls=":", label=label)
+        (h,) = ax.plot(run["step"], run["smoothed"], color=color, lw=0.9, ls=":")
+        handle = handle or h
         ax.plot(run["step"].iloc[-1:], run["smoothed"].iloc[-1:], "x", color=color, ms=7)
         print(f"{run['task'].iloc[0]} {run['variant'].iloc[0]} seed {seed}: {status}, its "
               f"curve ends at step {int(run['step'].iloc[-1])}; drawn dotted, ending in ×, "
               "and left out of the band")
-        label = None
+    return handle, note
 
 
 # ------------------------------------------------------------------ per-cell statistics
@@ -307,25 +349,39 @@ def readable(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
     return df.map(cell)
 
 
-def save_figure(fig: Figure | None, outdir: str | Path, stem: str) -> list[Path]:
-    """Write ``stem.png`` and ``stem.svg`` into ``outdir``; print where. ``None`` writes nothing."""
+def save_figure(fig: Figure | None, outdir: str | Path, stem: str, alt: str | None = None
+                ) -> list[Path]:
+    """Write ``stem.png`` and ``stem.svg`` into ``outdir``. In a notebook, show the figure
+    at full width with ``alt`` (else :func:`bcda.show.alt_text`) and its download links,
+    and close it; elsewhere print where it went. ``None`` writes nothing."""
     if fig is None:
         print(f"{stem}: no figure to save")
         return []
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f"{stem}.png", out / f"{stem}.svg"]
-    fig.savefig(paths[0], dpi=150, bbox_inches="tight")
-    fig.savefig(paths[1], bbox_inches="tight")
-    print(f"saved {shown(paths[0])} and {paths[1].name}")
+    fig.savefig(paths[0], dpi=150, bbox_inches="tight", metadata={"Software": None})
+    fig.savefig(paths[1], bbox_inches="tight", metadata={"Date": None})
+    if show.in_notebook():
+        show.display_figure(paths[0], paths, alt or show.alt_text(fig))
+        plt.close(fig)
+    else:
+        print(f"saved {shown(paths[0])} and {paths[1].name}")
     return paths
 
 
 def save_table(df: pd.DataFrame, outdir: str | Path, stem: str) -> Path:
-    """Write ``stem.csv`` into ``outdir``; print where."""
+    """Write ``stem.csv`` into ``outdir``; in a notebook show its download link, elsewhere
+    print where it went."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{stem}.csv"
     df.to_csv(path)
-    print(f"saved {shown(path)}")
+    if show.in_notebook():
+        show.display_downloads([path])
+    else:
+        print(f"saved {shown(path)}")
     return path
+
+
+show.book_tables()

@@ -35,6 +35,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from . import show
 from .paper import PAPER_TIME_RATIO, PAPER_VAR_RATIO
 from .results import (DATA, SpecResults, max_average_reward, moving_average, peak_step,
                       seed_matrix, seed_variance, timed_runs)
@@ -54,39 +55,57 @@ class Claim:
     measure: str
     scope: str = "every"
     """'every': holds only if every row is a yes; 'several': if at least two are."""
+    page: str = "scorecard"
+    """The notebook (in ``notebooks/``) that shows the claim's evidence."""
+
+    @property
+    def spec(self) -> str:
+        """The spec whose broad critic the claim's verdict rests on."""
+        return PAGE_SPEC[self.page]
+
+
+PAGE_SPEC = {"fig3_ddpg": "fig3", "table1_max_reward": "fig3", "table2_training_time": "fig3",
+             "performance": "fig3", "fig4_td3": "fig4", "fig5_sac": "fig5",
+             "fig6_lambda": "fig6", "fig7_ensemble_dropout": "fig7", "fig8_incremental": "fig8"}
 
 
 CLAIMS = [
     Claim("speed-ddpg", "Fig. 3", "BCDA-DDPG has a significantly steeper learning curve in the "
           "initial timesteps than DDPG, on every task",
           "early return: mean evaluation return over the first quarter of the run, "
-          "BCDA-DDPG minus DDPG"),
+          "BCDA-DDPG minus DDPG", page="fig3_ddpg"),
     Claim("accuracy-ddpg", "Table I", "BCDA-DDPG offers a higher maximum average reward "
           "(without compromising accuracy)",
-          "max average reward (max over evaluations of the seed-mean curve), BCDA-DDPG minus DDPG; "
-          "hollow where BCDA-DDPG's curve peaks at or before its first update", "several"),
+          "max average reward (max over evaluations of the seed-mean curve), BCDA-DDPG minus "
+          "DDPG; hollow where BCDA-DDPG's curve peaks at or before its first update",
+          "several", page="table1_max_reward"),
     Claim("time-ddpg", "Table II", "BCDA-DDPG trains in 0.32-0.78 of DDPG's time "
           "(its Table II ratios)",
           "mean run CPU time, BCDA-DDPG over DDPG; yes if at or below the paper's ratio, "
-          "partly if below 1"),
+          "partly if below 1", page="table2_training_time"),
     Claim("time-step", "Table II", "BCDA-DDPG trains in 0.32-0.78 of DDPG's time: per "
           "training step, measured side by side",
           "thread CPU ms of one training step (env step + update), BCDA-DDPG over DDPG, "
           "from the interleaved benchmark (data/bench/steps_7tasks.csv); yes if at or below "
-          "the paper's ratio, partly if below 0.95, inconclusive within 5 % of 1"),
+          "the paper's ratio, partly if below 0.95, inconclusive within 5 % of 1",
+          page="performance"),
     Claim("td3", "Fig. 4", "BCDA-TD3 achieves higher accuracy and a faster learning rate than TD3",
-          "final return (mean of the last 10 evaluations) and early return, BCDA-TD3 minus TD3"),
+          "final return (mean of the last 10 evaluations) and early return, BCDA-TD3 minus TD3",
+          page="fig4_td3"),
     Claim("td3-variance", "Fig. 4", "BCDA-TD3 shows reduced fluctuations in reward variance",
-          "seed variance over the second half (Table III's statistic), BCDA-TD3 over TD3"),
+          "seed variance over the second half (Table III's statistic), BCDA-TD3 over TD3",
+          page="fig4_td3"),
     Claim("sac", "Fig. 5", "BCDA-SAC improves efficiency and accuracy over SAC",
-          "final return and early return, BCDA-SAC minus SAC"),
+          "final return and early return, BCDA-SAC minus SAC", page="fig5_sac"),
     Claim("lambda", "Fig. 6 / Table III", "lam=2**-20 has lower post-convergence variance than "
           "2**-30; 2**-40 is unstable (higher variance)",
-          "seed variance over the second half, over that of lam=2**-30"),
+          "seed variance over the second half, over that of lam=2**-30", page="fig6_lambda"),
     Claim("ensemble", "Fig. 7", "an ensemble of 5 BCNs with dropout 0.2 reduces the variation "
-          "after convergence", "seed variance over the second half, ensemble over plain"),
+          "after convergence", "seed variance over the second half, ensemble over plain",
+          page="fig7_ensemble_dropout"),
     Claim("il", "Fig. 8", "Scheme-3 (+5 feature, +300 enhancement nodes) achieves the highest "
-          "average reward on REA", "final return, Scheme-3 minus each other scheme"),
+          "average reward on REA", "final return, Scheme-3 minus each other scheme",
+          page="fig8_incremental"),
 ]
 
 
@@ -392,6 +411,68 @@ def summary(card: pd.DataFrame) -> pd.DataFrame:
                     "verdict": claim_verdict(v, c.scope),
                     "rows": ", ".join(f"{k} {x}" for k, x in n.items() if x)})
     return pd.DataFrame(out)
+
+
+def deciding_row(rows: pd.DataFrame, verdict: str) -> pd.Series | None:
+    """The row behind a claim's verdict: the weakest yes of a claim that holds, the
+    strongest no of one that does not, the first hollow row, else the smallest p."""
+    if verdict in ("holds", "partly holds"):
+        pick = rows[rows["verdict"].isin(["yes", "partly"])].sort_values("p", ascending=False)
+    elif verdict == "does not hold":
+        pick = rows[rows["verdict"] == "no"].sort_values("p")
+    elif verdict == "hollow":
+        pick = rows[rows["verdict"] == "hollow"]
+    else:
+        pick = rows[rows["ours"].notna()].sort_values("p")
+    return pick.iloc[0] if len(pick) else None
+
+
+def critic_versions(spec: str, data: Path = DATA, steps: int = 100_000,
+                    seeds: int = 5) -> str:
+    """The broad-critic construction(s) of a spec's runs (``bcn.features``), e.g. "v1"."""
+    res = SpecResults(spec, data, steps, seeds)
+    return ", ".join(sorted({r.config.bcn.features for r in res.expected
+                             if r.config.critic == "bcn"}))
+
+
+def headline(card: pd.DataFrame, data: Path = DATA, steps: int = 100_000,
+             seeds: int = 5) -> pd.DataFrame:
+    """One line per claim for the landing page: the paper's sentence, the verdict, the
+    number that decides it (:func:`deciding_row`) with its 95 % interval, the rows'
+    verdicts, and the broad critic behind it (:func:`critic_versions`)."""
+    critic = {name: critic_versions(name, data, steps, seeds) for name in set(PAGE_SPEC.values())}
+    out = []
+    for c, (_, s) in zip(CLAIMS, summary(card).iterrows()):
+        row = deciding_row(card[card["claim"] == c.id], s["verdict"])
+        number = "—" if row is None else f"{row['setting']}: {show.interval(row)}"
+        out.append({"claim": c.id, "source": c.source, "paper says": c.text,
+                    "verdict": s["verdict"], "deciding number": number,
+                    "statistic": "" if row is None else row["statistic"], "rows": s["rows"],
+                    "critic": critic[c.spec], "page": c.page})
+    return pd.DataFrame(out)
+
+
+CARD_SPECS = ("fig3", "fig4", "fig5", "fig6", "fig7", "fig8")
+
+
+def caveats(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> list[str]:
+    """What a verdict here rests on, read from the runs behind the card: the broad critic's
+    construction, the CPUs the runs were timed on, and the task versions."""
+    features, cpus, envs = set(), set(), set()
+    for name in CARD_SPECS:
+        res = SpecResults(name, data, steps, seeds)
+        features |= set(critic_versions(name, data, steps, seeds).split(", "))
+        envs |= {r.config.env_id for r in res.expected}
+        runs = res.runs()
+        cpus |= set(runs["cpu"]) if len(runs) else set()
+    versions = sorted({e.rsplit("-", 1)[-1] for e in envs})
+    critic = ", ".join(sorted(features))
+    return [f"BCDA here means our broad critic, construction {critic}"
+            + (" (without effective biases or intercept: its verdicts are on that critic, not"
+               " on the method)" if features == {"v1"} else ""),
+            f"runs on CPU ({len(cpus)} models: {', '.join(sorted(cpus))}), not the paper's GPU",
+            f"Gymnasium MuJoCo tasks, version {', '.join(versions)} (the paper does not name "
+            "its Gym version)"]
 
 
 TABLE1_DEFINITIONS = {

@@ -49,13 +49,13 @@
 # 2. *Rule trials*: short end-to-end BCDA-DDPG runs of several training rules, one seed
 #    each, stopped early once a target was met.
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 data_dir = None  # results directory with a diagnostics/ folder; None: bcda.results.DATA
 out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/bcn_diagnostics
 within_steps = 30_000  # step budget of the learning criterion for the rule trials
 criterion_seeds = [0, 1]  # seeds that must all reach the target with the default rule
 
-# %%
+# %% tags=["hide-input"]
 import json
 import warnings
 
@@ -153,7 +153,7 @@ print(f"written by code version {prov.get('code_version')}, commit "
 # trained jointly with the actor up to the snapshot. It has no `grad_cos_ref`, because
 # it is the reference.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 COLS = ["fit_nmse", "q_over_mc", "q_mc_corr", "grad_cos_ref", "grad_cos_ref_pi", "grad_fd_rel",
         "w_norm", "cond_A", "update_ms"]
 names = list(pe["critics"])
@@ -175,7 +175,7 @@ for name in names:
 plots.save_table(last, out, "diagnostics_last")
 last.style.set_uuid("diag-last").format({c: "{:.3g}" for c in COLS} | {"update": "{:,.0f}"}, na_rep="")
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 LITERAL, DEFAULT, MLP = "bcn:paper-literal", "bcn:default", "mlp"
 
 
@@ -206,7 +206,7 @@ Markdown(
 # BCNs' output-weight norm (log scale). Dashed grey lines are the jointly trained MLP
 # critic (`reference`).
 
-# %%
+# %% tags=["hide-input"]
 fig, axes = plt.subplots(1, 3, figsize=(13.2, 3.6))
 colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 panels = [("fit_nmse", "(a) held-out fit error (NMSE)", True),
@@ -234,7 +234,7 @@ fig.tight_layout()
 plots.save_figure(fig, out, "diagnostics_policy_evaluation")
 plt.show()
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 display(Markdown(
     f"**Fit is not the actor's signal.** At the replay buffer's actions, the sign of "
     f"$\\partial Q/\\partial a$ agrees with the jointly trained MLP critic's with cosine "
@@ -255,7 +255,7 @@ display(Markdown(
 # enhancement nodes, $\lambda = 1$ instead of $2^{-30}$, and the accumulated fit. The
 # text below is computed from the table.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 ablation = [n for n in names if n.startswith("bcn:literal, ")]
 if not ablation:
     text = ("This study was run without `--ablation`; rerun `python -m bcda diagnose "
@@ -284,7 +284,7 @@ Markdown(text)
 # with **one** BCN and the algorithm's actor learning rate (3e-4), the default before the
 # pair of the last sections; the criterion below is checked on today's default.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 print(trials["what"])
 t = pd.DataFrame(trials["trials"])
 table = pd.DataFrame({
@@ -297,7 +297,7 @@ plots.save_table(table, out, "rule_trials")
 table.style.set_uuid("rule-trials").format({"critic ms/update": "{:.1f}", "actor ms/update": "{:.1f}", "max return": "{:.0f}"},
                    na_rep="")
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 from bcda.results import SpecResults
 
 is_default = t["variant"].eq("default")
@@ -348,7 +348,7 @@ Markdown(
 # returns are checked against the clean rules-study run when the file is written). The
 # reward is 1 per step and $\gamma = 0.99$, so **no true $Q$ exceeds 100**.
 
-# %%
+# %% tags=["hide-input"]
 QS_FILE = "inp_q_scale.json"
 MAKERS[QS_FILE] = "scripts/q_scale_trials.py (run, then collect)"
 qs = read_json(QS_FILE)
@@ -377,7 +377,7 @@ fig.tight_layout()
 plots.save_figure(fig, out, "q_scale")
 plt.show()
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 rows = []
 for r in qs["trials"]:
     p = pd.DataFrame(r["probes"])
@@ -396,7 +396,7 @@ qtable["first step >= 900"] = qtable["first step >= 900"].astype("Int64")
 plots.save_table(qtable, out, "q_scale")
 qtable.round(3)
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 over = qtable["peak Q mean"]
 first = qtable["first step >= 900"]
 ms = pd.Series({r["label"]: r.get("critic_ms", np.nan) for r in qs["trials"]})
@@ -446,7 +446,7 @@ Markdown(text)
 # with the action input stretched 3x (`bcn.action_scale=3`), against the plain rule and an
 # MLP critic. It targets the weakness found above: how $Q$ depends on the action.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 probe = read_json("inp_pe_probe.json") if (data / "inp_pe_probe.json").is_file() else None
 if probe is None:
     print("no probe file (data/diagnostics/inp_pe_probe.json)")
@@ -467,14 +467,14 @@ probe_table if probe is not None else None
 # (mean of its last 10 evaluations); empty if never. `ms/step` is thread CPU per
 # environment step, all phases. A row with fewer than 3 seeds is not complete yet.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 from bcda.studies import rules_table
 
 rules = rules_table(nbparams.data_path(data_dir))
 plots.save_table(rules, out, "rules_table")
 rules.round(2)
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 def _summary(task):
     sub = rules.loc[task]
     mlp, best = sub.loc["DDPG (MLP)"], sub.drop(index="DDPG (MLP)")
@@ -500,7 +500,7 @@ Markdown("\n\n".join(_summary(t) for t in rules.index.get_level_values("task").u
 # last 5,000 replay states at every evaluation and records the mean control cost and the
 # share of action components beyond 0.95.
 
-# %%
+# %% tags=["hide-input"]
 acts_path = data / "rea_actions.json"
 acts = json.loads(acts_path.read_text()) if acts_path.is_file() else None
 if acts is None:
@@ -521,7 +521,7 @@ else:
     plots.save_figure(fig, out, "rea_actions")
     plt.show()
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 if acts is not None:
     last = rea.iloc[-1]
     text = (

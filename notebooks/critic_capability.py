@@ -42,11 +42,11 @@
 # bound is the MLP's less 0.1, at most 0.9. The scores are stored in
 # `data/diagnostics/capability.json` by `python scripts/capability_scores.py`.
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 data_dir = None  # results directory with a diagnostics/ folder; None: bcda.results.DATA
 out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/critic_capability
 
-# %%
+# %% tags=["remove-cell"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -66,12 +66,12 @@ table = capability_table(reference_rows(data / "diagnostics" / "capability.json"
 # %% [markdown]
 # ## The tests, task by task
 
-# %%
+# %% tags=["hide-input"]
 fig = plots.capability_figure(table)
 plots.save_figure(fig, out, "capability")
 plt.show()
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 n = len(table)
 passed = {reg: int(table[f"{reg} passes"].sum()) for reg in ("v1", "v2", "mlp")}
 for reg, k in passed.items():
@@ -102,7 +102,7 @@ Markdown(
 # 100); `cosine` is the mean cosine of $\partial Q/\partial a$ with the target's action
 # gradient.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 shown = table[["NMSE bound", "v1 NMSE", "v2 NMSE", "mlp NMSE", "cosine bound", "v1 cosine",
                "v2 cosine", "mlp cosine"]]
 plots.save_table(shown, out, "capability")
@@ -119,7 +119,7 @@ shown.map(lambda v: f"{v:.3g}" if v == v else "—")
 # evaluation at which the seed-mean curve reaches 90 % of MLP-DDPG's final return. A row
 # with fewer than 3 seeds is not complete yet: no rule is chosen on it.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 from bcda.studies import rules_table
 
 rules = rules_table(data, spec="rules_v2")

@@ -16,6 +16,13 @@
 # %% [markdown]
 # # Fig. 3: DDPG against BCDA-DDPG on seven tasks
 #
+# ```{glue:any} score_box_speed_ddpg
+# :doc: scorecard.ipynb
+# ```
+#
+# **What to look at:** in each panel, the BCDA-DDPG band against DDPG's over the first
+# quarter of the run, and the dashed lines: the paper's own Table I maxima.
+#
 # **The paper's claim** (Section III-B). "In all control tasks, the BCDA-DDPG algorithm
 # exhibits a significantly steeper learning curve during the initial timesteps compared
 # to the DDPG algorithm". Neither method reaches the optimal reward on ANT, HCH and HUM
@@ -33,7 +40,7 @@
 # bug, not a result, so the last table puts our final returns next to those figures
 # (Tianshou benchmark, the TD3 paper, Spinning Up).
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 tasks = None  # paper abbreviations to show, e.g. ["INP", "REA"]; None: all seven
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
@@ -45,7 +52,7 @@ overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for q
 workers = 2  # parallel training processes when run_missing is True
 window = 10  # moving-average window in evaluations (paper: 10)
 
-# %%
+# %% tags=["hide-input"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -55,7 +62,7 @@ import numpy as np
 import pandas as pd
 from myst_nb import glue
 
-from bcda import nbparams, plots
+from bcda import nbparams, paper, plots
 from bcda.envs import TASKS
 
 p = nbparams.params("fig3", "fig3_ddpg", tasks=tasks, seeds=seeds, steps=steps,
@@ -66,10 +73,12 @@ sel = nbparams.load(p, window=window)
 # %% [markdown]
 # ## Learning curves
 
-# %%
+# %% tags=["hide-input"]
 titles = plots.lettered(p.spec.tasks, lambda t: f"{t} ({TASKS[t]})")
 fig = plots.learning_curves(sel.curves, p.tasks, titles=titles, ncols=4,
-                            suptitle="Fig. 3 reproduced: DDPG vs BCDA-DDPG")
+                            suptitle="Fig. 3 reproduced: DDPG vs BCDA-DDPG",
+                            paper=paper.table1_lines(), public=paper.public_bands("DDPG"),
+                            public_label="public DDPG, ~100k steps")
 plots.save_figure(fig, p.out, "fig3_curves")
 plt.show()
 
@@ -80,7 +89,7 @@ plt.show()
 # curve, that is, of the last 10 evaluations. The public figures are for DDPG at about
 # 100k steps, mostly on Gym v1-v3.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed", n_boot=0)
 wide = final.pivot(index="task", columns="variant", values="value") if len(final) else pd.DataFrame()
 table = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
@@ -94,7 +103,7 @@ table[["runs ok", "runs not ok"]] = table[["runs ok", "runs not ok"]].fillna(0).
 plots.save_table(table, p.out, "fig3_final_returns")
 table
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 ok = plots.wide(final, "ok", p.spec.tasks, ("DDPG", "BCDA-DDPG")).fillna(0).astype(int)
 for t in p.spec.tasks:
     for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):

@@ -16,6 +16,17 @@
 # %% [markdown]
 # # Fig. 4: TD3 against BCDA-TD3
 #
+# ```{glue:any} score_box_td3
+# :doc: scorecard.ipynb
+# ```
+#
+# ```{glue:any} score_box_td3_variance
+# :doc: scorecard.ipynb
+# ```
+#
+# **What to look at:** the final returns of the two algorithms on each task, then the seed
+# variance.
+#
 # **The paper's claim** (Section III-B). "BCDA-TD3 achieves higher accuracy and faster
 # learning rate in both control tasks", HalfCheetah (HCH) and Humanoid (HUM). It also
 # "exhibits reduced fluctuations in reward variance compared to the original TD3".
@@ -28,7 +39,7 @@
 # gives the across-seed variance of the second half of training
 # (`bcda.results.seed_variance`) for the "reduced fluctuations" claim.
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 tasks = None  # paper abbreviations to show: HCH, HUM; None: both
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
@@ -40,7 +51,7 @@ overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for q
 workers = 2  # parallel training processes when run_missing is True
 window = 10  # moving-average window in evaluations (paper: 10)
 
-# %%
+# %% tags=["hide-input"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -50,7 +61,7 @@ import numpy as np
 import pandas as pd
 from myst_nb import glue
 
-from bcda import nbparams, plots
+from bcda import nbparams, paper, plots
 from bcda.envs import TASKS
 from bcda.results import seed_variance
 
@@ -64,10 +75,12 @@ variants = [v.label for v in p.spec.variants]
 # %% [markdown]
 # ## Learning curves
 
-# %%
+# %% tags=["hide-input"]
 titles = plots.lettered(p.spec.tasks, lambda t: f"{t} ({TASKS[t]})")
 fig = plots.learning_curves(sel.curves, p.tasks, titles=titles, ncols=2,
-                            suptitle=f"Fig. 4 reproduced: {ALGO} vs BCDA-{ALGO}")
+                            suptitle=f"Fig. 4 reproduced: {ALGO} vs BCDA-{ALGO}",
+                            public=paper.public_bands(ALGO),
+                            public_label=f"public {ALGO}, ~100k steps")
 plots.save_figure(fig, p.out, f"{SPEC}_curves")
 plt.show()
 
@@ -77,7 +90,7 @@ plt.show()
 # `ok` counts the seeds behind each value. A diverged run is left out and counted in
 # `not_ok`.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed", n_boot=0)
 var = plots.cell_stats(sel.curves, seed_variance, n_boot=0, min_seeds=2)
 table = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
@@ -92,7 +105,7 @@ for v in variants:
 plots.save_table(table, p.out, f"{SPEC}_final_returns")
 table
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 for t in p.spec.tasks:
     for v, tag in zip(variants, ("mlp", "bcda")):
         got = table.loc[t, f"{v} final (ours)"] if t in table.index else np.nan

@@ -14,7 +14,14 @@
 # ---
 
 # %% [markdown]
-# # Fig. 6 and Table III: the ridge parameter $\lambda$
+# # Fig. 6 and Table III: the ridge parameter λ
+#
+# ```{glue:any} score_box_lambda
+# :doc: scorecard.ipynb
+# ```
+#
+# **What to look at:** whether the three panels differ by more than the spread of their
+# seeds.
 #
 # **The paper's claim** (Section III-C). On InvertedPendulum (INP), BCDA-DDPG with the
 # stronger regularisation $\lambda = 2^{-20}$ "reduces post-convergence reward variance
@@ -36,7 +43,7 @@
 # give a 45.9 % decrease for $2^{-20}$ (it states 18.12 %) and a 57.6 % increase for
 # $2^{-40}$ (it states 89.59 %). The table shows both columns.
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 tasks = None  # paper abbreviations to show; None: all tasks of the spec (fig6: INP only)
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
@@ -50,7 +57,7 @@ lam = [2**-40, 2**-30, 2**-20]  # ridge lambdas to show: a float, "2**-N", or a 
 window = 10  # moving-average window in evaluations (paper: 10)
 n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
 
-# %%
+# %% tags=["hide-input"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -81,14 +88,14 @@ def lam_title(label):
 # As in the paper: one panel per $\lambda$ (a) $2^{-40}$, (b) $2^{-30}$, (c) $2^{-20}$;
 # then all of them on one axis.
 
-# %%
+# %% tags=["hide-input"]
 titles = plots.lettered([v.label for v in p.spec.variants], lam_title)
 fig = plots.learning_curves(sel.curves, variants, panel_by="variant", titles=titles,
                             suptitle="Fig. 6 reproduced: BCDA-DDPG on INP")
 plots.save_figure(fig, p.out, "fig6_panels")
 plt.show()
 
-# %%
+# %% tags=["hide-input"]
 fig = plots.learning_curves(sel.curves, p.tasks, lines=variants,
                             titles={"INP": "INP: all selected $\\lambda$"})
 plots.save_figure(fig, p.out, "fig6_overlay")
@@ -104,7 +111,7 @@ plt.show()
 # times compare on one CPU model only (`bcda.results.timed_runs`): `timed` counts the
 # ok runs behind the time, all of them on `timing CPU` (the others ran on another model).
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 base = "lam=2**-30"
 var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
 cpu = plots.time_stats(sel.runs).set_index("variant")
@@ -125,7 +132,7 @@ table3 = table3.join(plots.run_counts(var, cpu, table3.index))
 plots.save_table(table3, p.out, "table3")
 table3
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 for label in (v.label for v in p.spec.variants):
     tag = label.replace("lam=2**-", "lam2m")
     glue(f"fig6_var_{tag}", float(ours["variance"].get(label, np.nan)), display=False)

@@ -16,6 +16,12 @@
 # %% [markdown]
 # # Fig. 7: ensemble of BCNs with dropout
 #
+# ```{glue:any} score_box_ensemble
+# :doc: scorecard.ipynb
+# ```
+#
+# **What to look at:** how far the ensemble's seeds spread, and the return they settle at.
+#
 # **The paper's claim** (Section III-C). On InvertedPendulum (INP), with
 # $\lambda = 2^{-20}$, "an ensemble of 5 architecturally similar BCNs" whose Q-value is
 # the median of their outputs, plus dropout (rate 0.2) on the enhancement nodes,
@@ -32,7 +38,7 @@
 # Its 95 % interval is a bootstrap over seeds, which shows whether five seeds can
 # separate the two at all.
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 tasks = None  # paper abbreviations to show; None: all tasks of the spec (fig7: INP only)
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
@@ -45,7 +51,7 @@ workers = 2  # parallel training processes when run_missing is True
 window = 10  # moving-average window in evaluations (paper: 10)
 n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
 
-# %%
+# %% tags=["hide-input"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -72,7 +78,7 @@ plain, ensemble = variants
 # As in the paper, (a) $\lambda = 2^{-20}$ alone and (b) with the ensemble and dropout;
 # then both on one axis.
 
-# %%
+# %% tags=["hide-input"]
 titles = plots.lettered(variants, lambda v: "$\\lambda = 2^{-20}$" if v == plain else
                         "$\\lambda = 2^{-20}$, ensemble of 5 BCNs, dropout 0.2")
 fig = plots.learning_curves(sel.curves, variants, panel_by="variant", titles=titles, ncols=2,
@@ -80,7 +86,7 @@ fig = plots.learning_curves(sel.curves, variants, panel_by="variant", titles=tit
 plots.save_figure(fig, p.out, "fig7_panels")
 plt.show()
 
-# %%
+# %% tags=["hide-input"]
 fig = plots.learning_curves(sel.curves, p.tasks, lines=variants,
                             titles={"INP": "INP: plain against ensemble + dropout"})
 plots.save_figure(fig, p.out, "fig7_overlay")
@@ -95,7 +101,7 @@ plt.show()
 # (`bcda.results.timed_runs`): `timed` counts the ok runs behind the time, all of them on
 # `timing CPU`. The paper has no numbers for Fig. 7, so there is no paper column.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
 mar = plots.cell_stats(sel.curves, max_average_reward, n_boot=0).set_index("variant")
 final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed",
@@ -117,7 +123,7 @@ table.loc["ratio (ensemble / plain)"] = [
 plots.save_table(table, p.out, "fig7_variance")
 table
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 for v, tag in ((plain, "plain"), (ensemble, "ensemble")):
     glue(f"fig7_var_{tag}", float(var["value"].get(v, np.nan)), display=False)
     glue(f"fig7_cpu_s_{tag}", float(cpu["mean"].get(v, np.nan)), display=False)

@@ -16,6 +16,13 @@
 # %% [markdown]
 # # Fig. 8: incremental learning on Reacher
 #
+# ```{glue:any} score_box_il
+# :doc: scorecard.ipynb
+# ```
+#
+# **What to look at:** the four schemes' final returns against the untrained actor's
+# return.
+#
 # **The paper's claim** (Section III-D). On Reacher (REA), BCDA-DDPG with incremental
 # learning (IL) Scheme-3 (+5 feature nodes, +300 enhancement nodes) "achieves the highest
 # average reward". Scheme-1 (the base BCN, no IL) underfits, Scheme-2 (+5, +100)
@@ -31,7 +38,7 @@
 # (`bcda.results.seed_variance`). Each comes with a 95 % bootstrap interval over seeds,
 # so one can see whether five seeds rank the schemes at all.
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 tasks = None  # paper abbreviations to show; None: all tasks of the spec (fig8: REA only)
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
@@ -45,7 +52,7 @@ scheme = [1, 2, 3, 4]  # IL schemes to show: an integer 1-4 or a list of them
 window = 10  # moving-average window in evaluations (paper: 10)
 n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
 
-# %%
+# %% tags=["hide-input"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -70,7 +77,7 @@ sel = nbparams.load(p, variants, window=window)
 #
 # One axis, one line per scheme, as in the paper.
 
-# %%
+# %% tags=["hide-input"]
 fig = plots.learning_curves(sel.curves, p.tasks, lines=variants,
                             titles={"REA": "REA (Reacher-v5): IL schemes"},
                             suptitle="Fig. 8 reproduced: BCDA-DDPG on REA")
@@ -85,7 +92,7 @@ plt.show()
 # (`bcda.results.timed_runs`): `timed` counts the ok runs behind the time, all of them on
 # `timing CPU` and the broad critic's rounding `path` (the others ran on another model).
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 stats = {
     "max average reward": plots.cell_stats(sel.curves, max_average_reward, n_boot=n_boot),
     "final smoothed return": plots.cell_stats(sel.curves, plots.final_smoothed,
@@ -112,7 +119,7 @@ else:
     print("no stored run: no ranking (paper: Scheme-3 highest)")
 table
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 for n in (1, 2, 3, 4):
     label = next(v.label for v in p.spec.variants if v.label.startswith(f"Scheme-{n} "))
     for name, tag in (("max average reward", "max"), ("final smoothed return", "final"),
@@ -132,7 +139,7 @@ glue("fig8_runs_expected", len(sel.expected), display=False)
 # scheme's maximum, the maximum up to `learning_starts` (the untrained actor's) and the
 # maximum after `bcn.il_step`, when IL has added its nodes.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 from bcda.config import BCNConfig, DDPGConfig
 from bcda.results import seed_matrix
 

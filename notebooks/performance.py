@@ -16,6 +16,12 @@
 # %% [markdown]
 # # Performance: what a critic update costs
 #
+# ```{glue:any} score_box_time_step
+# :doc: scorecard.ipynb
+# ```
+#
+# **What to look at:** the ratio of a BCDA-DDPG training step to DDPG's, per task.
+#
 # The paper's main claim is efficiency (Table II: BCDA-DDPG trains in 0.32-0.78 of DDPG's
 # time). This page shows where a training step's CPU time goes, measured with per-phase
 # thread CPU time on this project's 2-core machine (`python -m bcda bench`, one thread,
@@ -29,7 +35,7 @@
 # (two hidden layers). Rerun: `python -m bcda bench --task HCH --scaling
 # data/bench/scaling_HCH.csv`.
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 data_dir = None  # results directory with a bench/ folder; None: bcda.results.DATA
 out_dir = None  # PNG, SVG and CSV go here; None: <repo>/_build/artefacts/performance
 scaling_file = "scaling_HCH.csv"  # the scaling curves in <data_dir>/bench/
@@ -40,7 +46,7 @@ options_file = "options_HCH.csv"  # the opt-in fast paths in <data_dir>/bench/
 allocator_file = "allocator.csv"  # glibc's malloc, default against keeping freed memory
 fused_file = "bcn_fused.csv"  # the broad critic's fused path (the default) against the reference
 
-# %%
+# %% tags=["hide-input"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -67,7 +73,7 @@ def read_bench(name, flag):
 path, scaling = read_bench(scaling_file, "scaling")
 print(f"read {nbparams.shown(path)}: {len(scaling)} timings")
 
-# %%
+# %% tags=["hide-input"]
 fig, axes = plt.subplots(1, 3, figsize=(13.2, 3.6))
 for ax, kind, xlabel in zip(axes, ("bcn-nodes", "bcn-batch", "mlp-width"),
                             ("enhancement nodes (batch 256)", "batch size (500 enhancement nodes)",
@@ -98,12 +104,12 @@ plt.show()
 #
 # Filled markers above are the rows with `auto` true.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 table = scaling.pivot_table(index=["kind", "x"], columns="form", values="ms").round(3)
 plots.save_table(table, out, "performance_scaling")
 table
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 from IPython.display import Markdown
 
 bcn = scaling[scaling["kind"] != "mlp-width"]
@@ -142,7 +148,7 @@ Markdown(
 # Data-centre GPUs (A100, H100) run float64 at half their float32 rate.
 # `scripts/gpu_bench.sh` measures it (pending: no GPU machine yet).
 
-# %%
+# %% tags=["hide-input"]
 from bcda import bench
 
 path, steps = read_bench(steps_file, "steps")
@@ -173,12 +179,12 @@ fig.tight_layout()
 plots.save_figure(fig, out, "performance_steps")
 plt.show()
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 ratio = bench.step_ratios(steps).round(3)
 plots.save_table(ratio, out, "performance_step_ratios")
 ratio
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 lit = ratio[ratio["variant"].str.contains("literal")]
 dft = ratio[ratio["variant"].str.contains("default")]
 one = ratio[ratio["variant"].str.contains("one BCN")]
@@ -205,7 +211,7 @@ Markdown(
 # step outside the env and that arithmetic, an estimate of what removing Python and
 # small-tensor overhead could still save. `mujoco_steps_per_s` is the env alone.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 head = steps.pivot_table(index="task", columns="variant", values="headroom").loc[order]
 head.insert(0, "mujoco steps/s", steps.groupby("task")["mujoco_steps_per_s"].first().loc[order])
 head = head.round(3)
@@ -221,7 +227,7 @@ head
 # excluded). Rerun: `python -m bcda bench --sb3 data/bench/sb3.csv --sb3-steps 10000
 # --sb3-fast` (`--sb3-fast` adds ours with the opt-in fast paths, in the same run).
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 from bcda import sb3bench
 
 path, sb3_runs = read_bench(sb3_file, "sb3")
@@ -231,7 +237,7 @@ print(f"read {nbparams.shown(path)}: {int(sb3_runs['steps'].iloc[0]):,} steps pe
       f"{sb3_runs['seed'].nunique()} seed(s)")
 sb3.round(3)
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 n_steps = int(sb3_runs["steps"].iloc[0])
 glue("perf_sb3_speedup_min", float(sb3["speed-up"].min()), display=False)
 glue("perf_sb3_speedup_max", float(sb3["speed-up"].max()), display=False)
@@ -268,7 +274,7 @@ Markdown(
 # data/bench/sb3_full.csv --sb3-tasks INP --sb3-seeds 3` (about 14 CPU minutes per seed
 # on INP; cells already in the file are kept).
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 path, sb3_full = read_bench(sb3_full_file, "sb3-full")
 full_tasks = list(dict.fromkeys(sb3_full["task"]))
 full_algos = list(dict.fromkeys(sb3_full["algo"]))
@@ -281,7 +287,7 @@ print(f"read {nbparams.shown(path)}: {len(sb3_full.groupby(['task', 'algo', 'see
       f"runs of {full_steps:,} steps")
 full.round(2)
 
-# %%
+# %% tags=["hide-input"]
 every = int(sb3_full["step"].diff().where(lambda d: d > 0).min())
 fig, axes = plt.subplots(1, len(full), figsize=(5.2 * len(full), 3.4), squeeze=False)
 for ax, (_, row) in zip(axes[0], full.iterrows()):
@@ -301,7 +307,7 @@ fig.tight_layout()
 plots.save_figure(fig, out, "performance_sb3_full")
 plt.show()
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 for _, row in full.iterrows():
     glue(f"perf_sb3_full_{row['algo']}_{row['task']}_ratio", float(row["late diff / sd"]),
          display=False)
@@ -329,7 +335,7 @@ Markdown(" ".join(
 # HalfCheetah's sizes, interleaved. Rerun: `python -m bcda bench --task HCH --options
 # data/bench/options_HCH.csv --reps 200`.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 path, options = read_bench(options_file, "options")
 print(f"read {nbparams.shown(path)}")
 opt = options.pivot_table(index="option", columns="algo", values="speedup").loc[
@@ -352,7 +358,7 @@ opt
 # behind each number. Per-update thread CPU of BCDA-DDPG's default pair, interleaved. Rerun:
 # `python -m bcda bench --fused data/bench/bcn_fused.csv --reps 100`.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 path, fused = read_bench(fused_file, "fused")
 print(f"read {nbparams.shown(path)}")
 fused_table = fused.pivot_table(index="task", columns="option", values="ms", sort=False)[
@@ -380,7 +386,7 @@ fused_table
 # update by update); medians over rounds. Rerun: `python -m bcda bench --allocator
 # data/bench/allocator.csv --reps 100`.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 from bcda import bench
 
 path, alloc = read_bench(allocator_file, "allocator")
@@ -392,7 +398,7 @@ glue("perf_alloc_faults_min", float(bcn_rows["default faults"].min()), display=F
 glue("perf_alloc_sys_max", float(bcn_rows["default sys ms"].max()), display=False)
 alloc_table
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 share = 100 * bcn_rows["default sys ms"] / bcn_rows["default ms"]
 Markdown(
     f"**Keeping freed memory removes the broad critic's page faults**: "
@@ -422,7 +428,7 @@ Markdown(
 # the projection depends on `data/` and not on the machine that builds the book. The wall
 # time assumes 2 workers kept busy on a 2-core machine.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 from bcda import reproduce
 
 data = nbparams.data_path(data_dir)
@@ -435,7 +441,7 @@ per_spec = per_spec.round(2)
 plots.save_table(per_spec, out, "performance_protocol")
 per_spec
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 total = per_spec.loc["all"]
 by_critic = cost.groupby("critic")["cpu_s"].sum() / 3600
 for key, value in {"cpu_h": total["cpu_h"], "wall_h": total["wall_h (2 workers)"],

@@ -26,13 +26,13 @@
 # are stored, how many diverged, the CPU hours they took, and the distinct commits,
 # versions and machines behind them; then what a stored run costs, per task and variant.
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
 out_dir = None  # the CSV goes here; None: <repo>/_build/artefacts/provenance
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -65,7 +65,7 @@ table
 # {doc}`performance <performance>` page): "default" runs were stored before
 # `bcda.utils.keep_freed_memory`.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 import re
 
 from bcda.results import cost_table
@@ -95,7 +95,7 @@ costs
 # configs. The runner prices a run by these factors where this machine has not run its
 # kind yet. A pair with no config in common has no row.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 import pandas as pd
 
 from bcda import reproduce

@@ -38,14 +38,14 @@
 # critic, which could not fit a constant (the {doc}`capability page <critic_capability>`).
 # They are redone on the fixed critic as its runs land (issue 37).
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
 out_dir = None  # CSV files go here; None: <repo>/_build/artefacts/scorecard
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
 n_boot = 2000  # bootstrap resamples of the across-task aggregates
 
-# %%
+# %% tags=["remove-cell"]
 import re
 import warnings
 
@@ -53,9 +53,10 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 
 import matplotlib.pyplot as plt
 import pandas as pd
+from IPython.display import HTML
 from myst_nb import glue
 
-from bcda import nbparams, plots, scorecard
+from bcda import nbparams, plots, scorecard, show
 
 data = nbparams.data_path(data_dir)
 out = nbparams.out_path(out_dir, "scorecard")
@@ -67,15 +68,21 @@ verdicts = scorecard.summary(card)
 # %% [markdown]
 # ## One verdict per claim
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 plots.save_table(verdicts.set_index("claim"), out, "scorecard_summary")
+lines = scorecard.headline(card, data, steps, seeds)
+glue("landing_verdicts", HTML(show.verdict_table_html(lines, "../notebooks/")), display=False)
+for _, line in lines.iterrows():  # the box each figure page opens with
+    glue(f"score_box_{line['claim'].replace('-', '_')}", HTML(show.claim_box_html(line)),
+         display=False)
+caveats = "".join(f"<li>{c}.</li>" for c in scorecard.caveats(data, steps, seeds))
+glue("landing_caveats", HTML(f'<ul class="bcda-caveats">{caveats}</ul>'), display=False)
 for _, r in verdicts.iterrows():
     glue(f"score_{r['claim'].replace('-', '_')}", r["verdict"], display=False)
 counts = verdicts["verdict"].value_counts()
 for word in scorecard.RULES.index:
     glue(f"score_n_{word.replace(' ', '_')}", int(counts.get(word, 0)), display=False)
-pd.set_option("display.max_colwidth", 120)
-verdicts.set_index("claim")
+HTML(show.verdict_table_html(lines, ""))
 
 # %% [markdown]
 # Claims that hold: {glue:text}`score_n_holds`; partly hold:
@@ -85,7 +92,7 @@ verdicts.set_index("claim")
 #
 # ## The rules behind the words
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 scorecard.RULES
 
 # %% [markdown]
@@ -102,7 +109,7 @@ scorecard.RULES
 # statistics come from scipy (`bcda.stats`). On Ant, DDPG's final return is close to the
 # untrained actor's, so one Ant run moves far on this scale.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 finals = scorecard.normalised_finals(data, steps, seeds)
 agg = scorecard.aggregates(finals, n_boot)
 plots.save_table(agg, out, "aggregates")
@@ -110,10 +117,11 @@ for key, r in zip(("ddpg", "bcda", "poi"), agg.itertuples()):
     glue(f"score_agg_{key}", f"{r.value:.2f} [{r.ci_lo:.2f}, {r.ci_hi:.2f}]", display=False)
 agg.round(3)
 
-# %%
+# %% tags=["hide-input"]
 fig = plots.performance_profile(finals)
-plots.save_figure(fig, out, "performance_profile")
-plt.show()
+paths = plots.save_figure(fig, out, "performance_profile")
+glue("landing_figure", HTML(show.figure_html(paths[0], paths, show.alt_text(fig))),
+     display=False)
 
 # %% [markdown]
 # ## Does Table I's verdict depend on how "maximum average reward" is read?
@@ -123,7 +131,7 @@ plt.show()
 # seed-mean curve smoothed over 10 evaluations. `flips` says whether the claim's verdict
 # differs between them.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 sens = scorecard.definition_sensitivity(data, steps, seeds)
 plots.save_table(sens, out, "table1_definitions")
 glue("score_table1_flips", "flips" if sens["flips"].any() else "does not flip", display=False)
@@ -141,17 +149,12 @@ sens.pivot(index="task", columns="definition", values="verdict")
 # stored run trained again on that CPU for its time only (`reproduce --retime`) counts
 # among them.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 plots.save_table(card, out, "scorecard")
-
-
-def _num(x: float) -> str:
-    return "n/a" if pd.isna(x) else f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
 
 
 for _, r in card.iterrows():  # e.g. score_row_sac_HCH_final(_value), for the book's prose
     key = re.sub(r"\W+", "_", f"score_row_{r['claim']}_{r['setting']}").strip("_")
     glue(key, r["verdict"], display=False)
-    interval = "" if pd.isna(r["ci_lo"]) else f" [{_num(r['ci_lo'])}, {_num(r['ci_hi'])}]"
-    glue(f"{key}_value", f"{_num(r['ours'])}{interval}", display=False)
-card.round(3)
+    glue(f"{key}_value", show.interval(r), display=False)
+plots.readable(card, 3)

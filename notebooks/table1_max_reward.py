@@ -16,6 +16,13 @@
 # %% [markdown]
 # # Table I: maximum average reward
 #
+# ```{glue:any} score_box_accuracy_ddpg
+# :doc: scorecard.ipynb
+# ```
+#
+# **What to look at:** the difference column, and the step of each peak: a maximum reached
+# before the first update is the untrained actor's.
+#
 # **The paper's claim** (Section III-B, Table I). "BCDA-DDPG offers a higher maximum
 # average reward on several control tasks". Table I gives, for DDPG and BCDA-DDPG on
 # the seven tasks, the "maximum average reward over 5 trials". Its caption says 10,000
@@ -31,7 +38,7 @@
 # bonus of an Ant that stands still for 1000 steps, so neither method learned to walk.
 # HUM 928.1 for DDPG at 100k steps is about ten times what public DDPG reaches (70-110).
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 tasks = None  # paper abbreviations to show, e.g. ["INP", "REA"]; None: all seven
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
@@ -43,7 +50,7 @@ overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for q
 workers = 2  # parallel training processes when run_missing is True
 n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
 
-# %%
+# %% tags=["hide-input"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -70,7 +77,7 @@ sel = nbparams.load(p)
 # (the config's `learning_starts`), where the maximum is the untrained actor's return,
 # not a result of training.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 stats = plots.cell_stats(sel.curves, max_average_reward, n_boot=n_boot)
 variants = [v.label for v in p.spec.variants]
 ours, lo, hi, ok, not_ok = (plots.wide(stats, c, p.tasks, variants)
@@ -100,7 +107,7 @@ table1
 # minus DDPG, in the paper and in ours, and whether our two 95 % intervals overlap. If
 # they overlap, five seeds do not separate the methods.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 sign = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
 paper1 = plots.PAPER_TABLE1.loc[list(p.tasks)]
 sign["BCDA - DDPG (paper)"] = paper1["BCDA-DDPG"] - paper1["DDPG"]
@@ -111,7 +118,7 @@ sign["95% CIs overlap (ours)"] = [
 plots.save_table(sign, p.out, "table1_sign")
 sign
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 tags = {"DDPG": "ddpg", "BCDA-DDPG": "bcda"}
 for t in p.spec.tasks:
     for v, tag in tags.items():

@@ -16,6 +16,13 @@
 # %% [markdown]
 # # Table II: training time
 #
+# ```{glue:any} score_box_time_ddpg
+# :doc: scorecard.ipynb
+# ```
+#
+# **What to look at:** the ratio column: below 1 would mean BCDA-DDPG trains faster than
+# DDPG.
+#
 # **The paper's claim** (Section III-B, Table II). "BCDA-based algorithm demonstrates a
 # significant reduction in training time compared to the original DDPG algorithm". The
 # reduction ranges from 22 % (HUM) to 68 % (INP) of the average training time across
@@ -38,7 +45,7 @@
 # into `data/bench/gpu_steps.csv`. No GPU machine has been available to this project's runs
 # so far, so the GPU ratios are not measured yet.
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "remove-cell"]
 tasks = None  # paper abbreviations to show, e.g. ["INP", "REA"]; None: all seven
 seeds = 5  # seeds per cell (paper: 5)
 steps = 100_000  # environment steps per run (paper: 100,000)
@@ -50,7 +57,7 @@ overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for q
 workers = 2  # parallel training processes when run_missing is True
 time_column = "cpu_s"  # "cpu_s" (thread CPU seconds) or "wall_s" (wall-clock seconds)
 
-# %%
+# %% tags=["hide-input"]
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
@@ -94,7 +101,7 @@ sel = nbparams.load(p)
 # again on the timing CPU for their time only (`python -m bcda reproduce --retime`); the
 # table below lists each, with its stored time and whether its curve came out the same.
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 variants = [v.label for v in p.spec.variants]
 t = plots.time_stats(sel.runs, time_column, sel.retimes)
 ours, sd, ok, not_ok = (plots.wide(t, c, p.tasks, variants) for c in ("mean", "sd", "ok", "not_ok"))
@@ -123,7 +130,7 @@ table2["timed on"] = (t.groupby("task", sort=False)["cpu"]
 plots.save_table(table2, p.out, "table2")
 table2
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 if len(sel.retimes):  # stored runs of another CPU model, trained again for their time
     stored = sel.runs.set_index("file")
     retimed = sel.retimes
@@ -144,7 +151,7 @@ retimed
 #
 # Mean thread CPU seconds per phase, over the `ok` runs of each cell.
 
-# %%
+# %% tags=["hide-input"]
 phases = [c for c in sel.runs.columns if c.endswith("_cpu_s") and c != "cpu_s"] if len(sel.runs) else []
 rows = []
 for ph in phases:
@@ -166,7 +173,7 @@ else:
     print("no stored run: no phase breakdown")
 plt.show()
 
-# %% tags=["nbval-check-output"]
+# %% tags=["nbval-check-output", "hide-input"]
 for task in p.spec.tasks:
     for col, tag in (("DDPG", "ddpg_s"), ("BCDA-DDPG", "bcda_s"), ("improvement %", "improvement")):
         val = ours.loc[task, col] if task in ours.index else np.nan

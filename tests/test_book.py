@@ -68,8 +68,10 @@ def browser():
     for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
               "--allow-file-access-from-files"):
         opts.add_argument(a)
+    opts.add_argument("--window-size=1400,1000")
     driver = webdriver.Chrome(service=Service(executable_path=DRIVER), options=opts)
     driver.set_page_load_timeout(60)
+    driver.set_script_timeout(30)
     yield driver
     driver.quit()
 
@@ -104,3 +106,108 @@ def test_page_loads_its_images_and_shows_no_error(built, browser, page):
     assert got["tracebacks"] == 0 and not got["stderr"], f"{page}: error output {got['stderr']}"
     if figure:
         assert any(i["output"] and i["ok"] for i in got["images"]), f"{page}: no figure shown"
+
+
+READER_CHECK = """
+const done = arguments[arguments.length - 1];
+const ready = (window.MathJax && MathJax.startup) ? MathJax.startup.promise : Promise.resolve();
+ready.then(() => {
+  const main = document.querySelector('main') || document.body;
+  const copy = main.cloneNode(true);  // the text a reader sees: no code, no typeset maths
+  copy.querySelectorAll('pre, code, mjx-container, .cell_input, script, style, .toggle-details,'
+                        + ' details.hide, .headerlink').forEach(e => e.remove());
+  const shown = [...main.querySelectorAll('.cell_output img, figure img')].filter(
+      i => i.getBoundingClientRect().width > 0);
+  done(JSON.stringify({
+    maths: main.querySelectorAll('.math').length,
+    typeset: main.querySelectorAll('mjx-container').length,
+    text: copy.textContent,
+    figures: shown.map(i => ({src: i.src.slice(0, 60), width: i.getBoundingClientRect().width,
+                              zoom: i.classList.contains('bcda-zoom'), alt: i.alt || ''})),
+    downloads: [...main.querySelectorAll('a[download]')].map(a => ({name: a.download,
+        href: a.getAttribute('href').slice(0, 40), size: a.href.length})),
+    code_shown: [...main.querySelectorAll('.cell_input')].filter(e => e.checkVisibility()).length,
+    sidebar: (document.querySelector('.bd-sidebar-primary') || document.body).textContent,
+  }));
+});
+"""
+
+
+def _visible_problems(text: str) -> list[str]:
+    """Words a reader must not meet: missing values, and TeX left unrendered."""
+    import re
+    found = re.findall(r"\bNaN\b|\bNone\b|\\\(|\$[^$\s][^$]*\$|\\(?:lambda|partial|times)\b",
+                       text)
+    return sorted(set(found))[:10]
+
+
+@pytest.mark.parametrize("page", _toc_files())
+def test_page_reads_as_a_reader_expects(built, browser, page):
+    """Issue 38's promises, per page: no NaN/None or raw TeX in the rendered text or the
+    sidebar, code hidden, every figure shown at 1000 px or enlargeable (with alt text),
+    and every download link carrying a file."""
+    browser.get((built / f"{page}.html").as_uri())
+    got = json.loads(browser.execute_async_script(READER_CHECK))
+    assert got["typeset"] >= got["maths"], f"{page}: maths left untypeset (MathJax missing?)"
+    assert not _visible_problems(got["text"]), f"{page}: {_visible_problems(got['text'])}"
+    side = _visible_problems(got["sidebar"])
+    assert not side, f"{page}: sidebar {side}"
+    assert got["code_shown"] == 0, f"{page}: {got['code_shown']} code cells shown"
+    small = [f for f in got["figures"] if f["width"] < 1000 and not f["zoom"]]
+    assert not small, f"{page}: figures under 1000 px that do not enlarge: {small}"
+    assert all(f["alt"] for f in got["figures"]), f"{page}: a figure without alt text"
+    bad = [d for d in got["downloads"] if not d["href"].startswith("data:") or d["size"] < 40]
+    assert not bad, f"{page}: download links that carry no file: {bad}"
+
+
+def test_landing_page_leads_with_the_verdicts_and_a_figure_that_enlarges(built, browser,
+                                                                          tmp_path_factory):
+    """The landing page shows every claim's verdict above the fold, then the headline
+    figure, which enlarges on a click; screenshots of it, Fig. 3 and the scorecard go to
+    the test's temporary directory for a person to look at."""
+    from selenium.webdriver.common.by import By
+
+    from bcda.scorecard import CLAIMS
+
+    shots = tmp_path_factory.mktemp("screenshots")
+    browser.get((built / "book/intro.html").as_uri())
+    rows = browser.find_elements(By.CSS_SELECTOR, "table.bcda-verdicts tbody tr")
+    assert len(rows) == len(CLAIMS)
+    assert all(r.find_elements(By.CSS_SELECTOR, "span.bcda-verdict") for r in rows)
+    top = browser.execute_script("return document.querySelector('table.bcda-verdicts tbody tr')"
+                                 ".getBoundingClientRect().bottom")
+    assert top < 1000, f"the first verdict ends {top:.0f} px down the page, below the fold"
+    for r in rows:  # each claim links to its evidence, and the page exists
+        href = r.find_element(By.CSS_SELECTOR, "a").get_attribute("href")
+        assert Path(href.removeprefix("file://")).is_file(), href
+    browser.save_screenshot(str(shots / "landing.png"))
+    img = browser.find_element(By.CSS_SELECTOR, "img.bcda-zoom")
+    before = img.size["width"]
+    browser.execute_script("arguments[0].scrollIntoView(); arguments[0].click();", img)
+    zoomed = browser.find_elements(By.CSS_SELECTOR, "figure.bcda-zoomed")
+    assert zoomed, "the headline figure does not enlarge on a click"
+    browser.save_screenshot(str(shots / "landing_figure_enlarged.png"))
+    assert img.size["width"] >= before
+    for page in ("notebooks/fig3_ddpg", "notebooks/scorecard"):
+        browser.get((built / f"{page}.html").as_uri())
+        browser.save_screenshot(str(shots / f"{page.split('/')[-1]}.png"))
+    print(f"screenshots in {shots}")
+
+
+def _paragraphs(text: str) -> list[str]:
+    """A page's prose paragraphs and list items: code, display maths and tables left out,
+    a glued number counted as one word."""
+    import re
+
+    text = re.sub(r"```.*?```|\$\$.*?\$\$", "", text, flags=re.S)
+    items = [i for block in re.split(r"\n\s*\n", text)
+             for i in re.split(r"\n(?=\s*(?:[-*]|\d+\.) )", block)]
+    return [re.sub(r"\{glue:\w+\}`[^`]*`", "N", i) for i in items
+            if not i.strip().startswith("|")]
+
+
+@pytest.mark.parametrize("page", sorted(p.name for p in (ROOT / "book").glob("*.md")))
+def test_no_paragraph_of_the_prose_runs_over_130_words(page):
+    long = [p[:70] for p in _paragraphs((ROOT / "book" / page).read_text())
+            if len(p.split()) > 130]
+    assert not long, long

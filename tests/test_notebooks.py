@@ -27,7 +27,8 @@ NOTEBOOKS = ["fig3_ddpg", "table1_max_reward", "table2_training_time", "fig4_td3
 SHARED = {"tasks", "seeds", "steps", "data_dir", "out_dir", "run_missing", "allow_partial",
           "overrides"}
 DIAGNOSTICS = "bcn_diagnostics"  # reads data/diagnostics/, not the runner's runs
-EVERY = NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance", "performance"]  # all committed
+EVERY = NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance", "performance",
+                     "critic_capability"]  # all committed
 QUICK = {"learning_starts": "100", "eval_every": "100", "eval_episodes": "2",
          "batch_size": "64", "hidden": "32,32"}
 
@@ -149,8 +150,10 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     assert "(b) REA: no stored runs; panel not drawn" in out
     assert "INP A seed 2: diverged, its curve ends at step 400" in out
     (ax,) = fig.axes
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert labels == ["A (2 seeds in band, 1 diverged ×)", "B (1 seed)"]
+    (legend,) = fig.legends  # one legend for the figure, below its only panel
+    assert [t.get_text() for t in legend.get_texts()] == ["A", "B"]
+    assert [t.get_text() for t in ax.texts] == ["A: 2 in band, 1 diverged (×)"]
+    assert ax.xaxis.get_major_formatter()(100_000, 0) == "100k"
     stats = plots.cell_stats(curves, lambda m: float(m.max()), n_boot=0)
     assert stats.set_index("variant").loc["A", ["ok", "not_ok"]].tolist() == [2, 1]
     assert plots.learning_curves(curves, ["REA"]) is None
@@ -364,6 +367,49 @@ def test_nbval_checks_tagged_outputs_exactly_and_catches_a_changed_number(tmp_pa
     nbformat.write(nb, bad)
     p = _nbval(bad, tmp_path)
     assert p.returncode == 1 and "mismatch 'text/plain'" in p.stdout, p.stdout[-2000:]
+
+
+@pytest.mark.parametrize("name", EVERY)
+def test_every_code_cell_is_hidden_or_removed_on_the_page(name):
+    """Results before code: a reader sees no code unless they open it."""
+    nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+    for c in nb.cells:
+        if c.cell_type == "code":
+            tags = c.metadata.get("tags", [])
+            assert {"hide-input", "remove-cell"} & set(tags), c.source[:80]
+            if "parameters" in tags:
+                assert "remove-cell" in tags, c.source[:80]
+            if any(o.output_type != "stream" for o in c.outputs):
+                assert "remove-cell" not in tags, f"an output removed: {c.source[:80]}"
+
+
+@pytest.mark.parametrize("name", EVERY)
+def test_no_page_prints_where_it_saved_a_file(name):
+    nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+    for c in nb.cells:
+        for o in c.outputs if c.cell_type == "code" else ():
+            assert not (o.output_type == "stream" and "saved " in o.text), o.text[:120]
+
+
+def test_public_figures_parse_as_bands():
+    from bcda.paper import public_bands, public_range
+
+    assert public_range("900-1000") == (900.0, 1000.0)
+    assert public_range("-290 to 50") == (-290.0, 50.0)
+    assert public_range("about -44") == (-44.0, -44.0)
+    assert public_range("8300 (some seeds fail)") == (8300.0, 8300.0)
+    assert public_range("no public figure") is None
+    assert set(public_bands("DDPG")) == {"INP", "DIN", "REA", "ANT", "HCH", "HUM"}
+
+
+def test_book_tables_print_no_nan_and_one_number_format():
+    from bcda import show
+
+    df = pd.DataFrame({"x": [167728.68, 0.527356, np.nan], "ok": [True, False, None],
+                       "n": [1, 2000, 3]})
+    html = show.frame_html(df)
+    assert "NaN" not in html and "None" not in html and "167,729" in html and "0.527" in html
+    assert ">—<" in html and ">yes<" in html and "2,000" in html
 
 
 @pytest.mark.parametrize("name", EVERY)

@@ -268,8 +268,9 @@ def run_counts(stats: pd.DataFrame, times: pd.DataFrame, variants: Sequence[str]
 
 # ------------------------------------------------------------------ tables
 def side_by_side(ours: pd.DataFrame, paper: pd.DataFrame, columns: Sequence[str] | None = None,
-                 decimals: int | None = 2) -> pd.DataFrame:
-    """For each column: ours, the paper's and ``ours - paper``, side by side.
+                 decimals: int | None = 2, ratio: Sequence[str] = ()) -> pd.DataFrame:
+    """For each column: ours, the paper's and ``ours - paper``, side by side; for the
+    columns in ``ratio`` (times measured on other hardware), ``ours / paper`` instead.
 
     Rows are the paper's index (rows we lack are NaN, extra rows of ours are kept).
     """
@@ -280,7 +281,11 @@ def side_by_side(ours: pd.DataFrame, paper: pd.DataFrame, columns: Sequence[str]
     for c in columns:
         a = pd.to_numeric(ours[c], errors="coerce") if c in ours else pd.Series(np.nan, index)
         b = pd.to_numeric(paper[c], errors="coerce") if c in paper else pd.Series(np.nan, index)
-        out[f"{c} (ours)"], out[f"{c} (paper)"], out[f"{c} (ours - paper)"] = a, b, a - b
+        out[f"{c} (ours)"], out[f"{c} (paper)"] = a, b
+        if c in ratio:
+            out[f"{c} (ours / paper)"] = a / b
+        else:
+            out[f"{c} (ours - paper)"] = a - b
     return out.round(decimals) if decimals is not None else out
 
 
@@ -333,6 +338,47 @@ def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
     fig.tight_layout()
     return fig
+
+
+def with_interval(value: pd.DataFrame, lo: pd.DataFrame, hi: pd.DataFrame) -> pd.DataFrame:
+    """Each cell as "value [lo, hi]" (:func:`bcda.show.number`), the interval left out where
+    it is missing."""
+    def one(v, a, b):
+        if v != v:
+            return "—"
+        return show.number(v) + ("" if a != a else f" [{show.number(a)}, {show.number(b)}]")
+    return pd.DataFrame({c: [one(v, a, b) for v, a, b in zip(value[c], lo[c], hi[c])]
+                         for c in value.columns}, index=value.index)
+
+
+COUNTS = ("ok", "not_ok", "timed", "timing CPU", "path", "retimed", "other cpu", "malloc",
+          "bcn path")
+"""Run-count and provenance columns: in the CSV a table page offers, not in the table shown."""
+
+
+def reader_view(table: pd.DataFrame, keep: Sequence[str] = ()) -> pd.DataFrame:
+    """The table as a page shows it: each "X" beside an "X 95% CI" column becomes one
+    "X [95 % CI]" column, and the run-count and provenance columns (:data:`COUNTS`, alone or
+    after a variant's name) go, except ``not_ok`` where a run is not ok; ``keep`` names
+    columns that stay. The full table is the page's CSV download."""
+    out = table.copy()
+    for c in list(out.columns):
+        ci = next((k for k in (f"{c} 95% CI", c.replace(" (ours)", " 95% CI (ours)"))
+                   if k != c and k in out), None)
+        if ci is not None:
+            values = [show.number(v) if isinstance(v, (int, float, np.number)) else str(v)
+                      for v in out[c]]
+            out[c] = [v if v == "—" or not i else f"{v} {i}" for v, i in zip(values, out[ci])]
+            out = out.drop(columns=ci).rename(columns={c: f"{c} [95 % CI]"})
+    for c in list(out.columns):
+        if c in keep:
+            continue
+        if c == "not_ok" or c.endswith(" not_ok"):
+            if pd.to_numeric(out[c], errors="coerce").fillna(0).gt(0).any():
+                continue
+        if c in COUNTS or any(c.endswith(f" {k}") for k in COUNTS):
+            out = out.drop(columns=c)
+    return out
 
 
 def readable(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:

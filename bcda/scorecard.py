@@ -413,6 +413,16 @@ def summary(card: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+def shown_rows(card: pd.DataFrame) -> pd.DataFrame:
+    """The card as its page shows it: ours with its interval in one column, the run counts
+    left to the CSV."""
+    out = card[["claim", "setting", "statistic", "paper"]].copy()
+    out["ours [95 % CI]"] = [show.interval(r) for _, r in card.iterrows()]
+    out["p"] = card["p"]
+    out["verdict"] = card["verdict"]
+    return out.set_index(["claim", "setting"])
+
+
 def deciding_row(rows: pd.DataFrame, verdict: str) -> pd.Series | None:
     """The row behind a claim's verdict: the weakest yes of a claim that holds, the
     strongest no of one that does not, the first hollow row, else the smallest p."""

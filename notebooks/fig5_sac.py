@@ -98,7 +98,7 @@ for v in variants:
     table[f"{v} ok"] = plots.wide(final, "ok", p.tasks, variants)[v].fillna(0).astype(int)
     table[f"{v} not_ok"] = plots.wide(final, "not_ok", p.tasks, variants)[v].fillna(0).astype(int)
 plots.save_table(table, p.out, f"{SPEC}_final_returns")
-table
+plots.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
 for t in p.spec.tasks:

@@ -130,7 +130,7 @@ table3["stated % (paper)"] = paper["stated %"]
 table3["variance 95% CI (ours)"] = plots.ci_text(var, table3.index)
 table3 = table3.join(plots.run_counts(var, cpu, table3.index))
 plots.save_table(table3, p.out, "table3")
-table3
+plots.reader_view(table3)
 
 # %% tags=["nbval-check-output", "hide-input"]
 for label in (v.label for v in p.spec.variants):

@@ -109,19 +109,20 @@ final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed",
 cpu = plots.time_stats(sel.runs).set_index("variant")
 table = pd.DataFrame(index=pd.Index(variants, name="variant"))
 table["seed variance, 2nd half"] = var["value"].round(2)
-table["variance 95% CI"] = plots.ci_text(var, variants)
+table["seed variance, 2nd half 95% CI"] = plots.ci_text(var, variants)
 table["max average reward"] = mar["value"].round(2)
 table["final smoothed return"] = final["value"].round(2)
-table["final 95% CI"] = plots.ci_text(final, variants)
+table["final smoothed return 95% CI"] = plots.ci_text(final, variants)
 table["training time (s)"] = cpu["mean"].round(1)
 table = table.join(plots.run_counts(mar, cpu, variants))
-counts = ("variance 95% CI", "final 95% CI", "ok", "not_ok", "timed", "timing CPU")
+counts = ("seed variance, 2nd half 95% CI", "final smoothed return 95% CI", "ok", "not_ok",
+          "timed", "timing CPU")
 table = table.astype(object)
 table.loc["ratio (ensemble / plain)"] = [
     table.loc[ensemble, c] / table.loc[plain, c] if c not in counts else ""
     for c in table.columns]
 plots.save_table(table, p.out, "fig7_variance")
-table
+plots.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
 for v, tag in ((plain, "plain"), (ensemble, "ensemble")):

@@ -117,7 +117,7 @@ if len(best):
           f"highest max average reward: a tie of {', '.join(top)} (paper: Scheme-3)")
 else:
     print("no stored run: no ranking (paper: Scheme-3 highest)")
-table
+plots.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
 for n in (1, 2, 3, 4):

@@ -235,7 +235,8 @@ sb3 = sb3bench.summary(sb3_runs)
 plots.save_table(sb3, out, "performance_sb3")
 print(f"read {nbparams.shown(path)}: {int(sb3_runs['steps'].iloc[0]):,} steps per run, "
       f"{sb3_runs['seed'].nunique()} seed(s)")
-sb3.round(3)
+sb3.set_index(["task", "algo"])[["bcda steps/s", "sb3 steps/s", "speed-up", "target",
+                                  "meets target", "fast speed-up"]]
 
 # %% tags=["nbval-check-output", "hide-input"]
 n_steps = int(sb3_runs["steps"].iloc[0])
@@ -285,7 +286,8 @@ full = sb3bench.full_length_table(sb3_full, ours_full)
 plots.save_table(full, out, "performance_sb3_full")
 print(f"read {nbparams.shown(path)}: {len(sb3_full.groupby(['task', 'algo', 'seed']))} SB3 "
       f"runs of {full_steps:,} steps")
-full.round(2)
+full.set_index(["task", "algo"])[["ours late", "ours late sd", "sb3 late", "sb3 late sd",
+                                   "late diff / sd", "within seed spread"]]
 
 # %% tags=["hide-input"]
 every = int(sb3_full["step"].diff().where(lambda d: d > 0).min())

@@ -20,23 +20,6 @@
 # and a verdict. The numbers come from the stored runs in `data/` through
 # `bcda.scorecard` (the statistics and the verdict rules are in its docstring); the only
 # typed-in numbers are the paper's own, from its tables.
-#
-# **How to read a verdict.** Per row (a task or a setting), the exact permutation test
-# over seeds decides: *yes* when it rejects "no effect" at 5 % on the side the paper
-# claims, *no* when it rejects it on the other side, *inconclusive* when it does not
-# reject (five seeds do not separate the arms). *partly* (Table II only) is faster, but not
-# by the paper's factor. *hollow* is a yes for a reason that is not the paper's claim: the
-# claimed arm's final return is below the baseline's, or no better than its own untrained
-# actor's (Table I also: its curve peaks at or before its first update). *missing* marks a
-# run not stored yet; such a row already shows `ours` on the runs stored so far. The
-# interval is Welch's, where the statistic is a mean over seeds. Both the test and the
-# interval keep their nominal 5 % in simulation at 5 seeds per arm; the percentile
-# bootstrap used before did not (`tests/test_stats.py`). The claim-level words and
-# their rules are in the table below.
-#
-# **Which critic.** Every broad-critic verdict on this page rests on the `v1` broad
-# critic, which could not fit a constant (the {doc}`capability page <critic_capability>`).
-# They are redone on the fixed critic as its runs land (issue 37).
 
 # %% tags=["parameters", "remove-cell"]
 data_dir = None  # results directory; None: bcda.results.DATA, the data folder of the repository
@@ -91,6 +74,23 @@ HTML(show.verdict_table_html(lines, ""))
 # not measured yet: {glue:text}`score_n_not_measured`.
 #
 # ## The rules behind the words
+#
+# **How to read a verdict.** Per row (a task or a setting), the exact permutation test
+# over seeds decides: *yes* when it rejects "no effect" at 5 % on the side the paper
+# claims, *no* when it rejects it on the other side, *inconclusive* when it does not
+# reject (five seeds do not separate the arms). *partly* (Table II only) is faster, but not
+# by the paper's factor. *hollow* is a yes for a reason that is not the paper's claim: the
+# claimed arm's final return is below the baseline's, or no better than its own untrained
+# actor's (Table I also: its curve peaks at or before its first update). *missing* marks a
+# run not stored yet; such a row already shows `ours` on the runs stored so far. The
+# interval is Welch's, where the statistic is a mean over seeds. Both the test and the
+# interval keep their nominal 5 % in simulation at 5 seeds per arm; the percentile
+# bootstrap used before did not (`tests/test_stats.py`). The claim-level words and
+# their rules are in the table below.
+#
+# **Which critic.** Every broad-critic verdict on this page rests on the `v1` broad
+# critic, which could not fit a constant (the {doc}`capability page <critic_capability>`).
+# They are redone on the fixed critic as its runs land (issue 37).
 
 # %% tags=["nbval-check-output", "hide-input"]
 scorecard.RULES
@@ -157,4 +157,4 @@ for _, r in card.iterrows():  # e.g. score_row_sac_HCH_final(_value), for the bo
     key = re.sub(r"\W+", "_", f"score_row_{r['claim']}_{r['setting']}").strip("_")
     glue(key, r["verdict"], display=False)
     glue(f"{key}_value", show.interval(r), display=False)
-plots.readable(card, 3)
+scorecard.shown_rows(card)

@@ -97,8 +97,15 @@ for v in variants:
         for s in peak[v]]
     table1[f"{v} ok"] = ok[v].fillna(0).astype(int)
     table1[f"{v} not_ok"] = not_ok[v].fillna(0).astype(int)
-plots.save_table(table1, p.out, "table1")
-table1
+plots.save_table(table1, p.out, "table1")  # every column, for download
+shown = plots.with_interval(ours, lo, hi)
+compact = pd.DataFrame(index=table1.index)
+for v in variants:
+    if f"{v} (paper)" in table1 and table1[f"{v} (paper)"].notna().any():
+        compact[f"{v}: paper"] = table1[f"{v} (paper)"]
+    compact[f"{v}: ours [95 % CI]"] = shown[v]
+compact["BCDA-DDPG: peak step"] = table1["BCDA-DDPG peak step (ours)"]
+compact
 
 # %% [markdown]
 # ## Which method is higher

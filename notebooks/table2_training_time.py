@@ -107,7 +107,7 @@ t = plots.time_stats(sel.runs, time_column, sel.retimes)
 ours, sd, ok, not_ok = (plots.wide(t, c, p.tasks, variants) for c in ("mean", "sd", "ok", "not_ok"))
 ours["improvement %"] = 100 * (1 - ours["BCDA-DDPG"] / ours["DDPG"])
 table2 = plots.side_by_side(ours, plots.PAPER_TABLE2.loc[list(p.tasks)],
-                            ["DDPG", "BCDA-DDPG", "improvement %"])
+                            ["DDPG", "BCDA-DDPG", "improvement %"], ratio=["DDPG", "BCDA-DDPG"])
 table2 = table2.rename(columns=lambda c: c.replace("DDPG (", "DDPG s ("))
 for v in variants:
     table2[f"{v} s sd (ours)"] = sd[v].round(2)
@@ -127,8 +127,10 @@ for v in variants:
 table2["timed on"] = (t.groupby("task", sort=False)["cpu"]
                       .agg(lambda c: ", ".join(sorted({x for x in c if isinstance(x, str) and x})))
                       .reindex(table2.index).fillna(""))
-plots.save_table(table2, p.out, "table2")
-table2
+plots.save_table(table2, p.out, "table2")  # every column, allocator and path included
+compact = table2[[c for c in table2 if c.endswith(("(ours)", "(paper)")) and " sd " not in c]]
+compact = compact.assign(**{"timed on": table2["timed on"]})
+compact
 
 # %% tags=["nbval-check-output", "hide-input"]
 if len(sel.retimes):  # stored runs of another CPU model, trained again for their time

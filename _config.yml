@@ -47,6 +47,8 @@ sphinx:
   # MathJax from a package, not a CDN: the built book reads offline.
   extra_extensions:
     - sphinx-mathjax-offline
+  local_extensions:
+    bcda_book: book/_ext  # plotly.js served offline to the interactive figures
   config:
     html_static_path: [book/_static]
     html_css_files: [bcda.css]

@@ -60,9 +60,10 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from IPython.display import HTML
 from myst_nb import glue
 
-from bcda import nbparams, paper, plots
+from bcda import interactive, nbparams, paper, plots
 from bcda.envs import TASKS
 
 p = nbparams.params("fig3", "fig3_ddpg", tasks=tasks, seeds=seeds, steps=steps,
@@ -81,6 +82,13 @@ fig = plots.learning_curves(sel.curves, p.tasks, titles=titles, ncols=4,
                             public_label="public DDPG, ~100k steps")
 plots.save_figure(fig, p.out, "fig3_curves")
 plt.show()
+
+# %% [markdown]
+# **Every seed, interactive.** Hover a line for its seed, step and return; click a
+# variant in the legend to hide it. A dotted line is a run that diverged.
+
+# %% tags=["nbval-check-output", "hide-input"]
+HTML(interactive.seed_curves(sel.curves, p.tasks, titles, div_id="fig3-seeds"))
 
 # %% [markdown]
 # ## Final returns against public DDPG

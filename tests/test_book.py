@@ -211,3 +211,18 @@ def test_no_paragraph_of_the_prose_runs_over_130_words(page):
     long = [p[:70] for p in _paragraphs((ROOT / "book" / page).read_text())
             if len(p.split()) > 130]
     assert not long, long
+
+
+def test_fig3_draws_every_seed_interactively_offline(built, browser, tmp_path_factory):
+    """plotly.js comes from the book's own _static (no network), and draws one line per run."""
+    from selenium.webdriver.common.by import By
+
+    browser.get((built / "notebooks/fig3_ddpg.html").as_uri())
+    scripts = [s.get_attribute("src") for s in browser.find_elements(By.TAG_NAME, "script")]
+    assert any(s and s.startswith("file:") and s.endswith("_static/plotly.min.js")
+               for s in scripts), scripts
+    div = browser.find_element(By.ID, "fig3-seeds")
+    browser.execute_script("arguments[0].scrollIntoView();", div)
+    traces = div.find_elements(By.CSS_SELECTOR, ".scatterlayer .trace")
+    assert len(traces) >= 7 * 2 * 5, len(traces)  # 7 tasks, two arms of 5 seeds at least
+    browser.save_screenshot(str(tmp_path_factory.mktemp("screenshots") / "fig3_seeds.png"))

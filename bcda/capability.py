@@ -152,6 +152,32 @@ def score(fit: Regressor, train: Sample, test: Sample, name: str) -> dict[str, f
 
 
 
+def lambda_strength(sample: Sample, cfg: BCNConfig, lams: tuple[float, ...],
+                    seed: int = 0) -> list[dict[str, float]]:
+    """How strongly each ridge parameter acts on one BCN's fit of the one-step reward:
+    the Gram matrix A^T A's conditioning (0: singular), lambda over its smallest and its
+    largest eigenvalue, for the node outputs A of
+    ``sample``'s node outputs, and how far its output weights W (Eq. (9)) move from those
+    of the first lambda, relative to their norm. A lambda far below the smallest eigenvalue
+    leaves W as it is: a comparison of such lambdas compares one algorithm with itself."""
+    net = BCN(sample.x.shape[1], cfg, torch.Generator().manual_seed(seed),
+              act_dim=sample.act.shape[1])
+    net.features.calibrate(sample.x)
+    with torch.no_grad():
+        A = net.features(sample.x).to(DTYPE)
+    gram = A.T @ A
+    eig = torch.linalg.eigvalsh(gram)
+    rhs = A.T @ sample.rew.reshape(-1, 1)
+    eye = torch.eye(gram.shape[0], dtype=DTYPE)
+    weights = [torch.linalg.solve(gram + lam * eye, rhs) for lam in lams]
+    smallest = max(float(eig[0]), 0.0)  # a singular Gram's is 0 up to rounding
+    return [{"lam": lam, "smallest / largest eigenvalue": smallest / float(eig[-1]),
+             "lam / smallest eigenvalue": lam / smallest if smallest > 0 else float("inf"),
+             "lam / largest eigenvalue": lam / float(eig[-1]),
+             "relative change of W": float((w - weights[0]).norm() / weights[0].norm())}
+            for lam, w in zip(lams, weights)]
+
+
 TRAIN, HELD_OUT = 10_000, 2_000
 """Random-policy steps the tests fit on, and the later steps they score on."""
 V2 = BCNConfig(ensemble=1)

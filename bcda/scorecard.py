@@ -99,7 +99,8 @@ CLAIMS = [
           "final return and early return, BCDA-SAC minus SAC", page="fig5_sac"),
     Claim("lambda", "Fig. 6 / Table III", "lam=2**-20 has lower post-convergence variance than "
           "2**-30; 2**-40 is unstable (higher variance)",
-          "seed variance over the second half, over that of lam=2**-30", page="fig6_lambda"),
+          "seed variance over the second half, over that of lam=2**-30 (how little these "
+          "lambdas move the fit's weights: the Fig. 6 page)", page="fig6_lambda"),
     Claim("ensemble", "Fig. 7", "an ensemble of 5 BCNs with dropout 0.2 reduces the variation "
           "after convergence", "seed variance over the second half, ensemble over plain",
           page="fig7_ensemble_dropout"),

@@ -100,3 +100,16 @@ def capability_table(rows: list[dict] | None = None) -> pd.DataFrame:
             row[f"{reg} passes"] = passes(r, limit)
         out.append(row)
     return pd.DataFrame(out).set_index(["task", "target"])
+
+
+def lambda_strength_table(task: str = "INP", path: Path | None = None) -> pd.DataFrame:
+    """How strongly each lambda acts on a BCN's ridge fit (``scripts/lambda_strength.py``,
+    :func:`bcda.capability.lambda_strength`), per construction, on one task: lambda over the
+    Gram matrix's smallest eigenvalue, and the change of W from lambda = 2**-30's."""
+    path = path or DATA / "diagnostics" / "lambda_strength.csv"
+    d = pd.read_csv(path)
+    d = d[d["task"] == task].copy()
+    d["lambda"] = [f"2**{int(round(np.log2(v)))}" if v < 1 else f"{v:g}" for v in d["lam"]]
+    return d.set_index(["features", "lambda"])[["smallest / largest eigenvalue",
+                                                "lam / largest eigenvalue",
+                                                "relative change of W"]]

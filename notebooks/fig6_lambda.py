@@ -125,7 +125,8 @@ if base in ours.index:
 else:
     print(f"{base} is not selected: no % column of ours")
 paper = plots.PAPER_TABLE3.loc[[v for v in plots.PAPER_TABLE3.index if v in variants]]
-table3 = plots.side_by_side(ours, paper, ["training time (s)", "variance", "%"])
+table3 = plots.side_by_side(ours, paper, ["training time (s)", "variance", "%"],
+                            ratio=["training time (s)"])
 table3["stated % (paper)"] = paper["stated %"]
 table3["variance 95% CI (ours)"] = plots.ci_text(var, table3.index)
 table3 = table3.join(plots.run_counts(var, cpu, table3.index))
@@ -140,3 +141,25 @@ for label in (v.label for v in p.spec.variants):
     glue(f"fig6_pct_{tag}", float(ours["%"].get(label, np.nan)), display=False)
 glue("fig6_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("fig6_runs_expected", len(sel.expected), display=False)
+
+# %% [markdown]
+# ## How strongly λ acts
+#
+# A ridge parameter far below the smallest eigenvalue of the Gram matrix $A^\top A$ leaves
+# the output weights $W$ as they are, and then Fig. 6 compares one algorithm with itself.
+# On 25,600 random-policy samples of InvertedPendulum (about what the default rule's
+# forgotten sums weigh), one BCN's fit of the reward, per construction
+# (`scripts/lambda_strength.py`, `bcda.capability.lambda_strength`): the Gram matrix's
+# conditioning, λ over its largest eigenvalue, and how far $W$ moves from its value at
+# $\lambda = 2^{-30}$. On the stored (`v1`) critic, $2^{-20}$ moves $W$ by
+# {glue:text}`fig6_w_change_v1_2m20:.1e` of its norm: the three arms are one algorithm.
+# On `v2`, whose action windows make the Gram matrix singular on this one-action task,
+# $W$ is not determined by the data at these λ, and its norm follows λ.
+
+# %% tags=["nbval-check-output", "hide-input"]
+from bcda.studies import lambda_strength_table
+
+strength = lambda_strength_table("INP")
+glue("fig6_w_change_v1_2m20", float(strength.loc[("v1", "2**-20"), "relative change of W"]),
+     display=False)
+strength

@@ -1,0 +1,56 @@
+"""Probe (issue 36): how the ridge parameter lambda of one v2 BCN shapes its fit, and its
+action gradient, when the targets carry noise, as TD targets do.
+
+On each task's random-policy sample (bcda.capability: 10,000 steps to fit, the next 2,000 to
+score), the bowl and -|a|^2 targets get Gaussian noise of 0, 1 and 3 times their own standard
+deviation. Each lambda's fit is scored against the clean target on held-out samples: NMSE and
+the cosine of dQ/da with the true gradient. Writes data/diagnostics/noisy_targets.csv.
+
+    python scripts/noisy_target_probe.py REA HCH     (about 3 CPU minutes)
+"""
+
+import csv
+import dataclasses
+import sys
+from pathlib import Path
+
+import torch
+
+from bcda.capability import HELD_OUT, TRAIN, V2, bcn_regressor, random_policy_sample, target
+
+LAMS = (2**-30, 2**-10, 1.0, 16.0, 256.0, 4096.0)
+OUT = Path(__file__).resolve().parent.parent / "data" / "diagnostics" / "noisy_targets.csv"
+
+
+def main(tasks: list[str]) -> None:
+    torch.set_num_threads(1)
+    rows = []
+    for task in tasks:
+        train, test = random_policy_sample(task, TRAIN + HELD_OUT).split(TRAIN)
+        for name in ("bowl", "action_cost"):
+            y, _ = target(train, name, train)
+            y_test, dy_test = target(test, name, train)
+            for noise in (0.0, 1.0, 3.0):
+                gen = torch.Generator().manual_seed(1)
+                noisy = y + noise * y.std() * torch.randn(len(y), generator=gen, dtype=y.dtype)
+                for lam in LAMS:
+                    predict = bcn_regressor(dataclasses.replace(V2, lam=lam))(train, noisy)
+                    x = test.x.clone().requires_grad_(True)
+                    q = predict(x)
+                    dq = torch.autograd.grad(q.sum(), x)[0][:, -test.act.shape[1]:]
+                    rows.append({
+                        "task": task, "target": name, "noise_sd": noise, "lam": lam,
+                        "nmse": float(((q.detach() - y_test) ** 2).mean() / y_test.var()),
+                        "cosine": float(torch.nn.functional.cosine_similarity(
+                            dq, dy_test, dim=1).mean())})
+                print(task, name, noise, [f"{r['cosine']:.2f}" for r in rows[-len(LAMS):]],
+                      flush=True)
+    with OUT.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(f"wrote {OUT}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:] or ["REA", "HCH"])

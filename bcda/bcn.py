@@ -1,93 +1,26 @@
 """Broad critic network (BCN): a Broad Learning System whose output is Q(s, a).
 
-``Q(s, a) = [Z | H] W`` (Eq. (7)) with
+``Q(s, a) = [1 | Z | H] W`` (Eq. (7), with an intercept) on standardised inputs ``x = (s, a)``:
 
-* ``Z`` feature-mapping nodes (Eq. (3)-(4)): ``theta([x, 0.1] W_f)`` on standardised
-  inputs ``x = (s, a)``. **Plain random features**: ``W_f ~ U(-1, 1) * sqrt(3 / (d + 1))``
-  (unit pre-activation variance, so tanh does not saturate on Humanoid's 365 inputs),
-  fixed after initialisation. The authors' sparse-autoencoder refinement (REFERENCE §4)
-  is *not* used: the features must stay fixed between the ridge fit and the actor step,
-  and plain features keep that trivially true.
-* ``H`` enhancement nodes (Eq. (5)-(6)): ``tanh(shrink * [Z, 0.1] W_h / scale)`` with
-  orthogonalised random ``W_h`` and shrinkage 0.8. ``scale`` is BLS's ``max |pre|``
-  (``enh_scale="max"``) or a per-node standard deviation (``"std"``).
-* ``W`` output weights by ridge regression (Eq. (9), corrected, REFERENCE §2), solved in
-  float64 in the primal ``(A^T A + lam I)`` or the dual ``(A A^T + lam I)`` form, whichever
-  is smaller, by Cholesky (no explicit inverse); an SVD least-squares solve of the
-  augmented system ``[A; sqrt(lam) I] W = [Y; 0]`` is the fallback when Cholesky fails.
+* ``Z`` feature nodes (Eq. (3)-(4)): ``tanh([x, 0.1] W_f + beta_f)``, plain random windows
+  (``W_f`` at unit pre-activation variance), fixed after initialisation so that the ridge fit
+  and the actor's step see the same features; ``bcn.action_windows`` more windows read the
+  action alone.
+* ``H`` enhancement nodes (Eq. (5)-(6)): ``tanh(shrink * ([Z, 0.1] W_h - mu_h) / scale +
+  beta_h)`` with orthogonalised random ``W_h``; ``scale`` is a per-node standard deviation
+  (``enh_scale="std"``) or BLS's ``max |pre|``.
+* ``beta`` ~ U(-sqrt 3, sqrt 3) and ``mu_h`` give the nodes real offsets, so Q can be a
+  constant or even in the action (``features="v2"``). ``features="v1"``, the stored runs'
+  construction, has neither and no intercept column: its Q is nearly odd in ``x``.
+* ``W`` by ridge regression (Eq. (9), corrected), in float64, in the primal or the dual form
+  (whichever is smaller) by Cholesky, with an SVD least-squares fallback.
 
-Precision: node outputs are computed in ``bcn.precision`` (float32 by default, float64
-for the reference path; a test shows both give the same Q and dQ/da within tolerance);
-the ridge solve and the stored output weights are always float64.
-
-Input scaling: the mean and standard deviation of ``x`` and the enhancement scales are
-measured once, on the data of the first fit, and then frozen. They live in the shared
-:class:`BroadFeatures`, so the online and the target output weights (Eq. (14)) always
-read the same features.
-
-Incremental learning (Eq. (10)-(13), corrected): :meth:`BCN.grow` adds ``p`` enhancement
-nodes, or ``q`` feature nodes with their enhancement nodes, as a new column block ``H``
-of ``A`` and updates ``W`` exactly for the last fit's data: in the primal form by
-extending the Cholesky factor of ``A^T A + lam I`` with the Schur complement of the new
-block, in the dual form by a Woodbury solve of ``(A A^T + H H^T + lam I)``. Both equal a
-full refit on ``[A | H]`` to rounding (tested) without the case split of Eq. (12).
-
-The forward pass is an ordinary differentiable torch graph, so ``dQ/da`` reaches the
-actor (the paper's public code cuts this gradient; REFERENCE §3).
-
-Training rules (``bcn.rule``, :data:`bcda.config.BCN_RULES`; evidence on the book's
-diagnostics page, ``data/diagnostics/``):
-
-* ``paper-literal``: Algorithm 1 as written. Each fit is a ridge solve on the current
-  minibatch alone (``fit="batch"``), one window of 10 feature nodes, BLS's max-scaled
-  enhancement nodes, the actor on the online weights. With N = 256 < L = 510 and
-  lam = 2**-30 each fit nearly interpolates its minibatch: on fresh replay samples its Q
-  explains its TD targets badly (held-out NMSE 0.79 against 0.009 for an MLP critic, fixed
-  actor), ``||W||`` grows to ~1e5, and W changes completely every step. An ablation
-  (``diagnose --ablation``) ranks the causes: the one-minibatch fit first, BLS's max
-  scaling (nearly linear nodes, cond(A) ~3e7) second. InvertedPendulum, clean 50k runs:
-  1 of 3 seeds reached 1000, one diverged.
-* ``default`` (the fit): ridge on exponentially forgotten statistics of every minibatch
-  (``fit="accumulate"``, forget 0.99: ~25,600 effective samples; the exact ridge solution
-  of the weighted stack, tested), 10 windows of 10 feature nodes (the original BLS), a
-  per-node standard deviation for the enhancement scaling, the actor ascending the
-  Polyak-averaged target weights (``policy_weights="target"``: the online W is a fresh
-  exact solve and moves every step; its average gives the actor a steadier gradient), and
-  a solve every 4 fits (``solve_every=4``, statistics still updated on every fit: 30 %
-  less critic CPU). Held-out NMSE 0.035 (one BCN, fixed actor).
-* One such BCN is not enough end to end: its Q overestimates
-  (``data/diagnostics/inp_q_scale.json``, probes every 2,500 steps that leave the run
-  unchanged). On InvertedPendulum (reward 1, gamma 0.99: no true Q exceeds 100) the mean Q
-  on replay samples passes 100 by 12,500 steps and reaches ~1,270 by 37,500 (seed 0), while
-  the held-out fit error stays 0.1-0.2 (it fits its own inflated targets) and ``||W||`` grows
-  to 3-4e4; an MLP critic's Q stays below 60. Clean 50k runs: seeds 1 and 2 reach 1000, seed 0
-  peaks at 850, none holds it. ``lam`` 100 or 1000 keep Q in scale but learn slowly; dropout
-  0.2 (Section III-C) solved seed 0, not seed 1; one BCN per twin with the minimum target
-  (``n_critics=2``, the actor on the first) solved seed 0 and diverged in scale on seed 1.
-* **BCDA-DDPG's default critic is therefore a pessimistic pair** (:class:`bcda.critics.BCNCritic`
-  with ``ensemble=2``, ``ensemble_q="min"``): two BCNs with independent random layers,
-  both fitted to the same targets, Q the minimum of the two for the targets *and* for the
-  actor (an ensemble of Section III-C, combined as TD3's clipped double Q, which the paper
-  uses for BCDA-TD3 and BCDA-SAC), trained against a slower actor (``actor_lr=1e-4``, the
-  actor's learning rate being unstated). InvertedPendulum, 30k steps: the pair alone reached
-  900 on seeds 0-3 (at 10,500, 9,000, 17,500, 14,500 steps; Q peaks 50-132, above 100 on
-  two seeds), the pair with the slower actor on seeds 0-2 (10,000, 14,000, 21,000; Q peaks
-  33-61, below the true bound). Neither holds 1000 for long (17, 2 and 4 of 60 evaluations at >= 900 for the
-  default). Cost: two BCN fits per update, ~19-21 ms against ~9 ms for one BCN and ~3.5 ms
-  for the MLP critic (INP). BCDA-TD3 and BCDA-SAC keep one BCN per twin and their
-  algorithm's actor learning rate (untested end to end).
-* Still open: how Q depends on the action. At the replay actions one default BCN's dQ/da
-  agrees in sign with a jointly trained MLP critic no better than chance (cosine 0.04,
-  fresh MLP 0.17-0.24). ``action_scale=3`` (input scaling of the action) raises it to
-  0.13 in a fixed-actor probe, but did not learn faster end to end on the one seed tried,
-  so it is not the default.
-* Issue 3's three-task study (spec ``rules``: 50k steps, 3 seeds; the diagnostics page):
-  the default pair matches MLP-DDPG's best on InvertedPendulum (seed-mean 1000, final 518
-  against 1000) and learns neither Reacher (best -10.5 against -3.4: no better than the
-  untrained actor, final -61) nor HalfCheetah (best -1.2 against 2,139). No broad-critic
-  variant reaches 90 % of MLP-DDPG's final return on Reacher or HalfCheetah. On Reacher the
-  actor's control cost grows to 12x the MLP critic's actor's in 16k steps
-  (``scripts/rea_actions.py``): the broad critic's Q does not penalise large actions.
+The input statistics and enhancement scales are measured once (:meth:`BroadFeatures.calibrate`:
+the warm-up buffer under v2, the first fit's data under v1) and shared by the online and the
+target output weights (Eq. (14)). :meth:`BCN.grow` adds nodes and updates ``W`` exactly
+(Eq. (10)-(13), corrected: a Cholesky extension by the Schur complement, or a Woodbury solve).
+The forward pass is a differentiable graph, so ``dQ/da`` reaches the actor. The training
+rules (``bcn.rule``) and the evidence behind them are on the book's method page.
 """
 
 from __future__ import annotations

@@ -98,7 +98,7 @@ def _time(f, reps: int) -> float:
 def scaling(task: str = "HCH", nodes: Iterable[int] = (100, 250, 500, 1000, 2000),
             batches: Iterable[int] = (32, 64, 128, 256, 512, 1024), widths: Iterable[int] = (
                 64, 128, 256, 512), reps: int = 15) -> pd.DataFrame:
-    """How a critic update's cost grows (issue 6): one ridge fit of a batch-rule BCN against
+    """How a critic update's cost grows: one ridge fit of a batch-rule BCN against
     the number of enhancement nodes (batch 256) and against the batch size (500 nodes), in
     the primal and the dual form, with the form the BCN would choose marked; and one Adam
     step of an MLP critic against its width (two hidden layers, batch 256).

@@ -96,7 +96,7 @@ node biases, no intercept, scales from the first minibatch), 'v2' the fixed one.
 
 BCN_RULES: dict[str, dict[str, Any]] = {
     "paper-literal": PAPER_LITERAL,
-    # issue 3: accumulated statistics, 10 windows, std scaling, the actor on the Polyak-
+    # Accumulated statistics, 10 windows, std scaling, the actor on the Polyak-
     # averaged weights, a solve every 4 fits (evidence: the book's diagnostics page). The
     # ensemble is not part of the rule: BCDA-DDPG's default is a pessimistic pair of BCNs
     # (ensemble=2, ensemble_q="min") and a slower actor (actor_lr=1e-4); BCDA-TD3 and
@@ -105,7 +105,7 @@ BCN_RULES: dict[str, dict[str, Any]] = {
                 "solve_every": 4},
     "custom": {},
 }
-"""Named training rules of the broad critic; ``bcn.rule=NAME`` selects one (issue 3)."""
+"""Named training rules of the broad critic; ``bcn.rule=NAME`` selects one."""
 
 
 @dataclass(frozen=True)
@@ -160,11 +160,11 @@ class BCNConfig:
     ensemble: int = 2
     """BCNs per critic, with independent random layers, each fitted to the same targets
     (Section III-C; the paper's Fig. 7: 5). Default 2, combined by ``ensemble_q="min"``:
-    BCDA-DDPG's pessimistic pair (issue 3). TD3 and SAC default to 1 (twin critics)."""
+    BCDA-DDPG's pessimistic pair. TD3 and SAC default to 1 (twin critics)."""
     actor_lr: float | None = 1e-4
     """Adam learning rate of the actor trained against this critic; None: the algorithm's
-    ``actor_lr`` (3e-4). BCDA-DDPG's default 1e-4 (issue 3: with the faster actor the policy
-    found is lost within a few evaluations). TD3 and SAC default to None."""
+    ``actor_lr`` (3e-4). BCDA-DDPG's default 1e-4 (with the faster actor the policy found
+    is lost within a few evaluations: the method page). TD3 and SAC default to None."""
     ensemble_q: str = "min"
     """How the members' Q-values combine, for the target and the actor alike: 'min' (the
     pessimistic pair, TD3's clipped double Q inside one critic) or 'median' (Section III-C)."""

@@ -1,6 +1,6 @@
 """Diagnostics of a critic: does it fit Q, is its action-gradient sane, is its scale right?
 
-Used by the book's diagnostics page and by the broad-critic study (issue 3). All functions
+Used by the book's diagnostics page and by the broad-critic rules study. All functions
 take a critic behind the :class:`~bcda.critics.Critic` protocol, so the MLP and the BCN are
 measured the same way on the same data.
 """

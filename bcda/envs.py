@@ -18,6 +18,7 @@ TASKS = {  # the paper's abbreviations (Section III-A) -> Gymnasium ids
     "HCH": "HalfCheetah-v5",
     "HUM": "Humanoid-v5",
 }
+ABBR = {v: k for k, v in TASKS.items()}  # Gymnasium id -> the paper's abbreviation
 
 
 def make_env(env_id: str) -> gym.Env:

@@ -24,14 +24,13 @@ from typing import Any
 import pandas as pd
 
 from .config import BCNConfig, ConfigError, parse_bool, parse_lam
-from .envs import TASKS
+from .envs import ABBR
 from .reproduce import Run, Spec, load_spec, step_cost
 from .results import DATA, ResultsError, SpecResults
 
 REPO = Path(__file__).resolve().parent.parent
 ARTEFACTS = REPO / "_build" / "artefacts"
 SCHEMES = (1, 2, 3, 4)  # Fig. 8's incremental-learning schemes
-_ABBR = {v: k for k, v in TASKS.items()}
 _INT = re.compile(r"^\s*[+]?\d[\d_]*\s*$")
 
 
@@ -132,7 +131,7 @@ def task_list(value: Any, spec: Spec) -> list[str]:
         return list(spec.tasks)
     wanted = []
     for v in _items("tasks", value):
-        t = _ABBR.get(v, v.upper() if isinstance(v, str) else v)
+        t = ABBR.get(v, v.upper() if isinstance(v, str) else v)
         if t not in spec.tasks:
             raise ConfigError(f"tasks: {v!r} is not a task of {spec.name}; accepted: "
                               f"{', '.join(spec.tasks)} (or their Gymnasium ids)")
@@ -296,7 +295,7 @@ def missing_report(sel: Selection) -> str:
     p, miss = sel.params, sel.missing
     cells: dict[tuple[str, str], list[int]] = {}
     for r in miss:
-        cells.setdefault((_ABBR.get(r.config.env_id, r.config.env_id), r.label), []).append(
+        cells.setdefault((ABBR.get(r.config.env_id, r.config.env_id), r.label), []).append(
             r.config.seed)
     hours = sum(step_cost(r.config, p.data) * r.config.steps for r in miss) / 3600
     bar = "=" * 78

@@ -37,7 +37,7 @@ from typing import Any, Callable, Iterable
 
 from .config import (BCN_ADDED_LATER, Config, ConfigError, config_class, config_from_dict,
                      with_overrides)
-from .envs import TASKS, check_env
+from .envs import ABBR, TASKS, check_env
 from .train import CODE_VERSION, atomic_write, cpu_name
 
 SPEC_DIR = Path(__file__).parent / "specs"
@@ -51,7 +51,6 @@ ROUNDING_ONLY = ("fused",)
 # Fields added after results were first written, with the behaviour those results had: at
 # that value a field stays out of the key, so adding a knob does not orphan committed runs.
 ADDED_LATER = {"precision": "float32", "fused_adam": False, "device": "cpu"}
-ABBR = {v: k for k, v in TASKS.items()}
 
 
 @dataclass(frozen=True)
@@ -291,8 +290,7 @@ def cpu_factors(data: Path, cpu: str | None = None) -> dict[str, tuple[float, in
     a run's full config but its seed; the factor is the median over the configs stored on
     both CPUs of the ratio of their median times per step. Empty where no config is shared.
     Retimed runs (:class:`Retime`) count as runs of their CPU: a retime shares its config,
-    seed included, with the stored run.
-    On 2026-12-16 a 2.6 GHz Xeon took 0.44 of a 2.0 GHz Xeon's time (REA BCDA-DDPG)."""
+    seed included, with the stored run (the provenance page lists the factors)."""
     dirs = [d for d in (Path(data) / "runs", Path(data) / RETIMES) if d.is_dir()]
     if not dirs:
         return {}

@@ -12,7 +12,7 @@ Statistics (Section III-B, Tables I-III):
   it): keeping freed memory removes a broad-critic update's page-fault system time (5-8 %
   of an update, ``bench --allocator``) and leaves an MLP update about as cheap, so
   :func:`bcda.plots.time_stats` names the settings behind every mean, and the broad
-  critic's rounding path (``bcn_path``: "fused" since 2026-12-13, "reference" before), which
+  critic's rounding path (``bcn_path``: "fused" or "reference"), which
   computes the same sums 1.2-1.5x faster per update (``bench --fused``);
 * **reward variance among seeds** (Table III): for each evaluation step in the second half
   of training, the variance (ddof=1) across seeds of the evaluation return; averaged over
@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from .config import BCN_ADDED_LATER
+from .envs import ABBR
 from .reproduce import RETIMES, Run, checksum, load_spec
 from .train import CODE_VERSION, SCHEMA
 
@@ -250,7 +251,6 @@ def _row(r: Run, d: dict[str, Any], file: str, retime: bool) -> dict[str, Any]:
 
 
 def _abbr(r: Run) -> str:
-    from .reproduce import ABBR
 
     return ABBR.get(r.config.env_id, r.config.env_id)
 
@@ -356,9 +356,8 @@ def timed_runs(runs: pd.DataFrame, retimes: pd.DataFrame | None = None) -> pd.Da
     ``retimes`` (:meth:`SpecResults.retimes`) add their times on their CPU model: a run
     counts at most once per CPU, as it is retimed only on CPUs other than its own.
 
-    A run's thread CPU time depends on the CPU model: a BCDA-DDPG run on Reacher takes
-    about 2.3 times as long on the 2.0 GHz Xeon of 2026-12-15 as on the AMD EPYC of the
-    earlier runs. Its return does not depend on it in distribution (each seed is a sample
+    A run's thread CPU time depends on the CPU model (the provenance page compares them).
+    Its return does not depend on it in distribution (each seed is a sample
     either way), so every run counts in the curves, and only the timing CPU's in Table II.
     ``runs`` is :meth:`SpecResults.runs` (a frame without a ``cpu`` column is one CPU)."""
     if retimes is not None and len(retimes):

@@ -1,4 +1,4 @@
-"""Ours against Stable-Baselines3 (issue 6): steps per second and final return.
+"""Ours against Stable-Baselines3: steps per second and final return.
 
 SB3 is the implementation most users would pick instead, so it is the throughput yardstick.
 Both sides get the same task, steps, seed list and hyperparameters (256-256 networks, batch

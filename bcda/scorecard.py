@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from . import show
+from .envs import ABBR
 from .paper import PAPER_TIME_RATIO, PAPER_VAR_RATIO
 from .results import (DATA, SpecResults, max_average_reward, moving_average, peak_step,
                       seed_matrix, seed_variance, timed_runs)
@@ -252,7 +253,6 @@ class _Cells:
 
 
 def _task(r) -> str:
-    from .reproduce import ABBR
 
     return ABBR.get(r.config.env_id, r.config.env_id)
 

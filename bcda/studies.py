@@ -1,8 +1,8 @@
 """Our own studies beyond the paper's figures (specs in ``bcda/specs/studies/``).
 
-:func:`rules_table` is issue 3's comparison of the broad critic's training rules: the
+:func:`rules_table` compares the broad critic's training rules: the
 ``default`` and ``paper-literal`` rules against MLP-DDPG (spec ``rules``: INP, REA, HCH,
-50k steps, 3 seeds); ``spec="rules_v2"`` is issue 36's rerun on the v2 critic.
+50k steps, 3 seeds); ``spec="rules_v2"`` reruns it on the v2 critic.
 :func:`capability_table` shows the capability tests' scores (``bcda.capability``).
 """
 

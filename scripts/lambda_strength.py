@@ -7,10 +7,10 @@ data/diagnostics/lambda_strength.csv.
     python scripts/lambda_strength.py INP REA HCH     (about 2 CPU minutes)
 """
 
-import csv
 import sys
 from pathlib import Path
 
+import pandas as pd
 import torch
 
 from bcda.capability import lambda_strength, random_policy_sample
@@ -30,10 +30,7 @@ def main(tasks: list[str]) -> None:
             for r in lambda_strength(sample, cfg, LAMS):
                 rows.append({"task": task, "features": features, **r})
                 print(rows[-1], flush=True)
-    with OUT.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    pd.DataFrame(rows).to_csv(OUT, index=False)
     print(f"wrote {OUT}")
 
 

@@ -9,11 +9,11 @@ the cosine of dQ/da with the true gradient. Writes data/diagnostics/noisy_target
     python scripts/noisy_target_probe.py REA HCH     (about 3 CPU minutes)
 """
 
-import csv
 import dataclasses
 import sys
 from pathlib import Path
 
+import pandas as pd
 import torch
 
 from bcda.capability import HELD_OUT, TRAIN, V2, bcn_regressor, random_policy_sample, target
@@ -45,10 +45,7 @@ def main(tasks: list[str]) -> None:
                             dq, dy_test, dim=1).mean())})
                 print(task, name, noise, [f"{r['cosine']:.2f}" for r in rows[-len(LAMS):]],
                       flush=True)
-    with OUT.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    pd.DataFrame(rows).to_csv(OUT, index=False)
     print(f"wrote {OUT}")
 
 

@@ -70,15 +70,6 @@ def test_mlp_ddpg_solves_inverted_pendulum():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("algo", ["td3", "sac"])
-def test_mlp_td3_and_sac_learn_inverted_pendulum(algo):
-    """An average return of 100 within 20k steps, ten times the untrained actor's (5-11):
-    the cheap half of the solve criterion (``long`` below). Measured on the 2.6 GHz Xeon:
-    TD3 seed 1 at 14,000 steps (seed 0 at 20,000), SAC seed 1 at 7,000 (seed 0 at 6,500)."""
-    _seed_or_fallback(algo, "mlp", (1, 0), threshold=100.0, steps=20_000)
-
-
-@pytest.mark.slow
 def test_default_rule_fits_q_where_the_literal_rule_does_not():
     """The diagnosed property behind the default rule (issue 3): on held-out replay samples
     of a fixed actor, the accumulated fit explains the TD targets, the literal per-minibatch
@@ -92,6 +83,15 @@ def test_default_rule_fits_q_where_the_literal_rule_does_not():
 
 
 # ------------------------------------------------------------------ make test-long
+@pytest.mark.long  # 5 CPU minutes of CI's 30; the solve criterion below covers them too
+@pytest.mark.parametrize("algo", ["td3", "sac"])
+def test_mlp_td3_and_sac_learn_inverted_pendulum(algo):
+    """An average return of 100 within 20k steps, ten times the untrained actor's (5-11):
+    the cheap half of the solve criterion (``long`` below). Measured on the 2.6 GHz Xeon:
+    TD3 seed 1 at 14,000 steps (seed 0 at 20,000), SAC seed 1 at 7,000 (seed 0 at 6,500)."""
+    _seed_or_fallback(algo, "mlp", (1, 0), threshold=100.0, steps=20_000)
+
+
 @pytest.mark.long
 @pytest.mark.parametrize("algo,seeds", [("ddpg", (0,)), ("ddpg", (1,)), ("td3", (1, 0)),
                                         ("sac", (1, 0))])

@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 
 from . import show
 from .nbparams import shown
-from .results import band, bootstrap_ci, distinct, seed_matrix
+from .results import band, bootstrap_ci, distinct, seed_matrix, seed_variance
 
 # the paper's numbers live in bcda.paper; re-exported here for the notebooks
 from .paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, PUBLIC_100K  # noqa: E402,F401
@@ -338,6 +338,27 @@ def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
     fig.tight_layout()
     return fig
+
+
+def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[str],
+                algo: str, variance: bool = False) -> pd.DataFrame:
+    """Per task: each variant's final smoothed return (:func:`final_smoothed`), the public
+    ``algo`` return at about 100k steps (``PUBLIC_100K``), with ``variance`` each variant's
+    seed variance over the second half (Table III's statistic), and the ok / not ok runs
+    behind each value (Figs. 3-5)."""
+    final = cell_stats(curves, final_smoothed, column="smoothed", n_boot=0)
+    table = pd.DataFrame(index=pd.Index(list(tasks), name="task"))
+    for v in variants:
+        table[f"{v} final (ours)"] = wide(final, "value", tasks, variants)[v].round(2)
+    table[f"{algo} at ~100k (public)"] = PUBLIC_100K.loc[list(tasks), algo]
+    if variance:
+        var = cell_stats(curves, seed_variance, n_boot=0, min_seeds=2)
+        for v in variants:
+            table[f"{v} seed variance (ours)"] = wide(var, "value", tasks, variants)[v].round(1)
+    for v in variants:
+        for c in ("ok", "not_ok"):
+            table[f"{v} {c}"] = wide(final, c, tasks, variants)[v].fillna(0).astype(int)
+    return table
 
 
 def with_interval(value: pd.DataFrame, lo: pd.DataFrame, hi: pd.DataFrame) -> pd.DataFrame:

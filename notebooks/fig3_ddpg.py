@@ -59,7 +59,6 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
 from IPython.display import HTML
 from myst_nb import glue
 
@@ -98,26 +97,17 @@ HTML(interactive.seed_curves(sel.curves, p.tasks, titles, div_id="fig3-seeds"))
 # 100k steps, mostly on Gym v1-v3.
 
 # %% tags=["nbval-check-output", "hide-input"]
-final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed", n_boot=0)
-wide = final.pivot(index="task", columns="variant", values="value") if len(final) else pd.DataFrame()
-table = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
-for v in (v.label for v in p.spec.variants):
-    table[f"{v} final (ours)"] = wide[v].round(2) if v in wide else np.nan
-table["DDPG at ~100k (public)"] = plots.PUBLIC_100K.loc[list(p.tasks), "DDPG"]
-runs = final.groupby("task")[["ok", "not_ok"]].sum() if len(final) else pd.DataFrame()
-table["runs ok"] = runs["ok"] if len(runs) else 0
-table["runs not ok"] = runs["not_ok"] if len(runs) else 0
-table[["runs ok", "runs not ok"]] = table[["runs ok", "runs not ok"]].fillna(0).astype(int)
+table = plots.final_table(sel.curves, p.tasks, [v.label for v in p.spec.variants], "DDPG")
 plots.save_table(table, p.out, "fig3_final_returns")
-table
+plots.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
-ok = plots.wide(final, "ok", p.spec.tasks, ("DDPG", "BCDA-DDPG")).fillna(0).astype(int)
 for t in p.spec.tasks:
     for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):
-        val = wide.loc[t, v] if t in wide.index and v in wide else np.nan
+        val = table.loc[t, f"{v} final (ours)"] if t in table.index else np.nan
         glue(f"fig3_final_{tag}_{t}", float(val), display=False)
-        glue(f"fig3_ok_{tag}_{t}", int(ok.loc[t, v]), display=False)  # seeds behind it
+        ok = table.loc[t, f"{v} ok"] if t in table.index else 0
+        glue(f"fig3_ok_{tag}_{t}", int(ok), display=False)  # seeds behind it
     glue(f"fig3_public_{t}", str(plots.PUBLIC_100K.loc[t, "DDPG"]), display=False)
 glue("fig3_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("fig3_runs_expected", len(sel.expected), display=False)

@@ -58,12 +58,10 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
 from myst_nb import glue
 
 from bcda import nbparams, paper, plots
 from bcda.envs import TASKS
-from bcda.results import seed_variance
 
 SPEC, NOTEBOOK, ALGO = "fig4", "fig4_td3", "TD3"
 p = nbparams.params(SPEC, NOTEBOOK, tasks=tasks, seeds=seeds, steps=steps,
@@ -91,17 +89,7 @@ plt.show()
 # `not_ok`.
 
 # %% tags=["nbval-check-output", "hide-input"]
-final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed", n_boot=0)
-var = plots.cell_stats(sel.curves, seed_variance, n_boot=0, min_seeds=2)
-table = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
-for v in variants:
-    table[f"{v} final (ours)"] = plots.wide(final, "value", p.tasks, variants)[v].round(1)
-table[f"{ALGO} at ~100k (public)"] = plots.PUBLIC_100K.loc[list(p.tasks), ALGO]
-for v in variants:
-    table[f"{v} seed variance (ours)"] = plots.wide(var, "value", p.tasks, variants)[v].round(1)
-for v in variants:
-    table[f"{v} ok"] = plots.wide(final, "ok", p.tasks, variants)[v].fillna(0).astype(int)
-    table[f"{v} not_ok"] = plots.wide(final, "not_ok", p.tasks, variants)[v].fillna(0).astype(int)
+table = plots.final_table(sel.curves, p.tasks, variants, ALGO, variance=True)
 plots.save_table(table, p.out, f"{SPEC}_final_returns")
 plots.reader_view(table)
 

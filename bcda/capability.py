@@ -135,9 +135,16 @@ def mlp_regressor(steps: int = 3_000, lr: float = 3e-4, seed: int = 0) -> Regres
     return fit
 
 
-def score(fit: Regressor, train: Sample, test: Sample, name: str) -> dict[str, float]:
-    """Held-out ``nmse`` and, where the target has an action gradient, ``cosine``."""
+def score(fit: Regressor, train: Sample, test: Sample, name: str,
+          noise: float = 0.0) -> dict[str, float]:
+    """Held-out ``nmse`` and, where the target has an action gradient, ``cosine``, against
+    the clean target. ``noise``: Gaussian noise of that many standard deviations of the
+    target is added to the training targets, as TD targets carry noise."""
     y_train, _ = target(train, name, train)
+    if noise:
+        gen = torch.Generator().manual_seed(1)
+        y_train = y_train + noise * y_train.std() * torch.randn(
+            len(y_train), generator=gen, dtype=y_train.dtype)
     y, dy = target(test, name, train)
     predict = fit(train, y_train)
     x = test.x.clone().requires_grad_(True)

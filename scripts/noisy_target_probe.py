@@ -16,7 +16,7 @@ from pathlib import Path
 import pandas as pd
 import torch
 
-from bcda.capability import HELD_OUT, TRAIN, V2, bcn_regressor, random_policy_sample, target
+from bcda.capability import HELD_OUT, TRAIN, V2, bcn_regressor, random_policy_sample, score
 
 LAMS = (2**-30, 2**-10, 1.0, 16.0, 256.0, 4096.0)
 OUT = Path(__file__).resolve().parent.parent / "data" / "diagnostics" / "noisy_targets.csv"
@@ -28,21 +28,12 @@ def main(tasks: list[str]) -> None:
     for task in tasks:
         train, test = random_policy_sample(task, TRAIN + HELD_OUT).split(TRAIN)
         for name in ("bowl", "action_cost"):
-            y, _ = target(train, name, train)
-            y_test, dy_test = target(test, name, train)
             for noise in (0.0, 1.0, 3.0):
-                gen = torch.Generator().manual_seed(1)
-                noisy = y + noise * y.std() * torch.randn(len(y), generator=gen, dtype=y.dtype)
                 for lam in LAMS:
-                    predict = bcn_regressor(dataclasses.replace(V2, lam=lam))(train, noisy)
-                    x = test.x.clone().requires_grad_(True)
-                    q = predict(x)
-                    dq = torch.autograd.grad(q.sum(), x)[0][:, -test.act.shape[1]:]
-                    rows.append({
-                        "task": task, "target": name, "noise_sd": noise, "lam": lam,
-                        "nmse": float(((q.detach() - y_test) ** 2).mean() / y_test.var()),
-                        "cosine": float(torch.nn.functional.cosine_similarity(
-                            dq, dy_test, dim=1).mean())})
+                    got = score(bcn_regressor(dataclasses.replace(V2, lam=lam)), train, test,
+                                name, noise=noise)
+                    rows.append({"task": task, "target": name, "noise_sd": noise, "lam": lam,
+                                 **got})
                 print(task, name, noise, [f"{r['cosine']:.2f}" for r in rows[-len(LAMS):]],
                       flush=True)
     pd.DataFrame(rows).to_csv(OUT, index=False)

@@ -90,3 +90,24 @@ def test_the_nodes_have_a_nontrivial_even_part(task):
         net.features.calibrate(x)
         shares[label] = even_fraction(net, x)
     assert shares["v1"] < 0.02 and shares["v2"] > 0.2, shares
+
+
+NOISY = {"INP": "the bowl's gradient at cosine 0.86 under lambda = 2**-30",
+         "REA": "the bowl's gradient at cosine 0.88 under lambda = 2**-30"}
+
+
+@pytest.mark.parametrize("task,lam", [
+    pytest.param(t, lam, id=f"{t}-lam{lam:g}", marks=(
+        (pytest.mark.xfail(strict=True, reason=NOISY[t]),) if t in NOISY and lam < 1 else ()))
+    for t in ("INP", "REA", "HCH") for lam in (V2.lam, 256.0)])
+def test_the_action_gradient_survives_noisy_targets(task, lam):
+    """TD targets are noisy. Fitted to the bowl plus noise of one standard deviation, the
+    default BCN's dQ/da must still point along the true gradient (cosine >= 0.9) on
+    held-out samples. At the default lambda the fit follows the noise on the one-action
+    tasks (strict xfails: what the rule must fix); lambda = 256 shows the bound is met by
+    the same nodes (``scripts/noisy_target_probe.py`` has the grid)."""
+    import dataclasses
+
+    train, test = _sample(task)
+    got = score(bcn_regressor(dataclasses.replace(V2, lam=lam)), train, test, "bowl", noise=1.0)
+    assert got["cosine"] >= 0.9, got

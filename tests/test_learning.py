@@ -63,10 +63,12 @@ def test_bcda_ddpg_with_one_v2_bcn_solves_inverted_pendulum_on_each_seed(seed):
 
 
 @pytest.mark.slow
-def test_mlp_ddpg_solves_inverted_pendulum():
-    """900 within 30k steps. Seed 0 reaches it at 23,000 steps on the EPYC (the stored
-    protocol run) and at 22,000 on the 2.6 GHz Xeon."""
-    _seed_or_fallback("ddpg", "mlp", (0, 1))
+def test_mlp_ddpg_learns_inverted_pendulum():
+    """An average return of 100 within 20k steps, ten times the untrained actor's: the
+    cheap half of DDPG's solve criterion, which ``make test-long`` asks on seeds 0 and 1
+    (900 within 30k; in CI's time the full criterion took 918 s on a loaded 2.0 GHz Xeon).
+    The stored protocol runs (AMD EPYC) reach 100 at 11,000-18,000 steps, seed 1 at 13,500."""
+    _seed_or_fallback("ddpg", "mlp", (1, 0), threshold=100.0, steps=20_000)
 
 
 @pytest.mark.slow

@@ -118,8 +118,12 @@ def test_rerun_of_a_bad_file_is_one_line_with_exit_code_2(tmp_path, capsys, cont
 
 
 # ------------------------------------------------------------------ Ctrl-C during a sweep
-@pytest.mark.slow  # two sweeps of three processes each: ~60 s CPU, over 30 s even on idle cores
-@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.slow  # a sweep of three processes: ~30 s CPU, 85-175 s in CI
+@pytest.mark.parametrize("sig,code", [
+    (signal.SIGINT, 130),
+    # the same handler, by SIGTERM: in make test-long (test_reproduce stops a sweep by SIGTERM
+    # in CI, and checks its checkpoints resume to the same results)
+    pytest.param(signal.SIGTERM, 143, marks=pytest.mark.long)])
 def test_sigint_stops_the_sweep_cleanly_and_the_same_command_resumes(tmp_path, sig, code):
     data = tmp_path / "data"
     args = [sys.executable, "-m", "bcda", "reproduce", "--only", "fig6", "--steps", "300",

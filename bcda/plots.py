@@ -364,11 +364,8 @@ def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[s
 def with_interval(value: pd.DataFrame, lo: pd.DataFrame, hi: pd.DataFrame) -> pd.DataFrame:
     """Each cell as "value [lo, hi]" (:func:`bcda.show.number`), the interval left out where
     it is missing."""
-    def one(v, a, b):
-        if v != v:
-            return "—"
-        return show.number(v) + ("" if a != a else f" [{show.number(a)}, {show.number(b)}]")
-    return pd.DataFrame({c: [one(v, a, b) for v, a, b in zip(value[c], lo[c], hi[c])]
+    return pd.DataFrame({c: [show.interval({"ours": v, "ci_lo": a, "ci_hi": b})
+                             for v, a, b in zip(value[c], lo[c], hi[c])]
                          for c in value.columns}, index=value.index)
 
 
@@ -377,11 +374,11 @@ COUNTS = ("ok", "not_ok", "timed", "timing CPU", "path", "retimed", "other cpu",
 """Run-count and provenance columns: in the CSV a table page offers, not in the table shown."""
 
 
-def reader_view(table: pd.DataFrame, keep: Sequence[str] = ()) -> pd.DataFrame:
+def reader_view(table: pd.DataFrame) -> pd.DataFrame:
     """The table as a page shows it: each "X" beside an "X 95% CI" column becomes one
     "X [95 % CI]" column, and the run-count and provenance columns (:data:`COUNTS`, alone or
-    after a variant's name) go, except ``not_ok`` where a run is not ok; ``keep`` names
-    columns that stay. The full table is the page's CSV download."""
+    after a variant's name) go, except ``not_ok`` where a run is not ok. The full table is
+    the page's CSV download."""
     out = table.copy()
     for c in list(out.columns):
         ci = next((k for k in (f"{c} 95% CI", c.replace(" (ours)", " 95% CI (ours)"))
@@ -392,28 +389,12 @@ def reader_view(table: pd.DataFrame, keep: Sequence[str] = ()) -> pd.DataFrame:
             out[c] = [v if v == "—" or not i else f"{v} {i}" for v, i in zip(values, out[ci])]
             out = out.drop(columns=ci).rename(columns={c: f"{c} [95 % CI]"})
     for c in list(out.columns):
-        if c in keep:
-            continue
         if c == "not_ok" or c.endswith(" not_ok"):
             if pd.to_numeric(out[c], errors="coerce").fillna(0).gt(0).any():
                 continue
         if c in COUNTS or any(c.endswith(f" {k}") for k in COUNTS):
             out = out.drop(columns=c)
     return out
-
-
-def readable(df: pd.DataFrame, digits: int = 1) -> pd.DataFrame:
-    """A table as a reader scans it: "—" for a missing value, thousands separators, whole
-    numbers without decimals and the rest to ``digits`` decimals."""
-    def cell(v):
-        if v is None or (isinstance(v, float) and v != v):
-            return "—"
-        if isinstance(v, (int, np.integer)) or (isinstance(v, float) and float(v).is_integer()):
-            return f"{int(v):,}"
-        if isinstance(v, (float, np.floating)):
-            return f"{v:,.{digits}f}"
-        return v
-    return df.map(cell)
 
 
 def save_figure(fig: Figure | None, outdir: str | Path, stem: str, alt: str | None = None

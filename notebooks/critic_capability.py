@@ -124,5 +124,5 @@ from bcda.studies import rules_table
 
 rules = rules_table(data, spec="rules_v2")
 plots.save_table(rules, out, "rules_v2_table")
-plots.readable(rules[["seeds", "diverged", "diverged at", "max average return", "final return",
-                      "step to 90% of MLP final", "ms/step"]])
+rules[["seeds", "diverged", "diverged at", "max average return", "final return",
+       "step to 90% of MLP final", "ms/step"]]

@@ -171,18 +171,37 @@ def _posint(name: str, text: str, least: int = 1) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import reproduce
+    from .runner import SweepOptions, reproduce
 
-    data = args.data or Path(__file__).resolve().parent.parent / "data"
-    only = [s.strip() for s in args.only.split(",") if s.strip()] or None
-    return reproduce(only, _posint("workers", args.workers), _posint("steps", args.steps),
-                     _posint("seeds", args.seeds), data, args.backend, args.dry_run,
-                     args.critic, not args.no_progress, _device_set(args),
-                     args.address, [t.strip().upper() for t in args.tasks.split(",") if t.strip()]
-                     or None, [g.strip() for g in args.runs.split(",") if g.strip()] or None,
-                     _hours(args.hours), _posint("checkpoint-every", args.checkpoint_every, 0),
-                     args.retime)
+    def items(text: str) -> tuple[str, ...] | None:
+        return tuple(t.strip() for t in text.split(",") if t.strip()) or None
 
+    opts = SweepOptions(
+        data=args.data or Path(__file__).resolve().parent.parent / "data",
+        only=items(args.only), workers=_int("workers", args.workers),
+        steps=_int("steps", args.steps), seeds=_int("seeds", args.seeds),
+        backend=args.backend, dry=args.dry_run, critic=args.critic,
+        progress=not args.no_progress, overrides=_device_set(args), address=args.address,
+        tasks=tuple(t.upper() for t in items(args.tasks) or ()) or None, runs=items(args.runs),
+        hours=_hours(args.hours), checkpoint_every=_int("checkpoint-every", args.checkpoint_every),
+        retime=args.retime)
+    remote = None
+    if opts.backend == "ray" and not opts.dry:
+        try:  # Ray is optional and heavy: imported only for --backend ray
+            from .ray_backend import execute_ray as remote
+        except ImportError as e:
+            raise ConfigError(f"--backend ray: not available ({e})") from None
+    return reproduce(opts, remote)
+
+
+def _int(name: str, text: str) -> int:
+    """An integer option as typed (``10_000`` too); its range is the runner's to check."""
+    from .runner import LEAST
+
+    t = text.strip().replace("_", "")
+    if not re.fullmatch(r"-?[0-9]+", t):
+        raise ConfigError(f"--{name}: expected an integer >= {LEAST[name]}, got {text!r}")
+    return int(t)
 
 
 def _device_set(args: argparse.Namespace) -> dict[str, str]:
@@ -199,17 +218,14 @@ def _hours(text: str | None) -> float | None:
     if text is None:
         return None
     try:
-        h = float(text)
+        return float(text)
     except ValueError:
-        h = float("nan")
-    if not h > 0 or h == float("inf"):
-        raise ConfigError(f"--hours: expected a number of hours > 0, got {text!r}")
-    return h
+        raise ConfigError(f"--hours: expected a number of hours > 0, got {text!r}") from None
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
-    from .reproduce import RETIMES
     from .results import DATA, ResultsError, read_run
+    from .runs import RETIMES
 
     data = args.data or DATA
     files = sorted((data / "runs").glob("*.json"))

@@ -82,6 +82,52 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
+KEY_RULES = ("always", "rounding", "never")
+"""Whether a field enters the run key: 'always' (it changes what is computed), 'rounding'
+(the same sums rounded differently, like ``threads``: a stored run of either setting
+stands for the run; each result records its setting) or 'never' (display only)."""
+
+
+def knob(default: Any, *, key: str = "always", before: Any = dataclasses.MISSING,
+         cost: bool = False) -> Any:
+    """A config field and its rules, the one place they are set: ``key`` (:data:`KEY_RULES`);
+    ``before``, for a field added after results were stored, the behaviour those results
+    had: a stored config without it reads as ``before``, and at that value the field stays
+    out of the run key, so adding a knob orphans no run; ``cost``, whether a broad-critic
+    field sets the run's cost per step (its nodes, fit, incremental learning or path)."""
+    assert key in KEY_RULES, key
+    meta = {"key": key, "cost": cost}
+    if before is not dataclasses.MISSING:
+        meta["before"] = before
+    return field(default=default, metadata=meta)
+
+
+def key_fields(cls: type, d: dict[str, Any]) -> dict[str, Any]:
+    """``d`` (a config dict of ``cls``) without the fields that stay out of its run key."""
+    out = dict(d)
+    for f in dataclasses.fields(cls):
+        rule = f.metadata.get("key", "always")
+        if rule != "always" or ("before" in f.metadata and out.get(f.name) == f.metadata["before"]):
+            out.pop(f.name, None)
+    return out
+
+
+def added_later(cls: type) -> dict[str, Any]:
+    """Fields of ``cls`` added after results were stored, with the value they read as."""
+    return {f.name: f.metadata["before"] for f in dataclasses.fields(cls)
+            if "before" in f.metadata}
+
+
+def cost_fields(cls: type) -> tuple[str, ...]:
+    """Fields of ``cls`` that set a run's cost per step (``knob(cost=True)``)."""
+    return tuple(f.name for f in dataclasses.fields(cls) if f.metadata.get("cost"))
+
+
+def rounding_fields(cls: type) -> tuple[str, ...]:
+    """Fields of ``cls`` that change the rounding only (``knob(key="rounding")``)."""
+    return tuple(f.name for f in dataclasses.fields(cls) if f.metadata.get("key") == "rounding")
+
+
 PAPER_LITERAL: dict[str, Any] = {
     "fit": "batch", "windows": 1, "action_windows": 0, "enh_scale": "max",
     "policy_weights": "online", "solve_every": 1, "ensemble": 1, "actor_lr": None}
@@ -116,32 +162,32 @@ class BCNConfig:
     is Algorithm 1 as written (see the book's method and diagnostics pages).
     """
 
-    rule: str = "default"
+    rule: str = knob("default", cost=True)
     """Training rule these fields implement: 'default', 'paper-literal' or 'custom' (any)."""
-    features: str = "v2"
+    features: str = knob("v2", before="v1", cost=True)
     """Node construction: 'v2' (random biases at each pre-activation's scale, Eq. (3) and
     (5); an intercept column in A; input and enhancement scales from the whole warm-up
     buffer) or 'v1' (no biases or intercept, scales from the first minibatch: the critic
     of the first stored runs, which cannot fit a constant)."""
-    action_windows: int = 10
+    action_windows: int = knob(10, before=0, cost=True)
     """Extra windows of ``feature_nodes`` fed by the action alone, so the nodes resolve how
     Q depends on a (the capability tests); 0 under 'v1' and Algorithm 1."""
-    feature_nodes: int = 10
+    feature_nodes: int = knob(10, cost=True)
     """Feature-mapping nodes per window (paper: 10)."""
-    windows: int = 10
+    windows: int = knob(10, cost=True)
     """Feature windows (paper's 10 feature nodes = 1 window of 10; original BLS uses 10)."""
-    enhancement_nodes: int = 500
+    enhancement_nodes: int = knob(500, cost=True)
     """Enhancement nodes (paper: 500)."""
     shrink: float = 0.8
     """Shrinkage of the enhancement pre-activation (paper: 0.8)."""
     lam: float = 2**-30
     """Ridge regularisation lambda of Eq. (9) (paper: 2**-30)."""
-    fit: str = "accumulate"
+    fit: str = knob("accumulate", cost=True)
     """What each ridge fit sees: 'batch' (Algorithm 1: the minibatch alone) or 'accumulate'
     (every minibatch so far, exponentially forgotten by ``forget``)."""
     forget: float = 0.99
     """fit='accumulate': weight of the past statistics per fit (memory ~ 1/(1-forget) batches)."""
-    solve_every: int = 4
+    solve_every: int = knob(4, cost=True)
     """fit='accumulate': re-solve W every this many fits (statistics update on every fit);
     ignored by fit='batch', where every fit is a fresh solve."""
     action_scale: float = 1.0
@@ -149,7 +195,7 @@ class BCNConfig:
     random layers, so that the nodes vary faster with a than with s (1: plain scaling)."""
     policy_weights: str = "target"
     """Which output weights the actor ascends: 'online' (Algorithm 1) or 'target'."""
-    precision: str = "float32"
+    precision: str = knob("float32", cost=True)
     """Dtype of the node outputs in forward passes: 'float32' or 'float64' (ridge: float64)."""
     feature_act: str = "tanh"
     """Feature map theta of Eq. (3): 'tanh' or 'linear' (authors' BLS: linear)."""
@@ -161,31 +207,31 @@ class BCNConfig:
     """BCNs per critic, with independent random layers, each fitted to the same targets
     (Section III-C; the paper's Fig. 7: 5). Default 2, combined by ``ensemble_q="min"``:
     BCDA-DDPG's pessimistic pair. TD3 and SAC default to 1 (twin critics)."""
-    actor_lr: float | None = 1e-4
+    actor_lr: float | None = knob(1e-4, before=None)
     """Adam learning rate of the actor trained against this critic; None: the algorithm's
     ``actor_lr`` (3e-4). BCDA-DDPG's default 1e-4 (with the faster actor the policy found
     is lost within a few evaluations: the method page). TD3 and SAC default to None."""
     ensemble_q: str = "min"
     """How the members' Q-values combine, for the target and the actor alike: 'min' (the
     pessimistic pair, TD3's clipped double Q inside one critic) or 'median' (Section III-C)."""
-    il: str = "none"
+    il: str = knob("none", cost=True)
     """Incremental learning: 'none', 'fixed' (add nodes at il_step) or 'validation'."""
-    il_step: int = 20_000
+    il_step: int = knob(20_000, cost=True)
     """Environment step at which 'fixed' IL adds nodes (unstated in the paper)."""
-    il_feature_nodes: int = 0
+    il_feature_nodes: int = knob(0, cost=True)
     """Feature nodes added per IL event (Fig. 8 schemes: 5 or 10)."""
-    il_enhancement_nodes: int = 0
+    il_enhancement_nodes: int = knob(0, cost=True)
     """Enhancement nodes added per IL event (Fig. 8 schemes: 100 or 300)."""
     il_every: int = 1000
     """'validation' IL: fits between checks of the held-out loss."""
     il_max_events: int = 3
     """'validation' IL: most node additions in one run."""
-    fused: bool = True
+    fused: bool = knob(True, key="rounding", before=False, cost=True)
     """Fast path, the same maths rounded differently: all feature windows in one matrix
     product, and only the lower triangle of the Gram matrix (all the Cholesky solve reads)
     for fit='accumulate'. ``False``: the straightforward reference path. Like ``threads``
-    it changes the rounding only, so it stays out of the run key
-    (:data:`bcda.reproduce.ROUNDING_ONLY`); runs stored before it read as ``False``."""
+    it changes the rounding only, so it stays out of the run key; runs stored before it
+    read as ``False``."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "lam", parse_lam(self.lam))
@@ -239,11 +285,9 @@ class BCNConfig:
                    (self.il_feature_nodes, self.il_enhancement_nodes))
 
 
-BCN_ADDED_LATER: dict[str, Any] = {"actor_lr": None, "fused": False, "features": "v1",
-                                   "action_windows": 0}
-"""BCN fields added after results were first stored, with the behaviour those results had:
-a stored config without the field is read with this value, and at this value the field
-stays out of the run key (:func:`bcda.reproduce.config_key`; ``fused`` never enters it)."""
+BCN_ADDED_LATER: dict[str, Any] = added_later(BCNConfig)
+"""BCN fields added after results were first stored, with the value a stored config
+without them is read with (``bcn.features``: 'v1')."""
 
 CRITICS = ("mlp", "bcn")
 
@@ -282,20 +326,20 @@ class Config:
     """Steps between evaluations (paper: 500)."""
     eval_episodes: int = 5
     """Noise-free episodes per evaluation, run as one vectorised batch (unstated)."""
-    threads: int = 1
+    threads: int = knob(1, key="rounding")
     """torch.set_num_threads for the run."""
-    precision: str = "float32"
+    precision: str = knob("float32", before="float32")
     """Matrix products of the DNNs (actor, MLP critic): 'float32' or 'bfloat16' (CPU
     autocast; weights, gradients and Adam state stay float32; the BCN and its float64 ridge
     solve are never affected). bfloat16 is faster on CPUs with AMX or AVX-512 BF16; its
     returns are not yet shown equal, so it is not the default."""
-    fused_adam: bool = False
+    fused_adam: bool = knob(False, before=False)
     """Adam's fused kernel for every optimizer: the same update, rounded differently (~1e-8),
     and faster. Off keeps runs bitwise comparable with the committed results."""
-    device: str = "cpu"
+    device: str = knob("cpu", before="cpu")
     """Where networks, replay minibatches and the broad critic's fit run: 'cpu' or 'cuda'
     ('cuda:N' for one of several GPUs). The ridge solve stays float64 on either."""
-    progress: bool = True
+    progress: bool = knob(True, key="never")
     """Show a tqdm progress bar."""
     bcn: BCNConfig = field(default_factory=BCNConfig)
     """Broad critic settings (used when critic='bcn')."""
@@ -510,6 +554,7 @@ def config_from_dict(d: dict[str, Any]) -> Config:
     """Rebuild a config from :meth:`Config.to_dict` output (as stored in run.json)."""
     d = dict(d)
     cls = config_class(d.pop("algo"))
+    d = {**added_later(cls), **d}
     try:
         d["bcn"] = BCNConfig(**{**BCN_ADDED_LATER, **d.get("bcn", {})})
     except ConfigError:

@@ -7,8 +7,8 @@ validator here accepts such strings and parses them with regular expressions and
 :class:`~bcda.config.ConfigError` whose message starts with the parameter's name.
 
 :func:`params` validates the parameters every notebook shares; :func:`load` reads the
-runs they select, optionally trains the missing ones with the runner, and either lists
-what is missing or raises.
+runs they select (with ``run_missing``, after the runner has trained the missing ones:
+:func:`bcda.runner.train_missing`) and either lists what is missing or raises.
 """
 
 from __future__ import annotations
@@ -25,8 +25,10 @@ import pandas as pd
 
 from .config import BCNConfig, ConfigError, parse_bool, parse_lam
 from .envs import ABBR
-from .reproduce import Run, Spec, load_spec, step_cost
+from .costs import step_cost
 from .results import DATA, ResultsError, SpecResults
+from .runner import train_missing
+from .runs import Run, Spec, load_spec
 
 REPO = Path(__file__).resolve().parent.parent
 ARTEFACTS = REPO / "_build" / "artefacts"
@@ -312,7 +314,7 @@ def missing_report(sel: Selection) -> str:
 
 
 def load(p: Params, variants: list[str] | None = None, window: int = 10) -> Selection:
-    """The selected runs; trains the missing ones first when ``p.run_missing``.
+    """The selected runs; with ``p.run_missing``, the runner trains the missing ones first.
 
     With ``p.allow_partial`` a missing run is listed (prominently) and the notebook goes on
     with what is stored; otherwise :class:`~bcda.results.ResultsError` names every one.
@@ -321,13 +323,7 @@ def load(p: Params, variants: list[str] | None = None, window: int = 10) -> Sele
     chosen = tuple(variants) if variants is not None else tuple(v.label for v in p.spec.variants)
     sel = _select(p, chosen, window)
     if p.run_missing and sel.missing:
-        from .reproduce import check_data_dir, execute, unique_todo
-
-        check_data_dir(p.data)
-        todo, total = unique_todo({p.spec.name: sel.missing}, p.data)
-        print(f"run_missing=True: training {len(todo)} of {total} missing runs "
-              f"with {p.workers} workers into {shown(p.data)}")
-        execute(todo, p.data, p.workers, progress=True)
+        train_missing(sel.missing, p.data, p.workers)
         sel = _select(p, chosen, window)
     if not p.data.is_dir():
         print(f"note: the data directory {shown(p.data)} does not exist")

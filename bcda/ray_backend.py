@@ -14,8 +14,9 @@ from typing import Any
 
 import ray
 
-from .reproduce import Run, result_text, step_cost, train_logged
-from .train import atomic_write
+from .costs import step_cost
+from .runs import Run, result_text
+from .train import atomic_write, train_logged
 
 
 def _train(config_dict: dict[str, Any], key: str) -> tuple[str, str, str, float]:

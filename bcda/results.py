@@ -37,7 +37,7 @@ import pandas as pd
 
 from .config import BCN_ADDED_LATER
 from .envs import ABBR
-from .reproduce import RETIMES, Run, checksum, load_spec
+from .runs import RETIMES, Run, checksum, load_spec, spec_names
 from .train import CODE_VERSION, SCHEMA
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -312,8 +312,6 @@ def bootstrap_ci(m: np.ndarray, stat: Callable[[np.ndarray], float], n: int = 20
 def provenance_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
     """Per spec: runs stored / expected, CPU hours, and the commits, versions and machines
     the stored runs came from (the book's provenance page)."""
-    from .reproduce import spec_names
-
     rows = []
     for name in spec_names():
         res = SpecResults(name, data, steps, seeds)
@@ -397,8 +395,6 @@ def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.Da
     per CPU model the runs were timed on (:func:`cpu_model`). A retime (a stored run trained
     again on another CPU model, ``reproduce --retime``) is a timing of its CPU: ``runs``
     counts the stored runs of a row and ``retimed`` its retimes, and the means take both."""
-    from .reproduce import spec_names
-
     seen: dict[str, list[dict[str, Any]]] = {}
     for name in spec_names():
         res = SpecResults(name, data, steps, seeds)

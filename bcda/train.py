@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from .config import Config, ConfigError, SACConfig
+from .config import Config, ConfigError, SACConfig, config_from_dict
 from .envs import VectorEval, make_env
 from .sac import SAC
 from .td3 import TD3
@@ -323,4 +323,22 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
         "steps_done": step,
         "allocator": allocator,  # utils.keep_freed_memory; absent in runs stored before it
     }
+    return result
+
+
+def train_logged(config_dict: dict[str, Any], write: Callable[[str], Any],
+                 checkpoint: Path | None = None, checkpoint_every: int = 10_000):
+    """Train one run from its config dict, passing each line of its log to ``write``
+    (resuming from ``checkpoint`` if it exists and saving it every ``checkpoint_every``
+    steps, see :func:`bcda.train.train`)."""
+    resume = " (resuming from its checkpoint)" if checkpoint and checkpoint.exists() else ""
+    write(f"start {time.strftime('%Y-%m-%d %H:%M:%S')}{resume} {json.dumps(config_dict)}\n")
+
+    def note(p) -> bool:
+        write(f"step {p.step} return {p.mean_return:.3f}\n")
+        return False
+
+    result = train(config_from_dict(config_dict), stop=note, checkpoint=checkpoint,
+                   checkpoint_every=checkpoint_every)
+    write(f"done {result.status} cpu_s {result.timing['cpu_s']:.1f}\n")
     return result

@@ -419,50 +419,36 @@ Markdown(
 #
 # Every distinct run of the paper's specs (150 runs of 100,000 steps), priced at its
 # stored thread CPU time where the run is in `data/`, else at the median cost per step of
-# stored runs of the same algorithm, critic and task (`bcda.reproduce.protocol_cost`, the
+# stored runs of the same algorithm, critic and task (`bcda.costs.protocol_cost`, the
 # dry run's estimate). Broad-critic runs are priced from the rules study's 50k runs where
 # no protocol run exists yet, their critic phase rescaled to the run's number of BCNs (the
 # default pair, Fig. 7's five). A task with no stored broad-critic run of the algorithm is
 # priced at its MLP cost times the BCN/MLP ratio the algorithm's stored runs show on other
-# tasks (`bcda.reproduce.measured_ratio`), else times the benchmark's BCN/MLP per-step
+# tasks (`bcda.costs.measured_ratio`), else times the benchmark's BCN/MLP per-step
 # ratio for that task (the table above, `data/bench/steps_7tasks.csv`). Runs are priced
-# for the CPU model that timed the most stored runs (`bcda.reproduce.reference_cpu`), so
+# for the CPU model that timed the most stored runs (`bcda.costs.reference_cpu`), so
 # the projection depends on `data/` and not on the machine that builds the book. The wall
 # time assumes 2 workers kept busy on a 2-core machine.
 
 # %% tags=["nbval-check-output", "hide-input"]
-from bcda import reproduce
+from bcda import costs
 
-data = nbparams.data_path(data_dir)
-cost = reproduce.protocol_cost(data, cpu=reproduce.reference_cpu(data))
-per_spec = cost.groupby("spec").agg(runs=("run", "size"), stored=("stored", "sum"),
-                                    cpu_h=("cpu_s", lambda s: s.sum() / 3600))
-per_spec.loc["all"] = [len(cost), int(cost["stored"].sum()), cost["cpu_s"].sum() / 3600]
-per_spec["wall_h (2 workers)"] = per_spec["cpu_h"] / 2
-per_spec = per_spec.round(2)
+per_spec, total = costs.protocol_summary(nbparams.data_path(data_dir))
 plots.save_table(per_spec, out, "performance_protocol")
 per_spec
 
 # %% tags=["nbval-check-output", "hide-input"]
-total = per_spec.loc["all"]
-by_critic = cost.groupby("critic")["cpu_s"].sum() / 3600
-for key, value in {"cpu_h": total["cpu_h"], "wall_h": total["wall_h (2 workers)"],
-                   "left_h": cost.loc[~cost["stored"], "cpu_s"].sum() / 3600,
-                   "stored": int(cost["stored"].sum()), "runs": len(cost),
-                   "bcn_runs": int((cost["critic"] == "bcn").sum()),
-                   "bcn_h": by_critic.get("bcn", 0.0),
-                   "mlp_runs": int((cost["critic"] == "mlp").sum()),
-                   "mlp_h": by_critic.get("mlp", 0.0)}.items():
-    glue(f"perf_protocol_{key}", float(value), display=False)  # the reproduce and status pages
+for key, value in total.items():
+    glue(f"perf_protocol_{key}", value, display=False)  # the reproduce and status pages
 Markdown(
     f"**The whole protocol is projected at {total['cpu_h']:.0f} CPU hours, about "
-    f"{total['wall_h (2 workers)']:.0f} hours of wall time with 2 workers**, against our "
-    f"target of under 8 hours: not met. The {int((cost['critic'] == 'bcn').sum())} "
-    f"broad-critic runs take {by_critic.get('bcn', 0):.0f} of those CPU hours and the "
-    f"{int((cost['critic'] == 'mlp').sum())} MLP runs {by_critic.get('mlp', 0):.0f}: a BCN "
+    f"{total['wall_h']:.0f} hours of wall time with 2 workers**, against our "
+    f"target of under 8 hours: not met. The {total['bcn_runs']:.0f} "
+    f"broad-critic runs take {total['bcn_h']:.0f} of those CPU hours and the "
+    f"{total['mlp_runs']:.0f} MLP runs {total['mlp_h']:.0f}: a BCN "
     "step costs more than an MLP step (the table above), mostly the default rule's float64 "
     "Gram updates, two per step for the default pair. The projection prices broad-critic runs "
     "on the fused path, the default since 2026-12-13: a run stored on the reference path is "
     "rescaled by the fused benchmark's speed-up until fused runs of its shape are stored "
-    "(`bcda.reproduce.fused_speedup`). The opt-in fast paths above would cut the MLP updates "
+    "(`bcda.costs.fused_speedup`). The opt-in fast paths above would cut the MLP updates "
     "by about a fifth.")

@@ -90,24 +90,14 @@ costs
 # A run's CPU time depends on the CPU model it ran on, so Table II compares times of one
 # model only. Where two models have run the same config (seed aside; a retime,
 # `reproduce --retime`, is the same run on another model), the median ratio of their
-# times per step says how they compare (`bcda.reproduce.cpu_factors`): each row is the
+# times per step says how they compare (`bcda.costs.cpu_factors`): each row is the
 # time per step of `CPU model` over that of `against`, measured on `configs compared`
 # configs. The runner prices a run by these factors where this machine has not run its
 # kind yet. A pair with no config in common has no row.
 
 # %% tags=["nbval-check-output", "hide-input"]
-import pandas as pd
+from bcda import costs
 
-from bcda import reproduce
-from bcda.results import cpu_model, read_run
-
-runs_dir = nbparams.data_path(data_dir) / "runs"
-models = sorted({cpu_model(read_run(f)) for f in runs_dir.glob("*.json")})
-pairs = [{"CPU model": a, "against": b, "time per step ratio": round(f, 2), "configs compared": n}
-         for a in models
-         for b, (f, n) in sorted(reproduce.cpu_factors(nbparams.data_path(data_dir), a).items())
-         if a < b]
-cpus = pd.DataFrame(pairs, columns=["CPU model", "against", "time per step ratio",
-                                    "configs compared"])
+cpus = costs.cpu_factor_table(nbparams.data_path(data_dir))
 plots.save_table(cpus, nbparams.out_path(out_dir, "provenance"), "cpu_factors")
 cpus

@@ -371,7 +371,7 @@ def test_the_fused_paths_q_differs_from_the_reference_as_much_as_a_second_thread
 
 def test_the_fused_path_is_the_default_and_stays_out_of_the_run_key():
     from bcda.config import DDPGConfig, config_from_dict, with_overrides
-    from bcda.reproduce import config_key
+    from bcda.runs import config_key
 
     plain = DDPGConfig(critic="bcn")
     assert plain.bcn.fused

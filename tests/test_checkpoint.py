@@ -104,10 +104,10 @@ def test_the_runner_removes_a_dead_writers_temporary_checkpoint_only(tmp_path):
     import os
     import subprocess
 
-    from bcda import reproduce as rp
+    from bcda import runner, runs
 
-    run = rp.load_spec("fig6").runs(10_000, 1)[0]
-    saved = rp.checkpoint_path(run.path(tmp_path))
+    run = runs.load_spec("fig6").runs(10_000, 1)[0]
+    saved = runs.checkpoint_path(run.path(tmp_path))
     saved.parent.mkdir(parents=True)
     dead = subprocess.Popen(["true"])
     dead.wait()
@@ -115,5 +115,5 @@ def test_the_runner_removes_a_dead_writers_temporary_checkpoint_only(tmp_path):
     live = saved.with_name(f".{saved.name}.{os.getpid()}.tmp")
     stale.write_text("x")
     live.write_text("x")
-    rp._remove_dead_checkpoint_writes([run], tmp_path)
+    runner._remove_dead_checkpoint_writes([run], tmp_path)
     assert not stale.exists() and live.exists()

@@ -12,7 +12,7 @@ import torch
 
 import bcda
 from bcda import bench
-from bcda import reproduce as rp
+from bcda import runs
 from bcda.config import DDPGConfig, config_from_dict, with_overrides
 from bcda.train import cpu_name
 
@@ -30,14 +30,14 @@ def test_every_stored_run_keeps_its_key():
     files = _stored()
     assert len(files) >= 150
     for path, d in files:
-        key = rp.config_key(config_from_dict(d["config"]))
+        key = runs.config_key(config_from_dict(d["config"]))
         assert key == d["key"] and path.stem.endswith(key), path.name
 
 
 def test_the_device_stays_out_of_a_cpu_run_key_and_enters_a_cuda_one():
     cfg = DDPGConfig(critic="bcn")
-    assert rp.config_key(cfg) == rp.config_key(with_overrides(cfg, ["device=cpu"]))
-    assert rp.config_key(cfg) != rp.config_key(with_overrides(cfg, ["device=cuda"]))
+    assert runs.config_key(cfg) == runs.config_key(with_overrides(cfg, ["device=cpu"]))
+    assert runs.config_key(cfg) != runs.config_key(with_overrides(cfg, ["device=cuda"]))
 
 
 @pytest.mark.slow

@@ -18,7 +18,7 @@ import papermill
 import pytest
 
 from bcda import nbparams, plots
-from bcda import reproduce as rp
+from bcda import runner, runs
 from bcda.config import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -105,7 +105,7 @@ def test_lam_list_rejects_naming_lam(bad):
 
 
 def test_lam_outside_the_spec_is_refused_with_the_values_it_has():
-    spec = rp.load_spec("fig6")
+    spec = runs.load_spec("fig6")
     assert nbparams.lam_variants(spec, "2**-20") == ["lam=2**-20"]
     assert nbparams.lam_variants(spec, [2**-20, 2**-40]) == ["lam=2**-40", "lam=2**-20"]
     with pytest.raises(ConfigError, match=r"^lam: 2\*\*-25 is not in spec fig6"):
@@ -113,7 +113,7 @@ def test_lam_outside_the_spec_is_refused_with_the_values_it_has():
 
 
 def test_other_validators():
-    fig3, fig8 = rp.load_spec("fig3"), rp.load_spec("fig8")
+    fig3, fig8 = runs.load_spec("fig3"), runs.load_spec("fig8")
     assert nbparams.task_list(None, fig3) == list(fig3.tasks)
     assert nbparams.task_list("[HUM, 'inp']", fig3) == ["INP", "HUM"]
     assert nbparams.task_list("Reacher-v5", fig3) == ["REA"]
@@ -122,7 +122,7 @@ def test_other_validators():
     assert nbparams.seeds_count("5") == 5 and nbparams.steps_count("100_000") == 100_000
     assert nbparams.boolean("run_missing", "False") is False
     assert nbparams.overrides_dict('{"hidden": "32,32"}') == {"hidden": "32,32"}
-    for call, name in [(lambda: nbparams.task_list("HCH", rp.load_spec("fig6")), "tasks"),
+    for call, name in [(lambda: nbparams.task_list("HCH", runs.load_spec("fig6")), "tasks"),
                        (lambda: nbparams.scheme_list(5), "scheme"),
                        (lambda: nbparams.scheme_list("1; 2"), "scheme"),
                        (lambda: nbparams.seeds_count(0), "seeds"),
@@ -220,11 +220,11 @@ def _papermill(out_nb, *args, cwd):
 def fake_data(tmp_path_factory):
     """The lam=2**-20 runs of fig6, trained by the runner with quick settings."""
     data = tmp_path_factory.mktemp("data")
-    planned = rp.plan(["fig6"], 300, 2, overrides=QUICK)
-    todo, _ = rp.unique_todo({"fig6": [r for r in planned["fig6"] if r.label == "lam=2**-20"]},
+    planned = runner.plan(["fig6"], 300, 2, overrides=QUICK)
+    todo, _ = runner.unique_todo({"fig6": [r for r in planned["fig6"] if r.label == "lam=2**-20"]},
                              data)
-    rp.check_data_dir(data)
-    assert len(rp.execute(todo, data, workers=2, progress=False)) == 2
+    runner.check_data_dir(data)
+    assert len(runner.execute(todo, data, workers=2, progress=False)) == 2
     return data
 
 
@@ -268,7 +268,7 @@ def test_papermill_without_allow_partial_fails_listing_missing_runs(tmp_path):
     assert p.returncode != 0
     msg = p.stderr
     assert "ResultsError" in msg and "15 of 15 selected runs missing" in msg
-    names = [r.name for r in rp.load_spec("fig6").runs(100_000, 5)]
+    names = [r.name for r in runs.load_spec("fig6").runs(100_000, 5)]
     assert all(n in msg for n in names)
 
 

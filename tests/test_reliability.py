@@ -20,7 +20,7 @@ import torch
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 import bcda
-from bcda import reproduce as rp
+from bcda import runner, runs
 from bcda.cli import main
 from bcda.config import (CONFIGS, BCNConfig, Config, ConfigError, DDPGConfig, config_from_dict,
                          parse_lam, with_overrides)
@@ -84,9 +84,9 @@ def test_rerun_of_train_out_is_identical_and_an_edit_is_reported(tmp_path, capsy
 
 
 def test_rerun_of_a_runner_file_is_verified_first(tmp_path, capsys):
-    run = rp.load_spec("fig6").runs(300, 1, QUICK)[2]
+    run = runs.load_spec("fig6").runs(300, 1, QUICK)[2]
     path = run.path(tmp_path)
-    rp.write_result(path, bcda.train(run.config), run.key)
+    runs.write_result(path, bcda.train(run.config), run.key)
     rc, stdout, _ = _main(capsys, "rerun", path, "--no-progress")
     assert rc == 0 and "identical" in stdout
     d = json.loads(path.read_text())
@@ -162,9 +162,9 @@ def test_sigint_stops_the_sweep_cleanly_and_the_same_command_resumes(tmp_path, s
 
 
 def test_a_run_that_raises_is_reported_and_does_not_sink_the_sweep(tmp_path):
-    bad = rp.Run("fig6", "bad", DDPGConfig(**{**TINY, "env_id": "NoSuchEnv-v0"}))
+    bad = runs.Run("fig6", "bad", DDPGConfig(**{**TINY, "env_id": "NoSuchEnv-v0"}))
     (tmp_path / "logs").mkdir()
-    [summary] = rp.execute([bad], tmp_path, workers=1, progress=False)
+    [summary] = runner.execute([bad], tmp_path, workers=1, progress=False)
     assert summary["status"].startswith("failed (ConfigError: env_id: unknown Gymnasium id")
     assert not bad.path(tmp_path).exists()
 
@@ -172,10 +172,10 @@ def test_a_run_that_raises_is_reported_and_does_not_sink_the_sweep(tmp_path):
 # ------------------------------------------------------------------ full disk, bad --data
 def test_full_disk_fails_before_any_run(tmp_path, monkeypatch):
     usage = collections.namedtuple("usage", "total used free")
-    monkeypatch.setattr(rp.shutil, "disk_usage", lambda path: usage(2**40, 2**40 - 2**20, 2**20))
-    monkeypatch.setattr(rp, "execute", lambda *a, **k: pytest.fail("a run started"))
+    monkeypatch.setattr(runner.shutil, "disk_usage", lambda path: usage(2**40, 2**40 - 2**20, 2**20))
+    monkeypatch.setattr(runner, "execute", lambda *a, **k: pytest.fail("a run started"))
     with pytest.raises(ConfigError, match=r"^--data: only 1 MB free on .*; need 50 MB"):
-        rp.reproduce(["fig6"], 1, 300, 1, tmp_path, overrides=QUICK)
+        runner.reproduce(runner.SweepOptions(tmp_path, ("fig6",), 1, 300, 1, overrides=QUICK))
     assert not list((tmp_path / "runs").iterdir())
 
 
@@ -247,14 +247,14 @@ def test_tiny_bcn_run_with_lam_2_pow_minus_40_ends_ok_or_diverged(rule):
 
 
 def test_loader_keeps_a_diverged_run_as_a_row(tmp_path, monkeypatch):
-    early, late, ok = rp.load_spec("fig6").runs(300, 1, QUICK)  # lam 2**-40, -30, -20
-    rp.write_result(ok.path(tmp_path), bcda.train(ok.config), ok.key)
+    early, late, ok = runs.load_spec("fig6").runs(300, 1, QUICK)  # lam 2**-40, -30, -20
+    runs.write_result(ok.path(tmp_path), bcda.train(ok.config), ok.key)
     _poison_updates(monkeypatch, at=250)
     result = bcda.train(late.config)
-    rp.write_result(late.path(tmp_path), result, late.key)
+    runs.write_result(late.path(tmp_path), result, late.key)
     nothing = RunResult(config=early.config.to_dict(), status="diverged", diverged_step=101,
                         timing=result.timing, provenance=provenance())  # before any evaluation
-    rp.write_result(early.path(tmp_path), nothing, early.key)
+    runs.write_result(early.path(tmp_path), nothing, early.key)
 
     res = SpecResults("fig6", tmp_path, steps=300, seeds=1, overrides=QUICK)
     rows = res.runs().set_index("variant")

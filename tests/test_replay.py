@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from bcda import reproduce as rp
+from bcda import runs
 from bcda.config import DDPGConfig, with_overrides
 from bcda.replay import replay
 from bcda.results import DATA
@@ -16,7 +16,7 @@ QUICK = {"env_id": "InvertedPendulum-v5", "steps": 600, "learning_starts": 100,
 
 def _store(config, tmp_path):
     path = tmp_path / "runs" / "run.json"
-    rp.write_result(path, train(config), rp.config_key(config))
+    runs.write_result(path, train(config), runs.config_key(config))
     return path
 
 
@@ -26,7 +26,7 @@ def test_a_stored_run_replays_bit_for_bit_and_a_changed_return_is_found(tmp_path
     assert r.identical and r.compared == 4 and r.same_machine and r.max_abs_difference == 0
     d = json.loads(path.read_text())
     d["returns"][2] += 1e-6  # the evaluation at step 300
-    d["sha256"] = rp.checksum(d)
+    d["sha256"] = runs.checksum(d)
     path.write_text(json.dumps(d))
     r = replay(path, 400)
     assert not r.identical and r.first_difference == 300

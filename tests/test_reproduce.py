@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from bcda import reproduce as rp
+from bcda import config, costs, runner, runs
+from bcda.train import CODE_VERSION
 from bcda.results import ResultsError, SpecResults, read_run
 
 QUICK = {"learning_starts": "100", "eval_every": "100", "eval_episodes": "2",
@@ -36,20 +37,20 @@ def _uninterrupted(args, tmp_path, n):
 
 
 def test_specs_expand_and_share_runs():
-    planned = rp.plan(rp.spec_names(), 100_000, 5)
+    planned = runner.plan(runs.spec_names(), 100_000, 5)
     # fig3: 7 tasks x {DDPG, BCDA-DDPG} + paper-literal BCDA-DDPG on INP and REA, 5 seeds
     assert len(planned["fig3"]) == 80 and len(planned["fig6"]) == 15 and len(planned["fig8"]) == 20
-    todo, total = rp.unique_todo(planned, Path("/nonexistent"))
+    todo, total = runner.unique_todo(planned, Path("/nonexistent"))
     # fig6 lam=2**-30 is fig3's INP BCDA-DDPG; fig7's plain arm is fig6's 2**-20; fig8
     # scheme 1 is fig3's REA BCDA-DDPG: 165 planned cells, 150 distinct runs
     assert sum(map(len, planned.values())) == 165 and total == 150 == len(todo)
 
 
 def test_run_key_depends_on_semantics_only():
-    a = rp.load_spec("fig6").runs(1000, 1, {"learning_starts": 100})
-    b = rp.load_spec("fig6").runs(1000, 1, {"learning_starts": 100, "progress": True})
+    a = runs.load_spec("fig6").runs(1000, 1, {"learning_starts": 100})
+    b = runs.load_spec("fig6").runs(1000, 1, {"learning_starts": 100, "progress": True})
     assert [r.key for r in a] == [r.key for r in b]
-    c = rp.load_spec("fig6").runs(1000, 1, {"learning_starts": 200})
+    c = runs.load_spec("fig6").runs(1000, 1, {"learning_starts": 200})
     assert not {r.key for r in a} & {r.key for r in c}
 
 
@@ -57,18 +58,18 @@ def test_mlp_run_keys_ignore_broad_critic_settings():
     from bcda.config import DDPGConfig, with_overrides
 
     mlp = DDPGConfig(critic="mlp")
-    assert rp.config_key(mlp) == rp.config_key(with_overrides(mlp, ["bcn.lam=2**-20"]))
+    assert runs.config_key(mlp) == runs.config_key(with_overrides(mlp, ["bcn.lam=2**-20"]))
     bcn = DDPGConfig(critic="bcn")
-    assert rp.config_key(bcn) != rp.config_key(with_overrides(bcn, ["bcn.lam=2**-20"]))
+    assert runs.config_key(bcn) != runs.config_key(with_overrides(bcn, ["bcn.lam=2**-20"]))
 
 
 def test_the_combination_of_a_single_bcn_is_not_in_its_key():
     from bcda.config import DDPGConfig, with_overrides
 
     one = with_overrides(DDPGConfig(critic="bcn"), ["bcn.ensemble=1"])
-    assert rp.config_key(one) == rp.config_key(with_overrides(one, ["bcn.ensemble_q=median"]))
+    assert runs.config_key(one) == runs.config_key(with_overrides(one, ["bcn.ensemble_q=median"]))
     pair = DDPGConfig(critic="bcn")
-    assert rp.config_key(pair) != rp.config_key(with_overrides(pair, ["bcn.ensemble_q=median"]))
+    assert runs.config_key(pair) != runs.config_key(with_overrides(pair, ["bcn.ensemble_q=median"]))
 
 
 def test_a_stored_bcn_config_without_later_fields_keeps_its_key_and_its_behaviour():
@@ -79,25 +80,60 @@ def test_a_stored_bcn_config_without_later_fields_keeps_its_key_and_its_behaviou
     del d["bcn"]["actor_lr"], d["bcn"]["ensemble_q"]  # as the first results stored them
     back = config_from_dict(d)
     assert back.bcn.actor_lr is None and back.policy_lr == 3e-4
-    assert rp.config_key(back) == rp.config_key(old)
-    assert rp.config_key(DDPGConfig(critic="bcn")) != rp.config_key(
+    assert runs.config_key(back) == runs.config_key(old)
+    assert runs.config_key(DDPGConfig(critic="bcn")) != runs.config_key(
         with_overrides(DDPGConfig(critic="bcn"), ["bcn.actor_lr=none"]))
 
 
 def test_fields_added_later_enter_the_key_only_away_from_their_old_behaviour():
-    from bcda.config import DDPGConfig, with_overrides
+    from bcda.config import DDPGConfig, added_later, with_overrides
 
     cfg = DDPGConfig(critic="mlp")
-    d = {k: v for k, v in cfg.to_dict().items() if k not in rp.NON_SEMANTIC}
-    assert set(rp.ADDED_LATER) <= set(d)  # the old files lack them; their keys must hold
-    old = {k: v for k, v in d.items() if k not in rp.ADDED_LATER and k != "bcn"}
-    old["code_version"] = rp.CODE_VERSION
+    later = added_later(DDPGConfig)
+    assert {"precision", "fused_adam", "device"} <= set(later)  # old files lack them
+    old = {k: v for k, v in cfg.to_dict().items()
+           if k not in later and k not in ("bcn", "progress", "threads")}
+    old["code_version"] = CODE_VERSION
     import hashlib, json
-    assert rp.config_key(cfg) == hashlib.sha256(
+    assert runs.config_key(cfg) == hashlib.sha256(
         json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]
-    keys = {rp.config_key(with_overrides(cfg, [o]))
+    keys = {runs.config_key(with_overrides(cfg, [o]))
             for o in ("precision=bfloat16", "fused_adam=true")}
-    assert len(keys) == 2 and rp.config_key(cfg) not in keys
+    assert len(keys) == 2 and runs.config_key(cfg) not in keys
+
+
+def test_a_new_knob_out_of_the_key_is_said_in_one_place():
+    """A field declared with ``knob(key=...)`` or ``knob(before=...)`` needs no other edit:
+    the run key, the reading of old files and the cost model all follow its declaration."""
+    import dataclasses
+
+    from bcda.config import BCNConfig, DDPGConfig, config_from_dict, knob
+
+    @dataclasses.dataclass(frozen=True)
+    class WithKnobs(DDPGConfig):
+        verbose_log: bool = knob(False, key="never")  # display only
+        new_trick: str = knob("on", before="off")  # old results ran without it
+
+    base = DDPGConfig(critic="bcn")
+    plain = WithKnobs(critic="bcn", new_trick="off")
+    assert runs.config_key(plain) == runs.config_key(base)
+    assert runs.config_key(dataclasses.replace(plain, verbose_log=True)) == runs.config_key(base)
+    assert runs.config_key(WithKnobs(critic="bcn")) != runs.config_key(base)  # "on" computes anew
+
+    @dataclasses.dataclass(frozen=True)
+    class BCNWithKnob(BCNConfig):
+        fast_path: bool = knob(True, key="rounding", cost=True)
+
+    b = dataclasses.replace(base, bcn=BCNWithKnob())
+    assert runs.config_key(b) == runs.config_key(dataclasses.replace(b, bcn=BCNWithKnob(fast_path=False)))
+    assert "fast_path" in config.cost_fields(BCNWithKnob)
+    assert "fast_path" in config.rounding_fields(BCNWithKnob)
+    assert config_from_dict(base.to_dict()).bcn.features == "v2"
+    stored = {k: v for k, v in base.to_dict().items() if k != "device"}
+    stored["bcn"] = {k: v for k, v in stored["bcn"].items()
+                     if k not in ("features", "action_windows")}
+    back = config_from_dict(stored)  # a file written before the two knobs: read as then
+    assert back.device == "cpu" and back.bcn.features == "v1"
 
 
 def test_dry_run_prints_the_plan():
@@ -110,30 +146,30 @@ def test_dry_run_prints_the_plan():
 
 
 def test_runs_globs_select_runs_by_name_and_a_glob_that_matches_nothing_fails():
-    every = [r.name for r in rp.plan(["fig6"], 300, 2, overrides=QUICK)["fig6"]]
+    every = [r.name for r in runner.plan(["fig6"], 300, 2, overrides=QUICK)["fig6"]]
     pick = [every[0], "*-s1-*"]  # a whole name (seed 0), and every seed-1 run
-    got = [r.name for r in rp.plan(["fig6"], 300, 2, overrides=QUICK, runs=pick)["fig6"]]
+    got = [r.name for r in runner.plan(["fig6"], 300, 2, overrides=QUICK, runs=pick)["fig6"]]
     assert got == [n for n in every if n == pick[0] or "-s1-" in n]
     assert len(got) == 1 + len(every) // 2
-    with pytest.raises(rp.ConfigError, match="--runs: 'HUM-\\*' matches no run of fig6"):
-        rp.plan(["fig6"], 300, 2, overrides=QUICK, runs=["HUM-*"])
+    with pytest.raises(config.ConfigError, match="--runs: 'HUM-\\*' matches no run of fig6"):
+        runner.plan(["fig6"], 300, 2, overrides=QUICK, runs=["HUM-*"])
 
 
 def test_hours_starts_only_the_runs_estimated_to_end_in_time(tmp_path, monkeypatch, capsys):
-    planned = rp.plan(["fig7"], 300, 1, overrides=QUICK)  # 2 runs
-    todo, _ = rp.unique_todo(planned, tmp_path)
+    planned = runner.plan(["fig7"], 300, 1, overrides=QUICK)  # 2 runs
+    todo, _ = runner.unique_todo(planned, tmp_path)
     short, long = todo
     # estimated CPU s per step: the first run 300 * 0.01 = 3 s, the second 300 * 10 s
-    monkeypatch.setattr(rp, "step_cost", lambda c, d: 0.01 if c == short.config else 10.0)
-    rp.check_data_dir(tmp_path)
-    done = rp.execute(todo, tmp_path, workers=2, progress=False, hours=0.5)  # 1800 s
+    monkeypatch.setattr(runner, "step_cost", lambda c, d: 0.01 if c == short.config else 10.0)
+    runner.check_data_dir(tmp_path)
+    done = runner.execute(todo, tmp_path, workers=2, progress=False, hours=0.5)  # 1800 s
     assert [Path(d["path"]).name for d in done] == [short.path(tmp_path).name]
     assert short.path(tmp_path).exists() and not long.path(tmp_path).exists()
     err = capsys.readouterr().err
     assert "not started, estimated to end after --hours 0.5: 1 runs, ~0.8 CPU h" in err
     assert long.name in err
-    with pytest.raises(rp.ConfigError, match="--hours: only with --backend local"):
-        rp.reproduce(["fig7"], 2, 300, 1, tmp_path, backend="ray", hours=1.0)
+    with pytest.raises(config.ConfigError, match="--hours: only with --backend local"):
+        runner.SweepOptions(tmp_path, ("fig7",), 2, 300, 1, backend="ray", hours=1.0)
     p = _cli("reproduce", "--only", "fig7", "--hours", "soon", "--dry-run")
     assert p.returncode == 2 and "--hours: expected a number of hours > 0, got 'soon'" in p.stderr
 
@@ -142,12 +178,12 @@ def test_checkpoint_every_is_checked_and_passed_to_every_run(tmp_path, monkeypat
     for bad in ("-1", "often"):
         p = _cli("reproduce", "--only", "fig7", "--checkpoint-every", bad, "--dry-run")
         assert p.returncode == 2 and "--checkpoint-every: expected an integer >= 0" in p.stderr
-    with pytest.raises(rp.ConfigError, match="--checkpoint-every: only with --backend local"):
-        rp.reproduce(["fig7"], 2, 300, 1, tmp_path, backend="ray", checkpoint_every=0)
+    with pytest.raises(config.ConfigError, match="--checkpoint-every: only with --backend local"):
+        runner.SweepOptions(tmp_path, ("fig7",), 2, 300, 1, backend="ray", checkpoint_every=0)
     seen = []
-    monkeypatch.setattr(rp, "execute", lambda *a: seen.append(a[-1]) or [])
-    rp.reproduce(["fig7"], 2, 300, 1, tmp_path, progress=False, overrides=QUICK,
-                 checkpoint_every=0)
+    monkeypatch.setattr(runner, "execute", lambda *a: seen.append(a[-1]) or [])
+    runner.reproduce(runner.SweepOptions(tmp_path, ("fig7",), 2, 300, 1, progress=False,
+                                         overrides=QUICK, checkpoint_every=0))
     assert seen == [0]
 
 
@@ -225,7 +261,7 @@ def _rewrite(path: Path, edit) -> None:
     """Rewrite a stored result by ``edit(dict)``, with a matching checksum."""
     d = json.loads(path.read_text())
     edit(d)
-    d["sha256"] = rp.checksum(d)
+    d["sha256"] = runs.checksum(d)
     path.write_text(json.dumps(d))
 
 
@@ -258,8 +294,8 @@ def test_retime_trains_another_cpus_runs_again_here_for_table_ii_and_only_once(t
     assert _cli(*args, "--retime", "--backend", "ray").returncode != 0  # not this CPU's
     p = _cli(*args, "--retime")
     assert p.returncode == 0, p.stderr[-2000:]
-    retimed = sorted((data / rp.RETIMES).glob("*.json"))
-    assert [f.name for f in retimed] == [f"{f.stem}@{rp.cpu_slug(cpu_name())}.json"
+    retimed = sorted((data / runs.RETIMES).glob("*.json"))
+    assert [f.name for f in retimed] == [f"{f.stem}@{runs.cpu_slug(cpu_name())}.json"
                                         for f in stored]
     for f, orig in zip(retimed, stored):
         d, o = read_run(f), read_run(orig)
@@ -270,12 +306,12 @@ def test_retime_trains_another_cpus_runs_again_here_for_table_ii_and_only_once(t
     assert "9 of 9 result files" in _cli("verify", "--data", str(data)).stdout
 
     res = SpecResults("fig3", data, steps=300, seeds=2, tasks=["INP"], overrides=QUICK)
-    runs, retimes = res.runs(), res.retimes()
-    assert len(runs) == 6 and not runs["retime"].any()
+    table, retimes = res.runs(), res.retimes()
+    assert len(table) == 6 and not table["retime"].any()
     assert len(retimes) == 3 and retimes["retime"].all() and set(retimes["seed"]) == {0}
     assert retimes["same_curve"].all()
-    without = time_stats(runs).set_index("variant")
-    with_ = time_stats(runs, retimes=retimes).set_index("variant")
+    without = time_stats(table).set_index("variant")
+    with_ = time_stats(table, retimes=retimes).set_index("variant")
     assert without["ok"].tolist() == [1] * 3 and without["other_cpu"].tolist() == [1] * 3
     assert with_["ok"].tolist() == [2] * 3 and with_["retimed"].tolist() == [1] * 3
     assert with_["other_cpu"].tolist() == [0] * 3 and set(with_["cpu"]) == {cpu_name()}
@@ -294,7 +330,7 @@ def test_retime_trains_another_cpus_runs_again_here_for_table_ii_and_only_once(t
     assert len(listed) == 3 and listed["same curve"].all()
     assert set(listed["stored on"]) == {"Another CPU @ 1.00GHz"}
     # a name of another CPU model gets another file name, whatever its punctuation
-    slugs = {rp.cpu_slug(c) for c in ("Intel(R) Xeon(R) Processor",
+    slugs = {runs.cpu_slug(c) for c in ("Intel(R) Xeon(R) Processor",
                                       "Intel(R) Xeon(R) Processor @ 2.00GHz",
                                       "Intel Xeon Processor @ 2.00GHz")}
     assert len(slugs) == 3 and all(s.replace("-", "").replace(".", "").isalnum() for s in slugs)
@@ -303,15 +339,15 @@ def test_retime_trains_another_cpus_runs_again_here_for_table_ii_and_only_once(t
 def test_rules_study_runs_by_name_only_and_its_table_reads_the_runs(tmp_path):
     from bcda.studies import MLP_LABEL, rules_table
 
-    assert "rules" not in rp.spec_names() and "rules" in rp.study_names()
-    planned = rp.plan(["rules"], 300, 1, overrides=QUICK, tasks=["INP"])
+    assert "rules" not in runs.spec_names() and "rules" in runs.study_names()
+    planned = runner.plan(["rules"], 300, 1, overrides=QUICK, tasks=["INP"])
     assert [r.label for r in planned["rules"]] == [
         MLP_LABEL, "BCDA-DDPG (default)", "BCDA-DDPG (one BCN, actor lr 3e-4)",
         "BCDA-DDPG (paper-literal)"]
-    todo, _ = rp.unique_todo(planned, tmp_path)
-    rp.check_data_dir(tmp_path)
+    todo, _ = runner.unique_todo(planned, tmp_path)
+    runner.check_data_dir(tmp_path)
     assert all(r["status"] in ("ok", "diverged")
-               for r in rp.execute(todo, tmp_path, workers=2, progress=False))
+               for r in runner.execute(todo, tmp_path, workers=2, progress=False))
     t = rules_table(tmp_path, steps=300, seeds=1, overrides=QUICK)
     inp = t.loc["INP"]
     assert (inp["seeds"] + inp["diverged"]).tolist() == [1, 1, 1, 1]
@@ -323,21 +359,21 @@ def test_step_cost_of_a_broad_critic_scales_its_critic_phase_with_the_ensemble(t
     from bcda.config import DDPGConfig, with_overrides
 
     one = with_overrides(DDPGConfig(critic="bcn"), ["bcn.ensemble=1"])
-    run = rp.Run("x", "one", one)
+    run = runs.Run("x", "one", one)
     path = run.path(tmp_path)
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps({"config": one.to_dict(), "timing": {
         "cpu_s": 100.0, "steps_done": 1000, "phases": {"critic": {"cpu_s": 40.0}}}}))
-    assert rp.step_cost(one, tmp_path) == pytest.approx(0.1)
+    assert costs.step_cost(one, tmp_path) == pytest.approx(0.1)
     five = with_overrides(one, ["bcn.ensemble=5"])
-    assert rp.step_cost(five, tmp_path) == pytest.approx((100 + 4 * 40) / 1000)
+    assert costs.step_cost(five, tmp_path) == pytest.approx((100 + 4 * 40) / 1000)
     # a stored run of the same ensemble size is its price, not the rescaled one's
     stored = with_overrides(five, ["bcn.dropout=0.2"])
-    rp.Run("x", "five", stored).path(tmp_path).write_text(json.dumps({
+    runs.Run("x", "five", stored).path(tmp_path).write_text(json.dumps({
         "config": stored.to_dict(), "timing": {
             "cpu_s": 200.0, "steps_done": 1000, "phases": {"critic": {"cpu_s": 100.0}}}}))
-    assert rp.step_cost(five, tmp_path) == pytest.approx(0.2)  # not the rescaled run's 0.26
-    assert rp.step_cost(one, tmp_path) == pytest.approx(0.1)
+    assert costs.step_cost(five, tmp_path) == pytest.approx(0.2)  # not the rescaled run's 0.26
+    assert costs.step_cost(one, tmp_path) == pytest.approx(0.1)
 
 
 def test_step_cost_of_a_broad_critic_prefers_stored_runs_of_its_shape(tmp_path):
@@ -346,53 +382,53 @@ def test_step_cost_of_a_broad_critic_prefers_stored_runs_of_its_shape(tmp_path):
     pair = DDPGConfig(env_id="Reacher-v5", critic="bcn")
     il = with_overrides(pair, ["bcn.il=fixed", "bcn.il_enhancement_nodes=300"])
     for i, (config, cpu_s) in enumerate([(il, 300.0), (il, 310.0), (il, 320.0)]):
-        path = rp.Run("x", f"il{i}", with_overrides(config, [f"seed={i}"])).path(tmp_path)
+        path = runs.Run("x", f"il{i}", with_overrides(config, [f"seed={i}"])).path(tmp_path)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps({"config": with_overrides(config, [f"seed={i}"]).to_dict(),
                                     "timing": {"cpu_s": cpu_s, "steps_done": 1000,
                                                "phases": {"critic": {"cpu_s": 1.0}}}}))
     # no pair stored: priced from the task's IL runs (the median), not from nothing
-    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.31)
+    assert costs.step_cost(pair, tmp_path) == pytest.approx(0.31)
     lam = with_overrides(pair, ["bcn.lam=2**-20"])  # lam does not change the shape
-    path = rp.Run("x", "pair", lam).path(tmp_path)
+    path = runs.Run("x", "pair", lam).path(tmp_path)
     path.write_text(json.dumps({"config": lam.to_dict(), "timing": {
         "cpu_s": 100.0, "steps_done": 1000, "phases": {"critic": {"cpu_s": 1.0}}}}))
-    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.1)  # its own shape, though outvoted
-    assert rp.step_cost(il, tmp_path) == pytest.approx(0.31)
+    assert costs.step_cost(pair, tmp_path) == pytest.approx(0.1)  # its own shape, though outvoted
+    assert costs.step_cost(il, tmp_path) == pytest.approx(0.31)
 
 
 def test_step_cost_of_an_unrun_broad_critic_task_is_its_mlp_cost_times_the_bench_ratio(tmp_path):
     from bcda.config import DDPGConfig, with_overrides
 
     mlp = DDPGConfig(env_id="Ant-v5")
-    run = rp.Run("x", "mlp", mlp)
+    run = runs.Run("x", "mlp", mlp)
     path = run.path(tmp_path)
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps({"config": mlp.to_dict(), "timing": {
         "cpu_s": 10.0, "steps_done": 1000, "phases": {"critic": {"cpu_s": 4.0}}}}))
     pair = DDPGConfig(env_id="Ant-v5", critic="bcn")
     one = with_overrides(pair, ["bcn.ensemble=1"])
-    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.01)  # no benchmark: the MLP cost
-    bench = tmp_path / rp.BENCH_STEPS
+    assert costs.step_cost(pair, tmp_path) == pytest.approx(0.01)  # no benchmark: the MLP cost
+    bench = tmp_path / costs.BENCH_STEPS
     bench.parent.mkdir(parents=True)
     bench.write_text("task,variant,step_ms\nANT,DDPG,10\nANT,BCDA-DDPG (default),30\n"
                      "ANT,BCDA-DDPG (one BCN),18\nHCH,DDPG,1\n")
-    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.03)
-    assert rp.step_cost(one, tmp_path) == pytest.approx(0.018)
+    assert costs.step_cost(pair, tmp_path) == pytest.approx(0.03)
+    assert costs.step_cost(one, tmp_path) == pytest.approx(0.018)
     hch = DDPGConfig(env_id="HalfCheetah-v5", critic="bcn")  # no rows: the default MLP cost
-    assert rp.step_cost(hch, tmp_path) == pytest.approx(rp.DEFAULT_STEP_COST["ddpg"])
+    assert costs.step_cost(hch, tmp_path) == pytest.approx(costs.DEFAULT_STEP_COST["ddpg"])
     with bench.open("a") as f:  # an unrun MLP task: the default scaled by the task's DDPG row
         f.write("INP,DDPG,0.5\nHCH,BCDA-DDPG (default),3\n")
-    assert rp.step_cost(DDPGConfig(env_id="HalfCheetah-v5"), tmp_path) == pytest.approx(
-        2 * rp.DEFAULT_STEP_COST["ddpg"])
-    assert rp.step_cost(hch, tmp_path) == pytest.approx(6 * rp.DEFAULT_STEP_COST["ddpg"])
+    assert costs.step_cost(DDPGConfig(env_id="HalfCheetah-v5"), tmp_path) == pytest.approx(
+        2 * costs.DEFAULT_STEP_COST["ddpg"])
+    assert costs.step_cost(hch, tmp_path) == pytest.approx(6 * costs.DEFAULT_STEP_COST["ddpg"])
 
 
 def test_step_cost_of_an_unrun_broad_critic_carries_its_algorithms_measured_ratio(tmp_path):
     from bcda.config import TD3Config
 
     def store(config, cpu_s, name):
-        path = rp.Run("x", name, config).path(tmp_path)
+        path = runs.Run("x", name, config).path(tmp_path)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps({"config": config.to_dict(), "timing": {
             "cpu_s": cpu_s, "steps_done": 1000, "phases": {"critic": {"cpu_s": 1.0}}}}))
@@ -401,27 +437,27 @@ def test_step_cost_of_an_unrun_broad_critic_carries_its_algorithms_measured_rati
     store(TD3Config(env_id="HalfCheetah-v5", critic="bcn"), 20.0, "hch-bcn")
     store(TD3Config(env_id="Humanoid-v5"), 15.0, "hum-mlp")
     hum = TD3Config(env_id="Humanoid-v5", critic="bcn")
-    assert rp.measured_ratio(hum, tmp_path) == pytest.approx(2.0)
-    assert rp.step_cost(hum, tmp_path) == pytest.approx(0.030)  # 15 ms x 2, no benchmark
-    bench = tmp_path / rp.BENCH_STEPS  # the benchmark's DDPG pair: 3x on HCH, 3.3x on HUM
+    assert costs.measured_ratio(hum, tmp_path) == pytest.approx(2.0)
+    assert costs.step_cost(hum, tmp_path) == pytest.approx(0.030)  # 15 ms x 2, no benchmark
+    bench = tmp_path / costs.BENCH_STEPS  # the benchmark's DDPG pair: 3x on HCH, 3.3x on HUM
     bench.parent.mkdir(parents=True)
     bench.write_text("task,variant,step_ms\nHCH,DDPG,10\nHCH,BCDA-DDPG (default),30\n"
                      "HUM,DDPG,10\nHUM,BCDA-DDPG (default),33\n")
-    assert rp.step_cost(hum, tmp_path) == pytest.approx(0.015 * 2.0 * 3.3 / 3.0)
+    assert costs.step_cost(hum, tmp_path) == pytest.approx(0.015 * 2.0 * 3.3 / 3.0)
     il = TD3Config(env_id="Humanoid-v5", critic="bcn", bcn=replace(hum.bcn, il="fixed", il_enhancement_nodes=100))
-    assert rp.measured_ratio(il, tmp_path) is None  # no stored run of its shape elsewhere
-    assert rp.step_cost(il, tmp_path) == pytest.approx(0.015 * 3.3)
+    assert costs.measured_ratio(il, tmp_path) is None  # no stored run of its shape elsewhere
+    assert costs.step_cost(il, tmp_path) == pytest.approx(0.015 * 3.3)
 
 
 def test_protocol_cost_uses_measured_time_where_a_run_is_stored(tmp_path):
-    empty = rp.protocol_cost(tmp_path)
+    empty = costs.protocol_cost(tmp_path)
     assert len(empty) == empty["run"].nunique() == 150 and not empty["stored"].any()
     assert (empty["cpu_s"] > 0).all()
-    first = rp.load_spec("fig3").runs()[0]
+    first = runs.load_spec("fig3").runs()[0]
     path = first.path(tmp_path)
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps({"timing": {"cpu_s": 123.0, "steps_done": 100_000}}))
-    cost = rp.protocol_cost(tmp_path).set_index("run")
+    cost = costs.protocol_cost(tmp_path).set_index("run")
     assert cost.loc[first.name, "stored"] and cost.loc[first.name, "cpu_s"] == 123.0
     assert cost["stored"].sum() == 1
 
@@ -430,7 +466,7 @@ def test_cost_table_counts_a_run_two_specs_share_once_and_names_its_malloc(tmp_p
     from bcda.results import cost_table
     from bcda.train import RunResult, provenance
 
-    planned = rp.plan(["fig3", "fig6"], 100_000, 1)
+    planned = runner.plan(["fig3", "fig6"], 100_000, 1)
     shared = next(r for r in planned["fig6"] if r.label == "lam=2**-30")  # fig3's INP BCDA
     mlp = next(r for r in planned["fig3"] if r.name.startswith("INP-ddpg-mlp"))
     for run, cpu_s, alloc in ((shared, 3600.0, "keep freed"), (mlp, 720.0, None)):
@@ -440,7 +476,7 @@ def test_cost_table_counts_a_run_two_specs_share_once_and_names_its_malloc(tmp_p
             timing["allocator"] = alloc
         res = RunResult(config=run.config.to_dict(), steps=[100_000], returns=[1.0],
                         returns_std=[0.0], timing=timing, provenance=provenance())
-        rp.write_result(run.path(tmp_path), res, run.key)
+        runs.write_result(run.path(tmp_path), res, run.key)
     t = cost_table(tmp_path, seeds=1).set_index(["task", "variant"])
     assert len(t) == 2 and t["runs"].tolist() == [1, 1]
     assert t.loc[("INP", "fig3: BCDA-DDPG"), "cpu_h"] == 1.0
@@ -460,8 +496,8 @@ def _store_timed(run, cpu: str, cpu_s: float, data, retime: bool = False) -> Non
     prov = {**prov, "machine": {**prov["machine"], "cpu": cpu}}
     res = RunResult(config=run.config.to_dict(), steps=[100_000], returns=[1.0],
                     returns_std=[0.0], timing=timing, provenance=prov)
-    path = rp.Retime(run.spec, run.label, run.config, cpu).path(data) if retime else run.path(data)
-    rp.write_result(path, res, run.key)
+    path = runs.Retime(run.spec, run.label, run.config, cpu).path(data) if retime else run.path(data)
+    runs.write_result(path, res, run.key)
 
 
 def test_a_retime_is_a_timing_of_its_cpu_in_prices_factors_and_the_cost_table(tmp_path):
@@ -469,17 +505,17 @@ def test_a_retime_is_a_timing_of_its_cpu_in_prices_factors_and_the_cost_table(tm
     from bcda.results import cost_table
     from bcda.train import cpu_name
 
-    rea = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["REA"])["fig3"]
+    rea = runner.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["REA"])["fig3"]
     _store_timed(rea[0], "another CPU", 2000.0, tmp_path)
     _store_timed(rea[0], cpu_name(), 800.0, tmp_path, retime=True)
-    assert rp.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
-    assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.008)
-    assert rp.step_cost(rea[1].config, tmp_path, "another CPU") == pytest.approx(0.020)
+    assert costs.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
+    assert costs.step_cost(rea[1].config, tmp_path) == pytest.approx(0.008)
+    assert costs.step_cost(rea[1].config, tmp_path, "another CPU") == pytest.approx(0.020)
     t = cost_table(tmp_path, seeds=2).set_index(["task", "variant", "cpu"])
     assert t.loc[("REA", "fig3: DDPG", cpu_name()), ["runs", "retimed"]].tolist() == [0, 1]
     assert t.loc[("REA", "fig3: DDPG", "another CPU"), ["runs", "retimed"]].tolist() == [1, 0]
     assert t.loc[("REA", "fig3: DDPG", cpu_name()), "cpu_h"] == pytest.approx(800 / 3600)
-    todo, stored = rp.retime_todo(rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["REA"]),
+    todo, stored = runner.retime_todo(runner.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["REA"]),
                                   tmp_path)
     assert todo == [] and stored == 1  # retimed here already
 
@@ -487,13 +523,13 @@ def test_a_retime_is_a_timing_of_its_cpu_in_prices_factors_and_the_cost_table(tm
 def test_the_loader_refuses_runs_or_retimes_of_mixed_package_versions_naming_the_files(tmp_path):
     from bcda.train import cpu_name
 
-    inp = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP"])["fig3"]
+    inp = runner.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP"])["fig3"]
     _store_timed(inp[0], "another CPU", 720.0, tmp_path)
     _store_timed(inp[1], "another CPU", 720.0, tmp_path)
     _store_timed(inp[1], cpu_name(), 300.0, tmp_path, retime=True)
     load = lambda: SpecResults("fig3", tmp_path, seeds=2, tasks=["INP"])  # noqa: E731
     assert len(load().runs()) == 2 and len(load().retimes()) == 1
-    retime = next((tmp_path / rp.RETIMES).glob("*.json"))
+    retime = next((tmp_path / runs.RETIMES).glob("*.json"))
     _rewrite(retime, lambda d: d["provenance"]["versions"].update(torch="2.0.0"))
     with pytest.raises(ResultsError, match="mixed torch versions: .* has 2.0.0") as e:
         load()
@@ -508,15 +544,15 @@ def test_run_costs_are_those_of_this_cpu_where_it_has_runs_and_one_row_per_cpu(t
     from bcda.results import cost_table
     from bcda.train import cpu_name
 
-    planned = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP"])["fig3"]
+    planned = runner.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP"])["fig3"]
     for run, cpu, cpu_s in zip(planned, (cpu_name(), "another CPU"), (720.0, 1800.0)):
         _store_timed(run, cpu, cpu_s, tmp_path)
-    assert rp.step_cost(planned[0].config, tmp_path) == pytest.approx(0.0072)  # not 0.0126
+    assert costs.step_cost(planned[0].config, tmp_path) == pytest.approx(0.0072)  # not 0.0126
     t = cost_table(tmp_path, seeds=2).set_index(["task", "variant", "cpu"])
     assert t.loc[("INP", "fig3: DDPG", cpu_name()), "cpu_h"] == 0.2
     assert t.loc[("INP", "fig3: DDPG", "another CPU"), "cpu_h"] == 0.5
     planned[0].path(tmp_path).unlink()  # no run of this CPU: the others price it
-    assert rp.step_cost(planned[0].config, tmp_path) == pytest.approx(0.018)
+    assert costs.step_cost(planned[0].config, tmp_path) == pytest.approx(0.018)
 
 
 def test_another_cpus_run_is_priced_by_the_factor_measured_on_configs_both_cpus_ran(tmp_path):
@@ -525,28 +561,28 @@ def test_another_cpus_run_is_priced_by_the_factor_measured_on_configs_both_cpus_
     20 ms), is then priced at 8 ms here, not 20."""
     from bcda.train import cpu_name
 
-    planned = rp.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP", "REA"])["fig3"]
+    planned = runner.plan(["fig3"], 100_000, 2, critic="mlp", tasks=["INP", "REA"])["fig3"]
     inp = [r for r in planned if r.config.env_id.startswith("InvertedPendulum")]
     rea = [r for r in planned if r.config.env_id.startswith("Reacher")]
     _store_timed(inp[0], cpu_name(), 720.0, tmp_path)
     _store_timed(rea[0], "another CPU", 2000.0, tmp_path)
-    assert rp.cpu_factors(tmp_path) == {}  # no config (seed aside) on both CPUs
-    assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.020)
+    assert costs.cpu_factors(tmp_path) == {}  # no config (seed aside) on both CPUs
+    assert costs.step_cost(rea[1].config, tmp_path) == pytest.approx(0.020)
     _store_timed(inp[1], "another CPU", 1800.0, tmp_path)  # INP DDPG's config, seed 1, there
-    assert rp.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
+    assert costs.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
     # stored before fields were added (no precision, fused_adam; an older bcn block, which
     # an MLP run ignores): still the same config, as its key says
     _rewrite(inp[1].path(tmp_path), lambda d: (d["config"].pop("precision"),
                                                d["config"].pop("fused_adam"),
                                                d["config"]["bcn"].pop("ensemble_q"),
                                                d["config"]["bcn"].update(ensemble=1)))
-    assert rp.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
-    assert rp.step_cost(rea[1].config, tmp_path) == pytest.approx(0.008)
-    assert rp.step_cost(inp[0].config, tmp_path) == pytest.approx(0.0072)  # its own, here
+    assert costs.cpu_factors(tmp_path) == {"another CPU": (pytest.approx(0.4), 1)}
+    assert costs.step_cost(rea[1].config, tmp_path) == pytest.approx(0.008)
+    assert costs.step_cost(inp[0].config, tmp_path) == pytest.approx(0.0072)  # its own, here
     # priced for the other CPU, as the book's projection is (reference_cpu: the most runs)
-    assert rp.reference_cpu(tmp_path) == "another CPU"
-    assert rp.step_cost(inp[0].config, tmp_path, "another CPU") == pytest.approx(0.018)
-    assert rp.step_cost(rea[1].config, tmp_path, "another CPU") == pytest.approx(0.020)
+    assert costs.reference_cpu(tmp_path) == "another CPU"
+    assert costs.step_cost(inp[0].config, tmp_path, "another CPU") == pytest.approx(0.018)
+    assert costs.step_cost(rea[1].config, tmp_path, "another CPU") == pytest.approx(0.020)
 
 
 def test_a_stored_reference_path_run_stands_for_the_specs_fused_run(tmp_path):
@@ -556,7 +592,7 @@ def test_a_stored_reference_path_run_stands_for_the_specs_fused_run(tmp_path):
     from bcda.results import cost_table
     from bcda.train import RunResult, provenance
 
-    planned = rp.plan(["fig3"], 100_000, 1, critic="bcn", tasks=["INP"])
+    planned = runner.plan(["fig3"], 100_000, 1, critic="bcn", tasks=["INP"])
     run = next(r for r in planned["fig3"] if r.label == "BCDA-DDPG")
     assert run.config.bcn.fused
     reference = with_overrides(run.config, ["bcn.fused=false"])
@@ -564,8 +600,8 @@ def test_a_stored_reference_path_run_stands_for_the_specs_fused_run(tmp_path):
               "phases": {"critic": {"cpu_s": 1.0, "calls": 1}}}
     res = RunResult(config=reference.to_dict(), steps=[100_000], returns=[1.0],
                     returns_std=[0.0], timing=timing, provenance=provenance())
-    rp.write_result(run.path(tmp_path), res, run.key)
-    todo, total = rp.unique_todo(planned, tmp_path)
+    runs.write_result(run.path(tmp_path), res, run.key)
+    todo, total = runner.unique_todo(planned, tmp_path)
     assert run.key not in {r.key for r in todo} and len(todo) == total - 1
     stored = SpecResults("fig3", tmp_path, seeds=1).runs().set_index("variant")
     assert stored.loc["BCDA-DDPG", "bcn_path"] == "reference"
@@ -581,13 +617,13 @@ def test_step_cost_of_a_fused_broad_critic_falls_back_to_its_shape_on_the_refere
     for i, (config, cpu_s) in enumerate([(pair, 100.0), (pair, 110.0),
                                          (with_overrides(il, ["bcn.fused=false"]), 300.0)]):
         config = with_overrides(config, [f"seed={i}"])
-        path = rp.Run("x", f"r{i}", config).path(tmp_path)
+        path = runs.Run("x", f"r{i}", config).path(tmp_path)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps({"config": config.to_dict(), "timing": {
             "cpu_s": cpu_s, "steps_done": 1000, "phases": {"critic": {"cpu_s": 1.0}}}}))
     # no fused IL run: its reference-path twin prices it, not the task's other (fused) shape
-    assert rp.step_cost(il, tmp_path) == pytest.approx(0.3)
-    assert rp.step_cost(pair, tmp_path) == pytest.approx(0.11)
+    assert costs.step_cost(il, tmp_path) == pytest.approx(0.3)
+    assert costs.step_cost(pair, tmp_path) == pytest.approx(0.11)
 
 
 def test_a_fused_run_priced_from_a_reference_path_run_gets_the_benchmarks_speedup(tmp_path):
@@ -595,22 +631,22 @@ def test_a_fused_run_priced_from_a_reference_path_run_gets_the_benchmarks_speedu
 
     fused = DDPGConfig(env_id="HalfCheetah-v5", critic="bcn")
     reference = with_overrides(fused, ["bcn.fused=false"])
-    path = rp.Run("x", "ref", reference).path(tmp_path)
+    path = runs.Run("x", "ref", reference).path(tmp_path)
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps({"config": reference.to_dict(), "timing": {
         "cpu_s": 30.0, "steps_done": 1000,
         "phases": {"critic": {"cpu_s": 12.0}, "actor": {"cpu_s": 6.0}}}}))
-    assert rp.step_cost(fused, tmp_path) == pytest.approx(0.030)  # no benchmark: as stored
-    bench = tmp_path / rp.BENCH_FUSED
+    assert costs.step_cost(fused, tmp_path) == pytest.approx(0.030)  # no benchmark: as stored
+    bench = tmp_path / costs.BENCH_FUSED
     bench.parent.mkdir(parents=True)
     bench.write_text("task,option,critic_ms,actor_ms,ms,speedup\nHCH,reference,1,1,30,1\n"
                      "HCH,fused,1,1,20,1.5\nINP,reference,1,1,24,1\nINP,fused,1,1,20,1.2\n")
-    assert rp.fused_speedup(tmp_path, "HCH") == pytest.approx(1.5)
-    assert rp.fused_speedup(tmp_path, "ANT") == pytest.approx(1.2)  # unmeasured: the smallest
-    assert rp.step_cost(fused, tmp_path) == pytest.approx((30 - 18 + 18 / 1.5) / 1000)
-    assert rp.step_cost(reference, tmp_path) == pytest.approx(0.030)  # its own path, as stored
+    assert costs.fused_speedup(tmp_path, "HCH") == pytest.approx(1.5)
+    assert costs.fused_speedup(tmp_path, "ANT") == pytest.approx(1.2)  # unmeasured: the smallest
+    assert costs.step_cost(fused, tmp_path) == pytest.approx((30 - 18 + 18 / 1.5) / 1000)
+    assert costs.step_cost(reference, tmp_path) == pytest.approx(0.030)  # its own path, as stored
     literal = with_overrides(fused, ["bcn.rule=paper-literal"])  # a batch fit: no speed-up,
-    assert rp.step_cost(literal, tmp_path) == pytest.approx((30 - 12 / 2) / 1000)  # one BCN
+    assert costs.step_cost(literal, tmp_path) == pytest.approx((30 - 12 / 2) / 1000)  # one BCN
 
 
 @pytest.mark.slow
@@ -625,14 +661,14 @@ def test_a_drain_that_arrives_while_a_worker_starts_is_handled_after_not_lost(tm
 
     def submit_during_a_drain(self, *args, **kwargs):
         if not sent:
-            sent.append(os.kill(os.getpid(), rp.DRAIN))
+            sent.append(os.kill(os.getpid(), runner.DRAIN))
         return submit(self, *args, **kwargs)
 
     monkeypatch.setattr(ProcessPoolExecutor, "submit", submit_during_a_drain)
-    todo = rp.plan(["fig6"], 300, 1, overrides=QUICK)["fig6"]
+    todo = runner.plan(["fig6"], 300, 1, overrides=QUICK)["fig6"]
     assert len(todo) == 3
     (tmp_path / "logs").mkdir()
-    done = rp.execute(todo, tmp_path, workers=1, progress=False)
+    done = runner.execute(todo, tmp_path, workers=1, progress=False)
     err = capsys.readouterr().err
     assert sent and "draining: 1 runs in progress finish, 2 will not start" in err
     assert "not started, drained by SIGUSR1: 2 runs" in err

@@ -147,10 +147,10 @@ def test_seed_variance_of_one_seed_is_undefined_without_a_warning():
 
 
 def test_table_ii_row_times_runs_of_one_cpu_only(tmp_path):
-    from bcda import reproduce as rp
+    from bcda import runner, runs
     from bcda.train import RunResult, provenance
 
-    planned = rp.plan(["fig3"], 100_000, 2, tasks=["INP"])["fig3"]
+    planned = runner.plan(["fig3"], 100_000, 2, tasks=["INP"])["fig3"]
     # DDPG: 2 runs on "amd" (100 s); BCDA-DDPG: one on "amd" (50 s), one on "xeon" (500 s)
     for run in planned:
         bcn = run.config.critic == "bcn"
@@ -163,7 +163,7 @@ def test_table_ii_row_times_runs_of_one_cpu_only(tmp_path):
         res = RunResult(config=run.config.to_dict(), steps=list(range(500, 100_001, 500)),
                         returns=[1.0] * 200, returns_std=[0.0] * 200, timing=timing,
                         provenance=prov)
-        rp.write_result(run.path(tmp_path), res, run.key)
+        runs.write_result(run.path(tmp_path), res, run.key)
     card = sc.scorecard(tmp_path, seeds=2).set_index(["claim", "setting"])
     row = card.loc[("time-ddpg", "INP")]
     assert row["ours"] == pytest.approx(0.5)  # 50 / 100, not 275 / 100
@@ -219,10 +219,10 @@ def test_a_higher_maximum_that_the_untrained_actor_reached_is_hollow_not_yes():
 
 
 def test_peaks_untrained_reads_the_step_of_the_seed_mean_maximum(tmp_path):
-    from bcda import reproduce as rp
+    from bcda import runner, runs
     from bcda.train import RunResult, provenance
 
-    planned = rp.plan(["fig3"], 20_000, 2, tasks=["INP"])["fig3"]
+    planned = runner.plan(["fig3"], 20_000, 2, tasks=["INP"])["fig3"]
     steps = list(range(500, 20_001, 500))
     for run in planned:
         early = run.config.critic == "bcn"  # BCDA peaks at step 1,000, DDPG at the end
@@ -231,7 +231,7 @@ def test_peaks_untrained_reads_the_step_of_the_seed_mean_maximum(tmp_path):
                         returns_std=[0.0] * len(steps),
                         timing={"cpu_s": 1.0, "wall_s": 1.0, "steps_done": 20_000, "phases": {}},
                         provenance=provenance())
-        rp.write_result(run.path(tmp_path), res, run.key)
+        runs.write_result(run.path(tmp_path), res, run.key)
     cells = sc._Cells("fig3", tmp_path, 20_000, 2)
     assert cells.peaks_untrained("INP", "BCDA-DDPG")
     assert not cells.peaks_untrained("INP", "DDPG")

@@ -9,16 +9,27 @@ update does not depend on the values.
 
 from __future__ import annotations
 
+import json
+import os
+import resource
 import statistics
+import subprocess
+import sys
+import time
 from typing import Iterable
 
 import numpy as np
 import pandas as pd
 import torch
+from torch.profiler import ProfilerActivity, profile
 
+from .bcn import BroadFeatures, ridge
 from .config import CONFIGS, with_overrides
-from .train import make_agent
-from .utils import PhaseTimer, ReplayBuffer, keep_freed_memory
+from .critics import MLPCritic
+from .envs import make_env
+from .paper import PAPER_TABLE2, PAPER_TIME_RATIO
+from .train import cpu_name, make_agent
+from .utils import PhaseTimer, ReplayBuffer, keep_freed_memory, torch_device
 
 DIMS = {"INP": (4, 1), "HCH": (17, 6), "HUM": (348, 17)}  # (obs, act) of Gymnasium -v5
 
@@ -84,7 +95,6 @@ def ratios(frame: pd.DataFrame) -> pd.DataFrame:
 
 def _time(f, reps: int) -> float:
     """Median thread-CPU milliseconds of ``f()`` over ``reps`` calls (after one warm-up)."""
-    import time
 
     f()
     out = []
@@ -106,8 +116,6 @@ def scaling(task: str = "HCH", nodes: Iterable[int] = (100, 250, 500, 1000, 2000
     Rows: kind ("bcn-nodes", "bcn-batch", "mlp-width"), x, form, auto (the BCN's own
     choice), ms (median thread-CPU milliseconds).
     """
-    from .bcn import BroadFeatures, ridge
-    from .critics import MLPCritic
 
     torch.set_num_threads(1)
     keep_freed_memory()  # as bcda.train: the runs' malloc setting
@@ -157,9 +165,6 @@ STEP_VARIANTS = {  # name -> overrides of DDPGConfig, for the per-task step benc
 def env_step_ms(task: str, steps: int = 2000, seed: int = 0) -> float:
     """Mean thread-CPU milliseconds of one ``env.step`` (uniform random actions; resets on
     episode end are not counted): MuJoCo's own cost, the floor of a training step."""
-    import time
-
-    from .envs import make_env
 
     env = make_env(task)
     env.action_space.seed(seed)
@@ -178,7 +183,6 @@ def env_step_ms(task: str, steps: int = 2000, seed: int = 0) -> float:
 
 def _arith_fraction(agent, buf: ReplayBuffer, batch_size: int, reps: int) -> float:
     """Share of an update's profiled CPU time spent in :data:`_ARITH_OPS`."""
-    from torch.profiler import ProfilerActivity, profile
 
     timer = PhaseTimer()
     with profile(activities=[ProfilerActivity.CPU]) as prof:
@@ -208,9 +212,6 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
     that arithmetic: what faster Python could still remove), mujoco_steps_per_s, allocator
     (:func:`bcda.utils.keep_freed_memory`).
     """
-    from .envs import make_env
-
-    import os
 
     torch.set_num_threads(1)
     allocator = keep_freed_memory()  # as bcda.train
@@ -248,7 +249,6 @@ def step_ratios(costs: pd.DataFrame, baseline: str = "DDPG") -> pd.DataFrame:
     """Per task and BCN variant: step ms of the variant and of ``baseline``, their ratio,
     the paper's Table II ratio (BCDA-DDPG / DDPG training time) and whether ours is at or
     below it."""
-    from .paper import PAPER_TABLE2
 
     paper = PAPER_TABLE2["BCDA-DDPG"] / PAPER_TABLE2["DDPG"]
     base = costs[costs["variant"] == baseline].set_index("task")["step_ms"]
@@ -327,9 +327,6 @@ def _allocator_child(task: str, reps: int, warmup: int) -> None:
     DDPG updates of each of :data:`ALLOCATOR_VARIANTS` in turn (page faults and system time
     are counted per thread, so the variants cannot share one window): one JSON row per
     variant on stdout."""
-    import json
-    import resource
-    import time
 
     torch.set_num_threads(1)
     allocator = keep_freed_memory()
@@ -363,10 +360,6 @@ def allocator_ab(tasks: Iterable[str] = ("INP", "HCH", "HUM"), rounds: int = 3,
     Rows: task, variant, allocator, round, update_ms (thread CPU per update, mean of
     ``reps``), sys_ms (its system part: page faults, mostly), faults (minor page faults per
     update)."""
-    import json
-    import os
-    import subprocess
-    import sys
 
     rows = []
     for rnd in range(rounds):
@@ -409,7 +402,6 @@ GPU_VARIANTS = {  # label -> (algorithm, overrides)
 
 def device_name(device: str) -> str:
     """The GPU's name for 'cuda[:N]', the CPU model for 'cpu'."""
-    from .train import cpu_name
 
     if device.startswith("cuda"):
         return torch.cuda.get_device_name(torch.device(device))
@@ -424,11 +416,6 @@ def device_steps(device: str = "cuda", tasks: Iterable[str] = ("INP", "DIN", "RE
     GPU each update ends with ``torch.cuda.synchronize()``, so the time is the kernels',
     not their launch. Rows: task, variant, device, device_name, obs_dim, act_dim, update_ms
     (mean), median_ms, ratio (to the variant's MLP algorithm), paper_ratio (Table II, DDPG)."""
-    import time
-
-    from .envs import make_env
-    from .paper import PAPER_TIME_RATIO
-    from .utils import torch_device
 
     dev = torch_device(device)
     sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)

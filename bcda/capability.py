@@ -18,8 +18,10 @@ The bounds (:func:`bounds`) come from an MLP regressor's scores on the same data
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -28,6 +30,7 @@ from torch import Tensor
 
 from .bcn import BCN
 from .config import BCNConfig
+from .critics import mlp
 from .envs import make_env
 
 TARGETS = ("constant", "action_cost", "reward", "bowl")
@@ -116,7 +119,6 @@ def bcn_regressor(cfg: BCNConfig, seed: int = 0) -> Regressor:
 def mlp_regressor(steps: int = 3_000, lr: float = 3e-4, seed: int = 0) -> Regressor:
     """A 256-256 ReLU MLP on standardised inputs, Adam on minibatches of 256: the reference
     for the bounds (the critic of MLP-DDPG, trained as a plain regressor)."""
-    from .critics import mlp
 
     def fit(train: Sample, y: Tensor) -> Callable[[Tensor], Tensor]:
         torch.manual_seed(seed)
@@ -195,8 +197,6 @@ V1 = BCNConfig(ensemble=1, features="v1", action_windows=0)
 
 def reference_rows(path=None) -> list[dict]:
     """The stored scores (``scripts/capability_scores.py``): v1, v2 and the MLP reference."""
-    import json
-    from pathlib import Path
 
     path = Path(path or Path(__file__).resolve().parent.parent / "data" / "diagnostics"
                 / "capability.json")

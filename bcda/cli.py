@@ -4,12 +4,27 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import re
 import sys
 import warnings
 from pathlib import Path
 
-from .config import CONFIGS, CRITICS, ConfigError, _split, config_class, with_overrides
+from tqdm.auto import tqdm
+
+from . import bench
+from .bench import bench_updates, ratios
+from .config import (CONFIGS, CRITICS, ConfigError, _split, config_class, config_from_dict,
+                     with_overrides)
+from .diagnostics import study
+from .envs import TASKS, check_env
+from .replay import replay
+from .results import DATA, ResultsError, compare_runs, provenance_diff, read_result, read_run
+from .runner import LEAST, SweepOptions, reproduce
+from .runs import RETIMES
+from .sb3bench import compare, full_length, full_length_table, stored_curves, summary
+from .train import atomic_write, provenance, train
+from .utils import torch_device
 
 EPILOG = """\
 examples:
@@ -154,7 +169,6 @@ BENCH_MODES = {  # bench --FLAG CSV: what each mode writes instead (see _bench_m
 
 def _device(name: str) -> str:
     """``--device``, checked here: a CUDA device on a machine without one exits 2 at once."""
-    from .utils import torch_device
 
     name = name.strip().lower()
     if re.fullmatch(r"cpu|cuda(:\d+)?", name) is None:
@@ -171,8 +185,6 @@ def _posint(name: str, text: str, least: int = 1) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .runner import SweepOptions, reproduce
-
     def items(text: str) -> tuple[str, ...] | None:
         return tuple(t.strip() for t in text.split(",") if t.strip()) or None
 
@@ -196,7 +208,6 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _int(name: str, text: str) -> int:
     """An integer option as typed (``10_000`` too); its range is the runner's to check."""
-    from .runner import LEAST
 
     t = text.strip().replace("_", "")
     if not re.fullmatch(r"-?[0-9]+", t):
@@ -224,9 +235,6 @@ def _hours(text: str | None) -> float | None:
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
-    from .results import DATA, ResultsError, read_run
-    from .runs import RETIMES
-
     data = args.data or DATA
     files = sorted((data / "runs").glob("*.json"))
     retimes = sorted((data / RETIMES).glob("*.json"))  # NAME@CPU.json: reproduce --retime
@@ -249,9 +257,6 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 def _replay(data: Path, steps: int, pattern: str, overrides: list[str]) -> int:
     """verify --replay: every matching run trained again to ``steps``, one line each."""
-    from tqdm.auto import tqdm
-
-    from .replay import replay
 
     files = sorted((data / "runs").glob(pattern if pattern.endswith(".json") else pattern + ".json"))
     if not files:
@@ -274,11 +279,6 @@ def _replay(data: Path, steps: int, pattern: str, overrides: list[str]) -> int:
 
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
-    import json
-
-    from .diagnostics import study
-    from .train import atomic_write, provenance
-
     out = args.out or (Path(__file__).resolve().parent.parent / "data" / "diagnostics"
                        / "inp_policy_evaluation.json")
     updates = _posint("updates", args.updates)
@@ -295,7 +295,6 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 def _bench_modes(args: argparse.Namespace) -> dict:
     """``bench --FLAG CSV`` modes: FLAG -> a function giving (the frame written to CSV, the
     tables printed). Checked in this order; the first flag given wins."""
-    from . import bench
 
     batch, reps = (lambda: _posint("batch-size", args.batch_size)), (
         lambda: _posint("reps", args.reps))
@@ -305,17 +304,11 @@ def _bench_modes(args: argparse.Namespace) -> dict:
         return f, [f]
 
     def sb3():
-        from .sb3bench import compare, summary
-
         f = compare(seeds=range(_posint("sb3-seeds", args.sb3_seeds or "1")),
                     steps=_posint("sb3-steps", args.sb3_steps or "20000"), fast=args.sb3_fast)
         return f, [summary(f)]
 
     def sb3_full():
-        from .envs import TASKS
-        from .results import DATA
-        from .sb3bench import full_length, full_length_table, stored_curves
-
         algos = [a.strip().lower() for a in args.sb3_algos.split(",") if a.strip()]
         bad = [a for a in algos if a not in ("ddpg", "td3", "sac")]
         if bad or not algos:
@@ -357,9 +350,6 @@ def _bench_modes(args: argparse.Namespace) -> dict:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import bench_updates, ratios
-    from .train import atomic_write
-
     for flag, run in _bench_modes(args).items():
         path = getattr(args, flag)
         if path is None:
@@ -386,9 +376,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .envs import TASKS
-    from .train import train
-
     cls = config_class(args.algo)
     env_id = TASKS.get(args.env, args.env)
     base = cls(env_id=env_id, progress=not args.no_progress)
@@ -406,9 +393,6 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_rerun(args: argparse.Namespace) -> int:
     """Exit 0 when the rerun is bitwise identical to the stored result, else 1."""
-    from .config import config_from_dict
-    from .results import ResultsError, compare_runs, provenance_diff, read_result
-    from .train import train
 
     try:
         stored = read_result(args.file)
@@ -438,8 +422,6 @@ def cmd_rerun(args: argparse.Namespace) -> int:
 
 
 def _check_env(env_id: str) -> None:
-    from .envs import check_env
-
     with warnings.catch_warnings():  # e.g. "-v2 is out of date": the run warns again
         warnings.simplefilter("ignore")
         check_env(env_id)

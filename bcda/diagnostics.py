@@ -7,6 +7,7 @@ measured the same way on the same data.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -14,8 +15,10 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .critics import BCNCritic, Critic
+from .config import DDPGConfig, with_overrides
+from .critics import BCNCritic, Critic, make_critic
 from .envs import make_env
+from .train import train
 from .utils import Batch, ReplayBuffer
 
 Policy = Callable[[Tensor], Tensor]
@@ -175,11 +178,6 @@ def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, upda
        steps against Monte-Carlo returns of the actor and the jointly trained MLP critic.
     Returns a JSON-able dict; per-update thread CPU milliseconds included.
     """
-    import time
-
-    from .config import DDPGConfig, with_overrides
-    from .critics import make_critic
-    from .train import train
 
     kept: dict = {}
 

@@ -29,8 +29,8 @@ from .costs import step_cost
 from .results import DATA, ResultsError, SpecResults
 from .runner import train_missing
 from .runs import Run, Spec, load_spec
+from .show import REPO, shown
 
-REPO = Path(__file__).resolve().parent.parent
 ARTEFACTS = REPO / "_build" / "artefacts"
 SCHEMES = (1, 2, 3, 4)  # Fig. 8's incremental-learning schemes
 _INT = re.compile(r"^\s*[+]?\d[\d_]*\s*$")
@@ -177,14 +177,6 @@ def out_path(value: Any, notebook: str) -> Path:
     if not isinstance(value, (str, Path)) or not str(value).strip():
         raise ConfigError(f"out_dir: expected a directory path or None, got {value!r}")
     return Path(value).expanduser().resolve()
-
-
-def shown(path: Path) -> str:
-    """A path as printed in committed outputs: relative to the repository when inside it."""
-    try:
-        return str(Path(path).resolve().relative_to(REPO))
-    except ValueError:
-        return str(path)
 
 
 # ------------------------------------------------------------------ variant selection

@@ -27,11 +27,10 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from . import show
-from .nbparams import shown
-from .results import band, bootstrap_ci, distinct, seed_matrix, seed_variance
-
-# the paper's numbers live in bcda.paper; re-exported here for the notebooks
-from .paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, PUBLIC_100K  # noqa: E402,F401
+from .show import shown
+from .paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, PUBLIC_100K  # noqa: F401 (for notebooks)
+from .results import band, bootstrap_ci, distinct, seed_matrix, seed_variance, timed_runs
+from .stats import performance_profile as profile
 
 
 # ------------------------------------------------------------------ curves
@@ -217,7 +216,6 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s",
     ``retimes`` (:meth:`bcda.results.SpecResults.retimes`) time stored runs again on
     another CPU model; ``retimed`` counts those among the ``ok`` timed runs.
     """
-    from .results import timed_runs
 
     cols = ["task", "variant", "mean", "sd", "ok", "not_ok", "other_cpu", "retimed", "cpu",
             "allocator", "bcn_path"]
@@ -324,7 +322,6 @@ def capability_figure(table: pd.DataFrame) -> Figure:
 def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     """The share of runs (all tasks) whose normalised score exceeds tau, per arm
     (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean."""
-    from .stats import performance_profile as profile
 
     taus = np.linspace(-2.0, 2.0, 201)  # runs below -2 count as above no tau shown
     fig, ax = plt.subplots(figsize=(7, 3.6))
@@ -433,3 +430,156 @@ def save_table(df: pd.DataFrame, outdir: str | Path, stem: str) -> Path:
 
 
 show.book_tables()
+
+
+# ------------------------------------------------------------------ the diagnostics page
+def policy_evaluation_figure(pe: dict) -> Figure:
+    """Held-out fit error, Q against Monte-Carlo returns and the BCNs' output-weight norm
+    over the critic updates of the policy-evaluation study; the jointly trained MLP
+    critic dashed grey."""
+    fig, axes = plt.subplots(1, 3, figsize=(13.2, 3.6))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    panels = [("fit_nmse", "(a) held-out fit error (NMSE)", True),
+              ("q_over_mc", "(b) mean Q / mean Monte-Carlo return", False),
+              ("w_norm", "(c) output-weight norm $\\|W\\|$ (BCNs)", True)]
+    for ax, (col, title, log) in zip(axes, panels):
+        for i, (name, c) in enumerate(pe["critics"].items()):
+            r = pd.DataFrame(c["rows"])
+            if col in r:
+                ax.plot(r["update"], r[col], "o-", color=colors[i % len(colors)], lw=1.4, ms=4,
+                        label=name)
+        if col in pe["reference"]:
+            ax.axhline(pe["reference"][col], color="grey", ls="--", lw=1,
+                       label="reference (joint MLP)")
+        if col == "q_over_mc":
+            ax.axhline(1.0, color="black", lw=0.6)
+        if log:
+            ax.set_yscale("log")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("critic updates")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle(f"Policy evaluation of a fixed MLP-DDPG actor on {pe['env_id']}")
+    fig.tight_layout()
+    return fig
+
+
+def q_scale_figure(qs: dict, learning_starts: int = 5000) -> Figure:
+    """Mean Q on replay samples (log scale, the largest true Q of InvertedPendulum dashed)
+    and the evaluation return of each Q-scale trial."""
+    fig, (axq, axr) = plt.subplots(1, 2, figsize=(11, 3.6))
+    for r in qs["trials"]:
+        p = pd.DataFrame(r["probes"])
+        p = p[p["step"] > learning_starts]  # no fit before learning starts
+        line, = axq.plot(p["step"], p["q_mean"].clip(lower=0.1), "o-", ms=3, label=r["label"])
+        rets = r["returns"]
+        axr.plot([500 * (i + 1) for i in range(len(rets))], rets, color=line.get_color(), lw=1,
+                 label=r["label"])
+    axq.axhline(100, color="k", ls="--", lw=0.8)  # reward 1 per step, gamma 0.99
+    axq.text(learning_starts + 200, 115, "largest true Q (100)", fontsize=8)
+    axq.set_yscale("log")
+    axq.set(xlabel="environment step", ylabel="mean Q(s, a) on replay samples")
+    axq.set_title("(a) Q-value scale", fontsize=10)
+    axr.set(xlabel="environment step", ylabel="evaluation return")
+    axr.set_title("(b) return", fontsize=10)
+    for ax in (axq, axr):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def rea_actions_figure(rea: pd.DataFrame) -> Figure:
+    """The Reacher action probe (:func:`bcda.studies.rea_actions`): return and control cost
+    of the MLP critic's actor and the pair's."""
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    for c, label in (("mlp", "DDPG (MLP critic)"), ("bcn", "BCDA-DDPG (default pair)")):
+        axes[0].plot(rea.index, rea[(c, "return")], marker="o", label=label)
+        axes[1].plot(rea.index, rea[(c, "mean_sq_action")], marker="o", label=label)
+    axes[0].set(xlabel="step", ylabel="evaluation return", title="Reacher-v5, seed 0")
+    axes[1].set(xlabel="step", ylabel=r"mean $\sum a_i^2$ on replay states",
+                title="control cost per step")
+    axes[0].legend()
+    fig.tight_layout()
+    return fig
+
+
+# ------------------------------------------------------------------ the performance page
+def scaling_figure(scaling: pd.DataFrame) -> Figure:
+    """Per-update CPU of the BCN's ridge fit (primal and dual forms) against its nodes and
+    batch, and of the MLP critic's Adam step against its width (``bench --scaling``);
+    filled markers: the form the BCN chooses."""
+    fig, axes = plt.subplots(1, 3, figsize=(13.2, 3.6))
+    for ax, kind, xlabel in zip(axes, ("bcn-nodes", "bcn-batch", "mlp-width"),
+                                ("enhancement nodes (batch 256)",
+                                 "batch size (500 enhancement nodes)", "hidden width (batch 256)")):
+        sub = scaling[scaling["kind"] == kind]
+        for form, style in (("primal", "o-"), ("dual", "s--"), ("adam", "o-")):
+            f = sub[sub["form"] == form].sort_values("x")
+            if not len(f):
+                continue
+            line, = ax.plot(f["x"], f["ms"], style, mfc="none", label=form)
+            chosen = f[f["auto"]]
+            ax.plot(chosen["x"], chosen["ms"], style[0], color=line.get_color())
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.set(xlabel=xlabel, ylabel="thread CPU ms per update")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax, title in zip(axes, ("(a) BCN ridge fit vs nodes", "(b) BCN ridge fit vs batch",
+                                "(c) MLP critic Adam step vs width")):
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+STEP_PHASES = [("env_ms", "env"), ("critic_ms", "critic"), ("actor_ms", "actor"),
+               ("target_ms", "target")]
+
+
+def step_phases_figure(steps: pd.DataFrame) -> Figure:
+    """Per task, one stacked bar per DDPG variant: the thread CPU of a training step in each
+    phase (``bench --steps``)."""
+    order = list(dict.fromkeys(steps["task"]))
+    variants = list(dict.fromkeys(steps["variant"]))
+    fig, ax = plt.subplots(figsize=(11, 3.8))
+    width = 0.8 / len(variants)
+    colors = dict(zip([p for _, p in STEP_PHASES], ["0.55", "C0", "C1", "C2"]))
+    for j, v in enumerate(variants):
+        sub = steps[steps["variant"] == v].set_index("task").loc[order]
+        x = [i + (j - (len(variants) - 1) / 2) * width for i in range(len(order))]
+        bottom = np.zeros(len(order))
+        for col, phase in STEP_PHASES:
+            ax.bar(x, sub[col], width * 0.95, bottom=bottom, color=colors[phase],
+                   label=phase if j == 0 else None, edgecolor="k", linewidth=0.3,
+                   hatch=["", "//", "..", "xx"][j % 4])
+            bottom = bottom + sub[col].to_numpy()
+    ax.set_xticks(range(len(order)), order)
+    ax.set_ylabel("thread CPU ms per training step")
+    ax.set_title("bars left to right: " + ", ".join(variants), fontsize=9)
+    ax.legend(fontsize=8, ncol=4)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def sb3_full_figure(full: pd.DataFrame, ours: pd.DataFrame, sb3: pd.DataFrame) -> Figure:
+    """Our stored curves against SB3's at the protocol's length, one panel per row of
+    :func:`bcda.sb3bench.full_length_table`: the seed mean and a band of one sd, at the
+    steps both evaluate at."""
+    every = int(sb3["step"].diff().where(lambda d: d > 0).min())
+    fig, axes = plt.subplots(1, len(full), figsize=(5.2 * len(full), 3.4), squeeze=False)
+    for ax, (_, row) in zip(axes[0], full.iterrows()):
+        for name, c, color in (("ours", ours, "C0"), ("SB3", sb3, "C3")):
+            c = c[(c["task"] == row["task"]) & (c["algo"] == row["algo"])
+                  & (c["step"] % every == 0)]
+            m = c.groupby("step")["return"].agg(["mean", "std"])
+            ax.plot(m.index, m["mean"], color=color, label=f"{name} ({c['seed'].nunique()} seeds)")
+            ax.fill_between(m.index, m["mean"] - m["std"].fillna(0) / 2,
+                            m["mean"] + m["std"].fillna(0) / 2, color=color, alpha=0.2)
+        ax.set_title(f"{row['algo'].upper()} on {row['task']}: every {every:,} steps")
+        ax.set(xlabel="environment steps", ylabel="evaluation return")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

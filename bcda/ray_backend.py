@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import ray
+from tqdm.auto import tqdm
 
 from .costs import step_cost
 from .runs import Run, result_text
@@ -29,7 +30,6 @@ def _train(config_dict: dict[str, Any], key: str) -> tuple[str, str, str, float]
 def execute_ray(todo: list[Run], data: Path, address: str | None = None,
                 progress: bool = True, workers: int | None = None) -> list[dict]:
     """Run ``todo`` on the Ray cluster at ``address`` (None: a local instance)."""
-    from tqdm.auto import tqdm
 
     if not todo:
         return []

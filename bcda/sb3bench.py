@@ -25,7 +25,8 @@ import torch
 
 from .config import CONFIGS, Config, ConfigError, with_overrides
 from .envs import TASKS, VectorEval, make_env
-from .train import train
+from .results import SpecResults
+from .train import atomic_write, train
 from .utils import keep_freed_memory
 
 
@@ -169,7 +170,6 @@ def full_length(out: Path, tasks: Iterable[str] = ("INP", "HCH"),
     loses at most the run in progress. ``overrides`` (``KEY=VALUE``) as in :func:`compare`;
     they win over ``steps`` and ``eval_every``.
     Returns the whole file's frame."""
-    from .train import atomic_write
 
     out = Path(out)
     frame = pd.read_csv(out) if out.exists() else pd.DataFrame(
@@ -208,7 +208,6 @@ def stored_curves(data: Path, tasks: Iterable[str], algos: Iterable[str],
                   steps: int = 100_000) -> pd.DataFrame:
     """Our stored protocol runs with an MLP critic (the specs of :data:`OURS`), ok runs only:
     task, algo, seed, step, return."""
-    from .results import SpecResults
 
     frames = []
     for algo in algos:

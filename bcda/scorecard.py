@@ -36,11 +36,12 @@ import numpy as np
 import pandas as pd
 
 from . import show
+from .bench import step_ratios
 from .envs import ABBR
 from .paper import PAPER_TIME_RATIO, PAPER_VAR_RATIO
 from .results import (DATA, SpecResults, max_average_reward, moving_average, peak_step,
                       seed_matrix, seed_variance, timed_runs)
-from .stats import ALPHA, permutation_p, welch_interval
+from .stats import ALPHA, improvement_interval, iqm_interval, permutation_p, welch_interval
 
 Stat = Callable[[np.ndarray], float]
 
@@ -253,7 +254,6 @@ class _Cells:
 
 
 def _task(r) -> str:
-
     return ABBR.get(r.config.env_id, r.config.env_id)
 
 
@@ -306,7 +306,6 @@ def _step_rows(path: Path, tasks) -> list[dict]:
     """The per-step rows of Table II's claim, from the benchmark file (one measurement per
     cell, interleaved: no seeds to resample, so no interval; a ratio within 5 % of 1 is
     inconclusive, since two runs of the benchmark agreed within about 2 %)."""
-    from .bench import step_ratios
 
     ratios = step_ratios(pd.read_csv(path)) if path.is_file() else None
     rows = []
@@ -535,7 +534,6 @@ def normalised_finals(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
 def aggregates(scores: dict[str, list[np.ndarray]], n: int = 2000) -> pd.DataFrame:
     """The IQM of each arm's normalised scores and the probability that a BCDA-DDPG run
     beats a DDPG run on the same task, each with a stratified 95 % bootstrap interval."""
-    from .stats import improvement_interval, iqm_interval
 
     (a, xa), (b, xb) = list(scores.items())[:2]
     rows = [{"statistic": f"IQM, {name}", "value": v, "ci_lo": lo, "ci_hi": hi}

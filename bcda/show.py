@@ -13,8 +13,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from IPython import get_ipython
+from IPython.display import HTML, display
 from matplotlib.figure import Figure
 
+REPO = Path(__file__).resolve().parent.parent
 MIME = {".png": "image/png", ".svg": "image/svg+xml", ".csv": "text/csv"}
 
 
@@ -77,8 +80,6 @@ def book_tables() -> None:
     """In a notebook, render every data frame through :func:`frame_html` (the book's
     tables: no NaN, one number format); elsewhere do nothing."""
     if in_notebook():
-        from IPython import get_ipython
-
         get_ipython().display_formatter.formatters["text/html"].for_type(pd.DataFrame,
                                                                           frame_html)
 
@@ -143,12 +144,16 @@ def figure_html(png: Path, files: list[Path], alt: str) -> str:
 
 
 def display_figure(png: Path, files: list[Path], alt: str) -> None:
-    from IPython.display import HTML, display
-
     display(HTML(figure_html(png, files, alt)))
 
 
 def display_downloads(paths: list[Path]) -> None:
-    from IPython.display import HTML, display
-
     display(HTML(downloads_html(paths)))
+
+
+def shown(path: Path) -> str:
+    """A path as printed in committed outputs: relative to the repository when inside it."""
+    try:
+        return str(Path(path).resolve().relative_to(REPO))
+    except ValueError:
+        return str(path)

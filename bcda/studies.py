@@ -3,16 +3,19 @@
 :func:`rules_table` compares the broad critic's training rules: the
 ``default`` and ``paper-literal`` rules against MLP-DDPG (spec ``rules``: INP, REA, HCH,
 50k steps, 3 seeds); ``spec="rules_v2"`` reruns it on the v2 critic.
-:func:`capability_table` shows the capability tests' scores (``bcda.capability``).
+:func:`capability_table` shows the capability tests' scores (``bcda.capability``). The
+readers of ``data/diagnostics/`` (the diagnostics page) give each stored probe as a frame.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from .capability import bounds, passes, reference_rows
 from .results import DATA, SpecResults, seed_matrix
 
 MLP_LABEL = "DDPG (MLP)"
@@ -82,7 +85,6 @@ def capability_table(rows: list[dict] | None = None) -> pd.DataFrame:
     """Per task and target: the held-out NMSE (a constant: relative RMSE) and action-gradient
     cosine of the v1 and v2 broad critics and the MLP reference, with the test's bounds and
     whether each critic passes (``bcda.capability``; scores from ``scripts/capability_scores.py``)."""
-    from .capability import bounds, passes, reference_rows
 
     rows = rows or reference_rows()
     by = {(r["task"], r["target"], r["regressor"]): r for r in rows}
@@ -113,3 +115,127 @@ def lambda_strength_table(task: str = "INP", path: Path | None = None) -> pd.Dat
     return d.set_index(["features", "lambda"])[["smallest / largest eigenvalue",
                                                 "lam / largest eigenvalue",
                                                 "relative change of W"]]
+
+
+# ------------------------------------------------------------------ the diagnostics page
+DIAGNOSTICS = DATA / "diagnostics"
+MAKERS = {"inp_policy_evaluation.json": "python -m bcda diagnose (about an hour of CPU; "
+                                        "`python -m bcda diagnose --help`)",
+          "inp_rule_trials.json": "the exploratory rule trials (stored with the repository)",
+          "inp_q_scale.json": "scripts/q_scale_trials.py (run, then collect)",
+          "inp_pe_probe.json": "a policy-evaluation probe (stored with the repository)",
+          "rea_actions.json": "scripts/rea_actions.py (about 11 CPU minutes)"}
+"""What writes each stored diagnostics file, for the error when one is missing."""
+REPORT_COLS = ["fit_nmse", "q_over_mc", "q_mc_corr", "grad_cos_ref", "grad_cos_ref_pi",
+               "grad_fd_rel", "w_norm", "cond_A", "update_ms"]
+
+
+def read_diagnostic(name: str, directory: Path = DIAGNOSTICS, missing_ok: bool = False):
+    """A stored diagnostics file (JSON); a missing one raises, naming what writes it (or,
+    with ``missing_ok``, gives None)."""
+    path = Path(directory) / name
+    if not path.is_file():
+        if missing_ok:
+            return None
+        raise FileNotFoundError(f"{path} does not exist: it is written by {MAKERS[name]}")
+    return json.loads(path.read_text())
+
+
+def last_reports(pe: dict) -> pd.DataFrame:
+    """The last report of each critic of the policy-evaluation study, and the jointly
+    trained MLP critic's (``reference (joint MLP)``), one row each."""
+    rows = {name: {"update": c["rows"][-1]["update"], **c["rows"][-1], "update_ms": c["update_ms"]}
+            for name, c in pe["critics"].items()}
+    rows["reference (joint MLP)"] = {"update": np.nan, **pe["reference"]}
+    last = pd.DataFrame.from_dict(rows, orient="index").reindex(columns=["update"] + REPORT_COLS)
+    last.index.name = "critic"
+    return last
+
+
+def critic_shapes(pe: dict) -> list[str]:
+    """One line per broad critic of the study: its fit, nodes and lambda."""
+    lines = []
+    for name, c in pe["critics"].items():
+        cfg = c["config"]
+        if cfg:
+            n = cfg["windows"] * cfg["feature_nodes"] + cfg["enhancement_nodes"]
+            lines.append(
+                f"{name}: fit={cfg['fit']}, {cfg['windows']} x {cfg['feature_nodes']} feature "
+                f"+ {cfg['enhancement_nodes']} enhancement = {n} nodes, lam = {cfg['lam']:.3g}"
+                + (f", forget {cfg['forget']} (about {256 / (1 - cfg['forget']):,.0f} "
+                   "effective samples at batch 256)" if cfg["fit"] == "accumulate" else ""))
+    return lines
+
+
+def rule_trials_table(trials: dict) -> pd.DataFrame:
+    """The exploratory rule trials, one row per run."""
+    t = pd.DataFrame(trials["trials"])
+    table = pd.DataFrame({
+        "variant": t["variant"], "seed": t["seed"], "steps (budget)": t["steps"],
+        "max return": t["max"], "first step >= 900": t["first900"].astype("Int64"),
+        "critic ms/update": t["critic_ms"].round(1), "actor ms/update": t["actor_ms"].round(1),
+        "code version": t["code"]})
+    table.index.name = "trial"
+    return table
+
+
+def first_reaching(data: Path, seeds: list[int], within: int, target: float,
+                   spec: str = "rules", variant: str = "BCDA-DDPG (default)",
+                   task: str = "INP") -> dict[int, tuple[bool, str]]:
+    """Per seed, whether the stored 50k run of ``variant`` reaches ``target`` within
+    ``within`` steps (its first evaluation at or above it), and a line saying so."""
+    curves = SpecResults(spec, data, 50_000, 3).curves()
+    if len(curves):
+        curves = curves[(curves["task"] == task) & (curves["variant"] == variant)]
+    out = {}
+    for seed in seeds:
+        c = curves[(curves["seed"] == seed) & (curves["step"] <= within)] if len(curves) else curves
+        if not len(c) or c["step"].max() < within:
+            out[seed] = (False, f"seed {seed}: its clean run is not stored yet")
+            continue
+        hit = c[c["return"] >= target]
+        if len(hit):
+            out[seed] = (True, f"seed {seed} reached {target} at {int(hit['step'].iloc[0]):,} steps")
+        else:
+            best = c.loc[c["return"].idxmax()]
+            out[seed] = (False, f"seed {seed} did **not** reach {target} within {within:,} "
+                                f"steps (best {best['return']:.0f} at {int(best['step']):,})")
+    return out
+
+
+Q_SCALE_GROUPS = {"one BCN": r"one BCN(,| s)", "pair": r"pair s",
+                  "pair, actor lr 1e-4": r"pair, actor lr 1e-4", "MLP": r"MLP critic"}
+"""The critic of each Q-scale trial, from its label."""
+
+
+def q_scale_table(qs: dict, within: int) -> pd.DataFrame:
+    """Per Q-scale trial: its returns, the mean Q at the last probe within ``within`` steps
+    and at its peak, and its ``group`` (:data:`Q_SCALE_GROUPS`)."""
+    rows = []
+    for r in qs["trials"]:
+        p = pd.DataFrame(r["probes"])
+        last = p[p["step"] <= within].iloc[-1]
+        rows.append({"trial": r["label"], "max return": r["max"],
+                     "first step >= 900": r["first900"],
+                     "evaluations >= 900": f"{sum(x >= 900 for x in r['returns'])} of "
+                                           f"{len(r['returns'])}",
+                     f"Q mean at {int(last['step']):,}": last["q_mean"],
+                     "peak Q mean": p["q_mean"].max(), "W norm": last.get("w_norm", np.nan),
+                     "fit NMSE": last["fit_nmse"],
+                     "critic ms/update": r.get("critic_ms", np.nan),
+                     "actor ms/update": r.get("actor_ms", np.nan)})
+    table = pd.DataFrame(rows).set_index("trial")
+    table["first step >= 900"] = table["first step >= 900"].astype("Int64")
+    return table
+
+
+def q_scale_group(table: pd.DataFrame, group: str) -> np.ndarray:
+    """Which rows of :func:`q_scale_table` are trials of ``group``."""
+    return table.index.str.match(Q_SCALE_GROUPS[group])
+
+
+def rea_actions(acts: dict) -> pd.DataFrame:
+    """The Reacher action probe: per evaluation step, each critic's (column level 0: mlp,
+    bcn) return, mean control cost and share of saturated action components."""
+    return pd.concat({c: pd.DataFrame(rows).set_index("step") for c, rows in acts["runs"].items()},
+                     axis=1)

@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from . import checkpoint as ckpt
 from .config import Config, ConfigError, SACConfig, config_from_dict
 from .envs import VectorEval, make_env
 from .sac import SAC
@@ -209,7 +210,6 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
     uninterrupted one; its timing sums the segments, and ``provenance["resumed"]`` lists
     where each resumed segment started (step, commit). The caller deletes the file.
     """
-    from . import checkpoint as ckpt
 
     if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int) \
             or checkpoint_every < 0:

@@ -15,6 +15,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from .config import ConfigError
+
 
 class Batch(NamedTuple):
     """A minibatch of transitions; ``done`` is 1 only for true terminations."""
@@ -78,7 +80,6 @@ class ReplayBuffer:
 
 def torch_device(name: str) -> torch.device:
     """The torch device of ``Config.device``; a ConfigError where it is not here."""
-    from .config import ConfigError
 
     if name.startswith("cuda"):
         if not torch.cuda.is_available():

@@ -56,40 +56,24 @@ within_steps = 30_000  # step budget of the learning criterion for the rule tria
 criterion_seeds = [0, 1]  # seeds that must all reach the target with the default rule
 
 # %% tags=["hide-input"]
-import json
 import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
 
 import matplotlib.pyplot as plt
-import numpy as np
 import pandas as pd
 from IPython.display import Markdown
 from myst_nb import glue
 
-from bcda import nbparams, plots
+from bcda import nbparams, plots, studies
 
 data = nbparams.data_path(data_dir) / "diagnostics"
 out = nbparams.out_path(out_dir, "bcn_diagnostics")
 within_steps = nbparams.integer("within_steps", within_steps)
 target = 900  # fixed: the trials file stores the first step with a return >= 900
 criterion_seeds = [nbparams.integer("criterion_seeds", s, 0) for s in criterion_seeds]
-PE_FILE, TRIALS_FILE = "inp_policy_evaluation.json", "inp_rule_trials.json"
-MAKERS = {PE_FILE: "python -m bcda diagnose",
-          TRIALS_FILE: "the exploratory rule trials (stored with the repository)"}
-
-
-def read_json(name):
-    path = data / name
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist: it is written by {MAKERS[name]}"
-                                + (f" (about an hour of CPU; `{MAKERS[name]} --help`)"
-                                   if name == PE_FILE else ""))
-    return json.loads(path.read_text())
-
-
-pe = read_json(PE_FILE)
-trials = read_json(TRIALS_FILE)
+pe = studies.read_diagnostic("inp_policy_evaluation.json", data)
+trials = studies.read_diagnostic("inp_rule_trials.json", data)
 prov = pe.get("provenance", {})
 print(f"policy evaluation: {pe['env_id']}, MLP-DDPG snapshot after {pe['snapshot_step']:,} steps "
       f"(evaluation return {pe['snapshot_return']:.1f}, seed {pe['seed']}), "
@@ -154,26 +138,11 @@ print(f"written by code version {prov.get('code_version')}, commit "
 # it is the reference.
 
 # %% tags=["nbval-check-output", "hide-input"]
-COLS = ["fit_nmse", "q_over_mc", "q_mc_corr", "grad_cos_ref", "grad_cos_ref_pi", "grad_fd_rel",
-        "w_norm", "cond_A", "update_ms"]
-names = list(pe["critics"])
-rows = {}
-for name in names:
-    c = pe["critics"][name]
-    rows[name] = {"update": c["rows"][-1]["update"], **c["rows"][-1], "update_ms": c["update_ms"]}
-rows["reference (joint MLP)"] = {"update": np.nan, **pe["reference"]}
-last = pd.DataFrame.from_dict(rows, orient="index").reindex(columns=["update"] + COLS)
-last.index.name = "critic"
-for name in names:
-    cfg = pe["critics"][name]["config"]
-    if cfg:
-        n_nodes = cfg["windows"] * cfg["feature_nodes"] + cfg["enhancement_nodes"]
-        print(f"{name}: fit={cfg['fit']}, {cfg['windows']} x {cfg['feature_nodes']} feature "
-              f"+ {cfg['enhancement_nodes']} enhancement = {n_nodes} nodes, lam = {cfg['lam']:.3g}"
-              + (f", forget {cfg['forget']} (about {256 / (1 - cfg['forget']):,.0f} "
-                 "effective samples at batch 256)" if cfg["fit"] == "accumulate" else ""))
+last = studies.last_reports(pe)
+print("\n".join(studies.critic_shapes(pe)))
 plots.save_table(last, out, "diagnostics_last")
-last.style.set_uuid("diag-last").format({c: "{:.3g}" for c in COLS} | {"update": "{:,.0f}"}, na_rep="")
+last.style.set_uuid("diag-last").format({c: "{:.3g}" for c in studies.REPORT_COLS}
+                                       | {"update": "{:,.0f}"}, na_rep="")
 
 # %% tags=["nbval-check-output", "hide-input"]
 LITERAL, DEFAULT, MLP = "bcn:paper-literal", "bcn:default", "mlp"
@@ -207,30 +176,7 @@ Markdown(
 # critic (`reference`).
 
 # %% tags=["hide-input"]
-fig, axes = plt.subplots(1, 3, figsize=(13.2, 3.6))
-colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-panels = [("fit_nmse", "(a) held-out fit error (NMSE)", True),
-          ("q_over_mc", "(b) mean Q / mean Monte-Carlo return", False),
-          ("w_norm", "(c) output-weight norm $\\|W\\|$ (BCNs)", True)]
-for ax, (col, title, log) in zip(axes, panels):
-    for i, name in enumerate(names):
-        r = pd.DataFrame(pe["critics"][name]["rows"])
-        if col not in r:
-            continue
-        ax.plot(r["update"], r[col], "o-", color=colors[i % len(colors)], lw=1.4, ms=4,
-                label=name)
-    if col in pe["reference"]:
-        ax.axhline(pe["reference"][col], color="grey", ls="--", lw=1, label="reference (joint MLP)")
-    if col == "q_over_mc":
-        ax.axhline(1.0, color="black", lw=0.6)
-    if log:
-        ax.set_yscale("log")
-    ax.set_title(title, fontsize=10)
-    ax.set_xlabel("critic updates")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-fig.suptitle(f"Policy evaluation of a fixed MLP-DDPG actor on {pe['env_id']}")
-fig.tight_layout()
+fig = plots.policy_evaluation_figure(pe)
 plots.save_figure(fig, out, "diagnostics_policy_evaluation")
 plt.show()
 
@@ -256,7 +202,7 @@ display(Markdown(
 # text below is computed from the table.
 
 # %% tags=["nbval-check-output", "hide-input"]
-ablation = [n for n in names if n.startswith("bcn:literal, ")]
+ablation = [n for n in pe["critics"] if n.startswith("bcn:literal, ")]
 if not ablation:
     text = ("This study was run without `--ablation`; rerun `python -m bcda diagnose "
             "--ablation` for the one-change-at-a-time rows.")
@@ -286,44 +232,20 @@ Markdown(text)
 
 # %% tags=["nbval-check-output", "hide-input"]
 print(trials["what"])
-t = pd.DataFrame(trials["trials"])
-table = pd.DataFrame({
-    "variant": t["variant"], "seed": t["seed"], "steps (budget)": t["steps"],
-    "max return": t["max"], "first step >= 900": t["first900"].astype("Int64"),
-    "critic ms/update": t["critic_ms"].round(1), "actor ms/update": t["actor_ms"].round(1),
-    "code version": t["code"]})
-table.index.name = "trial"
+table = studies.rule_trials_table(trials)
 plots.save_table(table, out, "rule_trials")
 table.style.set_uuid("rule-trials").format({"critic ms/update": "{:.1f}", "actor ms/update": "{:.1f}", "max return": "{:.0f}"},
                    na_rep="")
 
 # %% tags=["nbval-check-output", "hide-input"]
-from bcda.results import SpecResults
-
-is_default = t["variant"].eq("default")
-dflt = t[is_default]
+t = pd.DataFrame(trials["trials"])
+dflt = t[t["variant"].eq("default")]
 # the criterion, on the clean runs of the rules study (their first 30k steps are exactly what
 # a 30k run gives): first evaluation >= target, per seed
-clean = SpecResults("rules", nbparams.data_path(data_dir), 50_000, 3).curves()
-clean = clean[(clean["task"] == "INP") & (clean["variant"] == "BCDA-DDPG (default)")] \
-    if len(clean) else clean
-reached, reached_text = {}, []
-for seed in criterion_seeds:
-    c = clean[clean["seed"] == seed] if len(clean) else clean
-    c = c[c["step"] <= within_steps] if len(c) else c
-    if not len(c) or c["step"].max() < within_steps:
-        reached[seed] = False
-        reached_text.append(f"seed {seed}: its clean run is not stored yet")
-        continue
-    hit = c[c["return"] >= target]
-    reached[seed] = len(hit) > 0
-    if reached[seed]:
-        reached_text.append(f"seed {seed} reached {target} at {int(hit['step'].iloc[0]):,} steps")
-    else:
-        best = c.loc[c["return"].idxmax()]
-        reached_text.append(f"seed {seed} did **not** reach {target} within {within_steps:,} "
-                            f"steps (best {best['return']:.0f} at {int(best['step']):,})")
-met = all(reached.values())
+reached = studies.first_reaching(nbparams.data_path(data_dir), criterion_seeds, within_steps,
+                                 target)
+reached_text = [line for _, line in reached.values()]
+met = all(ok for ok, _ in reached.values())
 trial_ratio = dflt["critic_ms"].mean() / t.loc[t["variant"] == "paper-literal", "critic_ms"].mean()
 Markdown(
     f"**The learning criterion** (the `default` rule reaches {target} on seeds "
@@ -349,61 +271,25 @@ Markdown(
 # reward is 1 per step and $\gamma = 0.99$, so **no true $Q$ exceeds 100**.
 
 # %% tags=["hide-input"]
-QS_FILE = "inp_q_scale.json"
-MAKERS[QS_FILE] = "scripts/q_scale_trials.py (run, then collect)"
-qs = read_json(QS_FILE)
+qs = studies.read_diagnostic("inp_q_scale.json", data)
 print(qs["what"])
-fig, (axq, axr) = plt.subplots(1, 2, figsize=(11, 3.6))
-for r in qs["trials"]:
-    p = pd.DataFrame(r["probes"])
-    p = p[p["step"] > 5000]  # no fit before learning_starts
-    line, = axq.plot(p["step"], p["q_mean"].clip(lower=0.1), "o-", ms=3, label=r["label"])
-    rets = r["returns"]
-    axr.plot([500 * (i + 1) for i in range(len(rets))], rets, color=line.get_color(), lw=1,
-             label=r["label"])
-axq.axhline(100, color="k", ls="--", lw=0.8)
-axq.text(5200, 115, "largest true Q (100)", fontsize=8)
-axq.set_yscale("log")
-axq.set_xlabel("environment step")
-axq.set_ylabel("mean Q(s, a) on replay samples")
-axq.set_title("(a) Q-value scale", fontsize=10)
-axr.set_xlabel("environment step")
-axr.set_ylabel("evaluation return")
-axr.set_title("(b) return", fontsize=10)
-for ax in (axq, axr):
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-fig.tight_layout()
+fig = plots.q_scale_figure(qs)
 plots.save_figure(fig, out, "q_scale")
 plt.show()
 
 # %% tags=["nbval-check-output", "hide-input"]
-rows = []
-for r in qs["trials"]:
-    p = pd.DataFrame(r["probes"])
-    last = p[p["step"] <= within_steps].iloc[-1]
-    rows.append({"trial": r["label"], "max return": r["max"],
-                 "first step >= 900": r["first900"],
-                 "evaluations >= 900": f"{sum(x >= 900 for x in r['returns'])} of "
-                                       f"{len(r['returns'])}",
-                 f"Q mean at {int(last['step']):,}": last["q_mean"],
-                 "peak Q mean": p["q_mean"].max(), "W norm": last.get("w_norm", np.nan),
-                 "fit NMSE": last["fit_nmse"],
-                 "critic ms/update": r.get("critic_ms", np.nan),
-                 "actor ms/update": r.get("actor_ms", np.nan)})
-qtable = pd.DataFrame(rows).set_index("trial")
-qtable["first step >= 900"] = qtable["first step >= 900"].astype("Int64")
+qtable = studies.q_scale_table(qs, within_steps)
 plots.save_table(qtable, out, "q_scale")
 qtable.round(3)
 
 # %% tags=["nbval-check-output", "hide-input"]
 over = qtable["peak Q mean"]
 first = qtable["first step >= 900"]
-ms = pd.Series({r["label"]: r.get("critic_ms", np.nan) for r in qs["trials"]})
+ms = qtable["critic ms/update"]
 one, mlp_row = "one BCN s0", "MLP critic s0"
-pair = qtable.index.str.startswith("pair s")
-dflt_rows = qtable.index.str.startswith("pair, actor lr 1e-4")
-one_rows = qtable.index.str.match(r"one BCN(,| s)")
+pair = studies.q_scale_group(qtable, "pair")
+dflt_rows = studies.q_scale_group(qtable, "pair, actor lr 1e-4")
+one_rows = studies.q_scale_group(qtable, "one BCN")
 
 
 def at(rows) -> str:
@@ -420,8 +306,7 @@ text = (
        else "")
     + "A larger ridge $\\lambda$, dropout 0.2 and one BCN per twin with the minimum target "
     "(`n_critics=2`, the actor on the first) each slow or stop the inflation, but none both "
-    "keeps $Q$ in scale and learns on both seeds tried (the twin run on seed 1, not stored, "
-    "had $Q$ near 950 at 22,500 steps and never passed 30).")
+    "keeps $Q$ in scale and learns on both seeds tried.")
 if pair.any():
     text += (
         f"\n\nThe **pair** (two BCNs, $Q$ their minimum for the targets *and* the actor) "
@@ -447,7 +332,7 @@ Markdown(text)
 # MLP critic. It targets the weakness found above: how $Q$ depends on the action.
 
 # %% tags=["nbval-check-output", "hide-input"]
-probe = read_json("inp_pe_probe.json") if (data / "inp_pe_probe.json").is_file() else None
+probe = studies.read_diagnostic("inp_pe_probe.json", data, missing_ok=True)
 if probe is None:
     print("no probe file (data/diagnostics/inp_pe_probe.json)")
 else:
@@ -468,9 +353,7 @@ probe_table if probe is not None else None
 # environment step, all phases. A row with fewer than 3 seeds is not complete yet.
 
 # %% tags=["nbval-check-output", "hide-input"]
-from bcda.studies import rules_table
-
-rules = rules_table(nbparams.data_path(data_dir))
+rules = studies.rules_table(nbparams.data_path(data_dir))
 plots.save_table(rules, out, "rules_table")
 rules.round(2)
 
@@ -501,23 +384,13 @@ Markdown("\n\n".join(_summary(t) for t in rules.index.get_level_values("task").u
 # share of action components beyond 0.95.
 
 # %% tags=["hide-input"]
-acts_path = data / "rea_actions.json"
-acts = json.loads(acts_path.read_text()) if acts_path.is_file() else None
+acts = studies.read_diagnostic("rea_actions.json", data, missing_ok=True)
 if acts is None:
-    print(f"no probe file ({acts_path}): it is written by scripts/rea_actions.py "
-          "(about 11 CPU minutes)")
+    print(f"no probe file ({data / 'rea_actions.json'}): it is written by "
+          f"{studies.MAKERS['rea_actions.json']}")
 else:
-    rea = pd.concat({c: pd.DataFrame(rows).set_index("step") for c, rows in acts["runs"].items()},
-                    axis=1)
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
-    for c, label in (("mlp", "DDPG (MLP critic)"), ("bcn", "BCDA-DDPG (default pair)")):
-        axes[0].plot(rea.index, rea[(c, "return")], marker="o", label=label)
-        axes[1].plot(rea.index, rea[(c, "mean_sq_action")], marker="o", label=label)
-    axes[0].set(xlabel="step", ylabel="evaluation return", title="Reacher-v5, seed 0")
-    axes[1].set(xlabel="step", ylabel=r"mean $\sum a_i^2$ on replay states",
-                title="control cost per step")
-    axes[0].legend()
-    fig.tight_layout()
+    rea = studies.rea_actions(acts)
+    fig = plots.rea_actions_figure(rea)
     plots.save_figure(fig, out, "rea_actions")
     plt.show()
 

@@ -74,28 +74,7 @@ path, scaling = read_bench(scaling_file, "scaling")
 print(f"read {nbparams.shown(path)}: {len(scaling)} timings")
 
 # %% tags=["hide-input"]
-fig, axes = plt.subplots(1, 3, figsize=(13.2, 3.6))
-for ax, kind, xlabel in zip(axes, ("bcn-nodes", "bcn-batch", "mlp-width"),
-                            ("enhancement nodes (batch 256)", "batch size (500 enhancement nodes)",
-                             "hidden width (batch 256)")):
-    sub = scaling[scaling["kind"] == kind]
-    for form, style in (("primal", "o-"), ("dual", "s--"), ("adam", "o-")):
-        f = sub[sub["form"] == form].sort_values("x")
-        if not len(f):
-            continue
-        line, = ax.plot(f["x"], f["ms"], style, mfc="none", label=form)
-        chosen = f[f["auto"]]
-        ax.plot(chosen["x"], chosen["ms"], style[0], color=line.get_color())
-    ax.set_xscale("log", base=2)
-    ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("thread CPU ms per update")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-axes[0].set_title("(a) BCN ridge fit vs nodes", fontsize=10)
-axes[1].set_title("(b) BCN ridge fit vs batch", fontsize=10)
-axes[2].set_title("(c) MLP critic Adam step vs width", fontsize=10)
-fig.tight_layout()
+fig = plots.scaling_figure(scaling)
 plots.save_figure(fig, out, "performance_scaling")
 plt.show()
 
@@ -154,28 +133,7 @@ from bcda import bench
 path, steps = read_bench(steps_file, "steps")
 print(f"read {nbparams.shown(path)}: {steps['task'].nunique()} tasks x "
       f"{steps['variant'].nunique()} variants")
-order = list(dict.fromkeys(steps["task"]))
-variants = list(dict.fromkeys(steps["variant"]))
-fig, ax = plt.subplots(figsize=(11, 3.8))
-width = 0.8 / len(variants)
-phases = [("env_ms", "env"), ("critic_ms", "critic"), ("actor_ms", "actor"),
-          ("target_ms", "target")]
-colors = dict(zip([p for _, p in phases], ["0.55", "C0", "C1", "C2"]))
-for j, v in enumerate(variants):
-    sub = steps[steps["variant"] == v].set_index("task").loc[order]
-    x = [i + (j - (len(variants) - 1) / 2) * width for i in range(len(order))]
-    bottom = [0.0] * len(order)
-    for col, phase in phases:
-        ax.bar(x, sub[col], width * 0.95, bottom=bottom, color=colors[phase],
-               label=phase if j == 0 else None, edgecolor="k", linewidth=0.3,
-               hatch=["", "//", "..", "xx"][j % 4])
-        bottom = [b + h for b, h in zip(bottom, sub[col])]
-ax.set_xticks(range(len(order)), order)
-ax.set_ylabel("thread CPU ms per training step")
-ax.set_title("bars left to right: " + ", ".join(variants), fontsize=9)
-ax.legend(fontsize=8, ncol=4)
-ax.grid(axis="y", alpha=0.3)
-fig.tight_layout()
+fig = plots.step_phases_figure(steps)
 plots.save_figure(fig, out, "performance_steps")
 plt.show()
 
@@ -212,6 +170,7 @@ Markdown(
 # small-tensor overhead could still save. `mujoco_steps_per_s` is the env alone.
 
 # %% tags=["nbval-check-output", "hide-input"]
+order = list(dict.fromkeys(steps["task"]))  # as the benchmark ran them
 head = steps.pivot_table(index="task", columns="variant", values="headroom").loc[order]
 head.insert(0, "mujoco steps/s", steps.groupby("task")["mujoco_steps_per_s"].first().loc[order])
 head = head.round(3)
@@ -290,22 +249,7 @@ full.set_index(["task", "algo"])[["ours late", "ours late sd", "sb3 late", "sb3 
                                    "late diff / sd", "within seed spread"]]
 
 # %% tags=["hide-input"]
-every = int(sb3_full["step"].diff().where(lambda d: d > 0).min())
-fig, axes = plt.subplots(1, len(full), figsize=(5.2 * len(full), 3.4), squeeze=False)
-for ax, (_, row) in zip(axes[0], full.iterrows()):
-    for name, c, color in (("ours", ours_full, "C0"), ("SB3", sb3_full, "C3")):
-        c = c[(c["task"] == row["task"]) & (c["algo"] == row["algo"]) & (c["step"] % every == 0)]
-        m = c.groupby("step")["return"].agg(["mean", "std"])
-        n = c["seed"].nunique()
-        ax.plot(m.index, m["mean"], color=color, label=f"{name} ({n} seeds)")
-        ax.fill_between(m.index, m["mean"] - m["std"].fillna(0) / 2,
-                        m["mean"] + m["std"].fillna(0) / 2, color=color, alpha=0.2)
-    ax.set_title(f"{row['algo'].upper()} on {row['task']}: every {every:,} steps")
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("evaluation return")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-fig.tight_layout()
+fig = plots.sb3_full_figure(full, ours_full, sb3_full)
 plots.save_figure(fig, out, "performance_sb3_full")
 plt.show()
 

@@ -28,6 +28,7 @@ from bcda.results import SpecResults, read_run
 from bcda.train import RunResult, provenance
 
 train_module = sys.modules["bcda.train"]  # `bcda.train` is the function, re-exported
+cli_module = sys.modules["bcda.cli"]
 QUICK = {"learning_starts": "100", "eval_every": "100", "eval_episodes": "2",
          "batch_size": "64", "hidden": "32,32"}
 QUICK_ARGS = [a for k, v in QUICK.items() for a in ("--set", f"{k}={v}")]
@@ -309,7 +310,7 @@ def test_fuzzed_train_arguments_give_exit_code_2_or_a_valid_config(tmp_path, arg
     err, out = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stderr(err), \
             contextlib.redirect_stdout(out):
-        mp.setattr(train_module, "train", stub)
+        mp.setattr(cli_module, "train", stub)
         try:
             rc = main(argv)
         except SystemExit as e:  # argparse

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from bcda import config, costs, runner, runs
+from bcda import costs, runner, runs
+from bcda.config import ConfigError, cost_fields, rounding_fields
 from bcda.train import CODE_VERSION
 from bcda.results import ResultsError, SpecResults, read_run
 
@@ -126,8 +127,8 @@ def test_a_new_knob_out_of_the_key_is_said_in_one_place():
 
     b = dataclasses.replace(base, bcn=BCNWithKnob())
     assert runs.config_key(b) == runs.config_key(dataclasses.replace(b, bcn=BCNWithKnob(fast_path=False)))
-    assert "fast_path" in config.cost_fields(BCNWithKnob)
-    assert "fast_path" in config.rounding_fields(BCNWithKnob)
+    assert "fast_path" in cost_fields(BCNWithKnob)
+    assert "fast_path" in rounding_fields(BCNWithKnob)
     assert config_from_dict(base.to_dict()).bcn.features == "v2"
     stored = {k: v for k, v in base.to_dict().items() if k != "device"}
     stored["bcn"] = {k: v for k, v in stored["bcn"].items()
@@ -151,7 +152,7 @@ def test_runs_globs_select_runs_by_name_and_a_glob_that_matches_nothing_fails():
     got = [r.name for r in runner.plan(["fig6"], 300, 2, overrides=QUICK, runs=pick)["fig6"]]
     assert got == [n for n in every if n == pick[0] or "-s1-" in n]
     assert len(got) == 1 + len(every) // 2
-    with pytest.raises(config.ConfigError, match="--runs: 'HUM-\\*' matches no run of fig6"):
+    with pytest.raises(ConfigError, match="--runs: 'HUM-\\*' matches no run of fig6"):
         runner.plan(["fig6"], 300, 2, overrides=QUICK, runs=["HUM-*"])
 
 
@@ -168,7 +169,7 @@ def test_hours_starts_only_the_runs_estimated_to_end_in_time(tmp_path, monkeypat
     err = capsys.readouterr().err
     assert "not started, estimated to end after --hours 0.5: 1 runs, ~0.8 CPU h" in err
     assert long.name in err
-    with pytest.raises(config.ConfigError, match="--hours: only with --backend local"):
+    with pytest.raises(ConfigError, match="--hours: only with --backend local"):
         runner.SweepOptions(tmp_path, ("fig7",), 2, 300, 1, backend="ray", hours=1.0)
     p = _cli("reproduce", "--only", "fig7", "--hours", "soon", "--dry-run")
     assert p.returncode == 2 and "--hours: expected a number of hours > 0, got 'soon'" in p.stderr
@@ -178,7 +179,7 @@ def test_checkpoint_every_is_checked_and_passed_to_every_run(tmp_path, monkeypat
     for bad in ("-1", "often"):
         p = _cli("reproduce", "--only", "fig7", "--checkpoint-every", bad, "--dry-run")
         assert p.returncode == 2 and "--checkpoint-every: expected an integer >= 0" in p.stderr
-    with pytest.raises(config.ConfigError, match="--checkpoint-every: only with --backend local"):
+    with pytest.raises(ConfigError, match="--checkpoint-every: only with --backend local"):
         runner.SweepOptions(tmp_path, ("fig7",), 2, 300, 1, backend="ray", checkpoint_every=0)
     seen = []
     monkeypatch.setattr(runner, "execute", lambda *a: seen.append(a[-1]) or [])

@@ -26,9 +26,10 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from . import show
-from .show import shown
+from . import paper, show
+from .envs import TASKS
 from .paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, PUBLIC_100K  # noqa: F401 (for notebooks)
+from .show import shown
 from .results import band, bootstrap_ci, distinct, seed_matrix, seed_variance, timed_runs
 from .stats import performance_profile as profile
 
@@ -356,6 +357,40 @@ def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[s
         for c in ("ok", "not_ok"):
             table[f"{v} {c}"] = wide(final, c, tasks, variants)[v].fillna(0).astype(int)
     return table
+
+
+def versus_curves(curves: pd.DataFrame, tasks: Sequence[str], spec_tasks: Sequence[str],
+                  algo: str, figure: int, ncols: int = 2, paper_lines: bool = False) -> Figure:
+    """The learning curves of a figure that sets ``algo`` against BCDA-``algo`` (Figs. 3-5):
+    panels lettered in the paper's order, public ``algo`` at about 100k steps as grey bands,
+    with ``paper_lines`` the paper's Table I maxima dashed."""
+    titles = lettered(spec_tasks, lambda t: f"{t} ({TASKS[t]})")
+    return learning_curves(curves, tasks, titles=titles, ncols=ncols,
+                           suptitle=f"Fig. {figure} reproduced: {algo} vs BCDA-{algo}",
+                           paper=paper.table1_lines() if paper_lines else None,
+                           public=paper.public_bands(algo),
+                           public_label=f"public {algo}, ~100k steps")
+
+
+def final_numbers(table: pd.DataFrame, spec: str, tasks: Sequence[str],
+                  variants: Sequence[str], algo: str, stored: int, expected: int,
+                  tags: Sequence[str] = ("mlp", "bcda")) -> dict[str, float | int | str]:
+    """The numbers a figure page quotes from :func:`final_table`, by their glue names:
+    ``{spec}_final_{tag}_{task}``, ``_var_`` (where the table has seed variances), ``_ok_``
+    (the seeds behind the final return), ``{spec}_public_{task}``, and the runs stored and
+    expected (``{spec}_runs_stored``, ``{spec}_runs_expected``)."""
+    out: dict[str, float | int | str] = {}
+    for t in tasks:
+        row = table.loc[t] if t in table.index else None
+        for v, tag in zip(variants, tags):
+            out[f"{spec}_final_{tag}_{t}"] = float(row[f"{v} final (ours)"]) if row is not None else np.nan
+            if f"{v} seed variance (ours)" in table:
+                out[f"{spec}_var_{tag}_{t}"] = (float(row[f"{v} seed variance (ours)"])
+                                                if row is not None else np.nan)
+            out[f"{spec}_ok_{tag}_{t}"] = int(row[f"{v} ok"]) if row is not None else 0
+        out[f"{spec}_public_{t}"] = str(PUBLIC_100K.loc[t, algo])
+    out[f"{spec}_runs_stored"], out[f"{spec}_runs_expected"] = stored, expected
+    return out
 
 
 def with_interval(value: pd.DataFrame, lo: pd.DataFrame, hi: pd.DataFrame) -> pd.DataFrame:

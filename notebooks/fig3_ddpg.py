@@ -58,11 +58,10 @@ import warnings
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
 
 import matplotlib.pyplot as plt
-import numpy as np
 from IPython.display import HTML
 from myst_nb import glue
 
-from bcda import interactive, nbparams, paper, plots
+from bcda import interactive, nbparams, plots
 from bcda.envs import TASKS
 
 p = nbparams.params("fig3", "fig3_ddpg", tasks=tasks, seeds=seeds, steps=steps,
@@ -74,11 +73,9 @@ sel = nbparams.load(p, window=window)
 # ## Learning curves
 
 # %% tags=["hide-input"]
-titles = plots.lettered(p.spec.tasks, lambda t: f"{t} ({TASKS[t]})")
-fig = plots.learning_curves(sel.curves, p.tasks, titles=titles, ncols=4,
-                            suptitle="Fig. 3 reproduced: DDPG vs BCDA-DDPG",
-                            paper=paper.table1_lines(), public=paper.public_bands("DDPG"),
-                            public_label="public DDPG, ~100k steps")
+titles = plots.lettered(p.spec.tasks, lambda t: f"{t} ({TASKS[t]})")  # the seeds figure too
+fig = plots.versus_curves(sel.curves, p.tasks, p.spec.tasks, "DDPG", 3, ncols=4,
+                          paper_lines=True)
 plots.save_figure(fig, p.out, "fig3_curves")
 plt.show()
 
@@ -102,12 +99,8 @@ plots.save_table(table, p.out, "fig3_final_returns")
 plots.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
-for t in p.spec.tasks:
-    for v, tag in (("DDPG", "ddpg"), ("BCDA-DDPG", "bcda")):
-        val = table.loc[t, f"{v} final (ours)"] if t in table.index else np.nan
-        glue(f"fig3_final_{tag}_{t}", float(val), display=False)
-        ok = table.loc[t, f"{v} ok"] if t in table.index else 0
-        glue(f"fig3_ok_{tag}_{t}", int(ok), display=False)  # seeds behind it
-    glue(f"fig3_public_{t}", str(plots.PUBLIC_100K.loc[t, "DDPG"]), display=False)
-glue("fig3_runs_stored", len(sel.expected) - len(sel.missing), display=False)
-glue("fig3_runs_expected", len(sel.expected), display=False)
+numbers = plots.final_numbers(table, "fig3", p.spec.tasks, ["DDPG", "BCDA-DDPG"], "DDPG",
+                              len(sel.expected) - len(sel.missing), len(sel.expected),
+                              tags=("ddpg", "bcda"))
+for name, value in numbers.items():  # quoted by this page and the scorecard
+    glue(name, value, display=False)

@@ -57,11 +57,9 @@ import warnings
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
 
 import matplotlib.pyplot as plt
-import numpy as np
 from myst_nb import glue
 
-from bcda import nbparams, paper, plots
-from bcda.envs import TASKS
+from bcda import nbparams, plots
 
 SPEC, NOTEBOOK, ALGO = "fig4", "fig4_td3", "TD3"
 p = nbparams.params(SPEC, NOTEBOOK, tasks=tasks, seeds=seeds, steps=steps,
@@ -74,11 +72,7 @@ variants = [v.label for v in p.spec.variants]
 # ## Learning curves
 
 # %% tags=["hide-input"]
-titles = plots.lettered(p.spec.tasks, lambda t: f"{t} ({TASKS[t]})")
-fig = plots.learning_curves(sel.curves, p.tasks, titles=titles, ncols=2,
-                            suptitle=f"Fig. 4 reproduced: {ALGO} vs BCDA-{ALGO}",
-                            public=paper.public_bands(ALGO),
-                            public_label=f"public {ALGO}, ~100k steps")
+fig = plots.versus_curves(sel.curves, p.tasks, p.spec.tasks, ALGO, 4)
 plots.save_figure(fig, p.out, f"{SPEC}_curves")
 plt.show()
 
@@ -94,14 +88,10 @@ plots.save_table(table, p.out, f"{SPEC}_final_returns")
 plots.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
-for t in p.spec.tasks:
-    for v, tag in zip(variants, ("mlp", "bcda")):
-        got = table.loc[t, f"{v} final (ours)"] if t in table.index else np.nan
-        glue(f"{SPEC}_final_{tag}_{t}", float(got), display=False)
-        got = table.loc[t, f"{v} seed variance (ours)"] if t in table.index else np.nan
-        glue(f"{SPEC}_var_{tag}_{t}", float(got), display=False)
-glue(f"{SPEC}_runs_stored", len(sel.expected) - len(sel.missing), display=False)
-glue(f"{SPEC}_runs_expected", len(sel.expected), display=False)
+numbers = plots.final_numbers(table, SPEC, p.spec.tasks, variants, ALGO,
+                              len(sel.expected) - len(sel.missing), len(sel.expected))
+for name, value in numbers.items():  # quoted by this page and the scorecard
+    glue(name, value, display=False)
 
 # %% [markdown]
 # **Reading the seed variance.** A lower seed variance supports "reduced fluctuations"

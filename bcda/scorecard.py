@@ -41,6 +41,7 @@ from .envs import ABBR
 from .paper import PAPER_TIME_RATIO, PAPER_VAR_RATIO
 from .results import (DATA, SpecResults, max_average_reward, moving_average, peak_step,
                       seed_matrix, seed_variance, timed_runs)
+from .runs import load_spec
 from .stats import ALPHA, improvement_interval, iqm_interval, permutation_p, welch_interval
 
 Stat = Callable[[np.ndarray], float]
@@ -437,12 +438,13 @@ def deciding_row(rows: pd.DataFrame, verdict: str) -> pd.Series | None:
     return pick.iloc[0] if len(pick) else None
 
 
-def critic_versions(spec: str, data: Path = DATA, steps: int = 100_000,
-                    seeds: int = 5) -> str:
+def _features(runs) -> str:
+    return ", ".join(sorted({r.config.bcn.features for r in runs if r.config.critic == "bcn"}))
+
+
+def critic_versions(spec: str, steps: int = 100_000, seeds: int = 5) -> str:
     """The broad-critic construction(s) of a spec's runs (``bcn.features``), e.g. "v1"."""
-    res = SpecResults(spec, data, steps, seeds)
-    return ", ".join(sorted({r.config.bcn.features for r in res.expected
-                             if r.config.critic == "bcn"}))
+    return _features(load_spec(spec).runs(steps, seeds))
 
 
 def headline(card: pd.DataFrame, data: Path = DATA, steps: int = 100_000,
@@ -450,7 +452,7 @@ def headline(card: pd.DataFrame, data: Path = DATA, steps: int = 100_000,
     """One line per claim for the landing page: the paper's sentence, the verdict, the
     number that decides it (:func:`deciding_row`) with its 95 % interval, the rows'
     verdicts, and the broad critic behind it (:func:`critic_versions`)."""
-    critic = {name: critic_versions(name, data, steps, seeds) for name in set(PAGE_SPEC.values())}
+    critic = {name: critic_versions(name, steps, seeds) for name in set(PAGE_SPEC.values())}
     out = []
     for c, (_, s) in zip(CLAIMS, summary(card).iterrows()):
         row = deciding_row(card[card["claim"] == c.id], s["verdict"])
@@ -471,7 +473,7 @@ def caveats(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> list[str
     features, cpus, envs = set(), set(), set()
     for name in CARD_SPECS:
         res = SpecResults(name, data, steps, seeds)
-        features |= set(critic_versions(name, data, steps, seeds).split(", "))
+        features |= set(_features(res.expected).split(", "))
         envs |= {r.config.env_id for r in res.expected}
         runs = res.runs()
         cpus |= set(runs["cpu"]) if len(runs) else set()

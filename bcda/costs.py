@@ -100,14 +100,10 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
     path of the run to price), the update phases (critic, actor) of a run stored on the
     other path are divided (priced fused) or multiplied by ``speedup``
     (:func:`fused_speedup`). Runs timed on ``cpu`` (default: this machine's CPU model) are
-    preferred: where there are any, runs of other CPUs are left out (a run's CPU time
-    depends on the CPU: a BCDA-DDPG run on Reacher took 2.3 times as long on a 2.0 GHz Xeon
-    as on an AMD EPYC).
-    Where there are none, another CPU's run is converted by that CPU's measured factor
-    (:func:`cpu_factors`), if there is one. Among the runs kept, those stored with ``K``
-    BCNs per critic are preferred in the same way: a rescaled run underprices an ensemble
-    (Fig. 7's ensemble of 5 with dropout was priced at 1.27 CPU h from the rescaled pairs of
-    its task and took 1.53-1.66 on the same AMD EPYC).
+    preferred, as a run's CPU time depends on the CPU model: where there are none, another
+    CPU's run is converted by that CPU's measured factor (:func:`cpu_factors`). Among the
+    runs kept, those stored with ``K`` BCNs per critic are preferred in the same way: a
+    rescaled run underprices an ensemble (the provenance page gives the numbers).
     """
     costs: list[tuple[float, int]] = []  # (s per step, BCNs per critic) of other CPUs
     here: list[tuple[float, int]] = []  # ... and of `cpu`

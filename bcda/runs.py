@@ -75,14 +75,21 @@ def study_names() -> list[str]:
     return sorted(p.stem for p in (SPEC_DIR / "studies").glob("*.toml"))
 
 
+def archive_names() -> list[str]:
+    """Specs of superseded results (``specs/archive/``, e.g. ``fig3_v1``): loadable, and
+    run only when named in ``--only``."""
+    return sorted(p.stem for p in (SPEC_DIR / "archive").glob("*.toml"))
+
+
 def load_spec(name: str) -> Spec:
-    """The spec of a figure, e.g. ``load_spec("fig6")``."""
-    path = SPEC_DIR / f"{name}.toml"
-    if not path.exists():
-        path = SPEC_DIR / "studies" / f"{name}.toml"
-    if not path.exists():
+    """The spec of a figure, a study or an archived result, e.g. ``load_spec("fig6")``."""
+    for folder in (SPEC_DIR, SPEC_DIR / "studies", SPEC_DIR / "archive"):
+        path = folder / f"{name}.toml"
+        if path.exists():
+            break
+    else:
         raise ConfigError(f"spec: unknown name {name!r}; accepted: "
-                          f"{', '.join(spec_names() + study_names())}")
+                          f"{', '.join(spec_names() + study_names() + archive_names())}")
     d = tomllib.loads(path.read_text())
     variants = tuple(Variant(v["label"], v["algo"], v["critic"], dict(v.get("set", {})),
                              tuple(v["tasks"]) if "tasks" in v else None)

@@ -13,6 +13,7 @@ import torch
 import bcda
 from bcda import bench
 from bcda import runs
+from bcda.results import DATA
 from bcda.config import DDPGConfig, config_from_dict, with_overrides
 from bcda.train import cpu_name
 
@@ -92,3 +93,18 @@ def test_a_short_run_trains_on_the_gpu(algo):
                                     device="cuda")
     result = bcda.train(cfg)
     assert result.status == "ok" and len(result.returns) == 2
+
+
+def test_every_archived_spec_plans_stored_runs_of_its_critic_only():
+    """An archived spec (``specs/archive/``) is a set of stored results: each of its runs is
+    in data/runs/, and its broad critic is the construction it names, never today's."""
+    names = runs.archive_names()
+    assert {f"fig{i}_v1" for i in range(3, 9)} <= set(names)
+    for name in names:
+        spec = runs.load_spec(name)
+        planned = spec.runs(100_000, 5)
+        missing = [r.name for r in planned if not r.path(DATA).exists()]
+        assert missing == [], (name, missing[:3])
+        assert {r.config.bcn.features for r in planned if r.config.critic == "bcn"} \
+            == {spec.bcn_features}
+    assert "fig3_v1" not in runs.spec_names()  # not run by a plain `reproduce`

@@ -41,7 +41,7 @@ def test_imports_inside_functions_are_only_the_optional_heavy_ones():
     assert lazy == []
 
 
-def test_the_graph_sees_a_loop_and_an_upward_import(tmp_path):
+def test_the_graph_sees_a_loop_and_an_import_inside_a_function(tmp_path):
     """The checks above can fail: a package where a imports b and b imports a."""
     (tmp_path / "a.py").write_text("from . import b\n")
     (tmp_path / "b.py").write_text("def f():\n    from .a import x\n")

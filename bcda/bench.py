@@ -458,3 +458,47 @@ def device_steps(device: str = "cuda", tasks: Iterable[str] = ("INP", "DIN", "RE
     frame["paper_ratio"] = [PAPER_TIME_RATIO.get(t, np.nan) if v.startswith("BCDA-DDPG")
                             else np.nan for t, v in zip(frame["task"], frame["variant"])]
     return frame
+
+
+# ------------------------------------------------------------------ the performance page's tables
+def scaling_table(scaling: pd.DataFrame) -> pd.DataFrame:
+    """The fit-cost sweep (``bench --scaling``) as (kind, x) x form: milliseconds per fit."""
+    return scaling.pivot_table(index=["kind", "x"], columns="form", values="ms").round(3)
+
+
+def scaling_facts(scaling: pd.DataFrame) -> dict[str, float | int]:
+    """What the performance page says of the sweep: in how many of the BCN settings the
+    automatic form is the faster one (``agree`` of ``settings``), and at the paper's size
+    (500 enhancement nodes) the literal fit's ms (``literal_ms``) against a 256-256 MLP
+    critic's Adam step (``mlp_ms``)."""
+    bcn = scaling[scaling["kind"] != "mlp-width"]
+    best = bcn.loc[bcn.groupby(["kind", "x"])["ms"].idxmin()]
+    return {"agree": int(best["auto"].sum()), "settings": len(best),
+            "mlp_ms": float(scaling.query("kind == 'mlp-width' and x == 256")["ms"].iloc[0]),
+            "literal_ms": float(bcn.query("kind == 'bcn-nodes' and x == 500 and auto")["ms"].iloc[0])}
+
+
+def headroom_table(steps: pd.DataFrame) -> pd.DataFrame:
+    """Per task (in the benchmark's order): MuJoCo's own steps per second and each
+    variant's headroom, the share of a training step outside the env and the dense
+    arithmetic (``bench --steps``)."""
+    order = list(dict.fromkeys(steps["task"]))
+    head = steps.pivot_table(index="task", columns="variant", values="headroom").loc[order]
+    head.insert(0, "mujoco steps/s", steps.groupby("task")["mujoco_steps_per_s"].first().loc[order])
+    return head.round(3)
+
+
+def options_table(options: pd.DataFrame) -> pd.DataFrame:
+    """The opt-in fast paths (``bench --options``) as option x algorithm: the speed-up of
+    an update, options in the benchmark's order."""
+    return options.pivot_table(index="option", columns="algo", values="speedup").loc[
+        list(dict.fromkeys(options["option"]))].round(3)
+
+
+def fused_table(fused: pd.DataFrame) -> pd.DataFrame:
+    """The broad critic's two rounding paths (``bench --fused``) per task: ms per update on
+    the reference and the fused path, and the speed-up of the fused one."""
+    table = fused.pivot_table(index="task", columns="option", values="ms", sort=False)[
+        ["reference", "fused"]]
+    table["speed-up"] = table["reference"] / table["fused"]
+    return table.round(3)

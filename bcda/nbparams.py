@@ -170,6 +170,15 @@ def data_path(value: Any) -> Path:
     return Path(value).expanduser().resolve()
 
 
+def read_bench(data_dir: Any, name: str, flag: str) -> tuple[Path, pd.DataFrame]:
+    """A benchmark CSV of ``<data_dir>/bench/`` and its path, or an error naming the command
+    that writes it (``python -m bcda bench --<flag> <path>``)."""
+    path = data_path(data_dir) / "bench" / name
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --{flag} {path}` "
+                                "writes it")
+    return path, pd.read_csv(path)
+
 def out_path(value: Any, notebook: str) -> Path:
     """Where figures and tables go; ``None`` is ``<repo>/_build/artefacts/<notebook>``."""
     if value is None:

@@ -1,19 +1,16 @@
-"""Figures and tables of the book's notebooks, drawn from :mod:`bcda.results` frames.
+"""Figures of the book's notebooks, drawn from :mod:`bcda.results` frames, and the files they offer.
 
 * :func:`learning_curves`: the paper's panels (Section III-B): per line, the seed mean of
   the moving-averaged curve with a band of half a standard deviation across seeds
   (:func:`bcda.results.band`). Runs that did not finish ``ok`` (diverged) are drawn one by
   one as dotted lines ending in a cross, counted in the legend and listed in text; the band
   is computed over the ``ok`` runs. A panel with no stored run is named in text, not drawn.
-* :func:`cell_stats`, :func:`time_stats`: one statistic per (task, variant) cell, with the
-  statistics of :mod:`bcda.results` and the number of runs behind each value.
-* :func:`side_by_side`: ours next to the paper's numbers (``PAPER_TABLE*``), plus the
-  difference.
+* One function per figure of the other pages (capability, diagnostics, performance).
 * :func:`save_figure` (PNG and SVG) and :func:`save_table` (CSV) write files and, in a
   notebook, show them with download links (:mod:`bcda.show`).
 
-Imported in a notebook, it renders every data frame as the book prints tables
-(:func:`bcda.show.book_tables`).
+The tables themselves are :mod:`bcda.tables`. Imported in a notebook, this module renders
+every data frame as the book prints tables (:func:`bcda.show.book_tables`).
 """
 
 from __future__ import annotations
@@ -28,9 +25,8 @@ from matplotlib.figure import Figure
 
 from . import paper, show
 from .envs import TASKS
-from .paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, PUBLIC_100K  # noqa: F401 (for notebooks)
 from .show import shown
-from .results import band, bootstrap_ci, distinct, seed_matrix, seed_variance, timed_runs
+from .results import band
 from .stats import performance_profile as profile
 
 
@@ -154,141 +150,7 @@ def _draw_line(ax, sub: pd.DataFrame, line: str, color: str) -> tuple[object, st
     return handle, note
 
 
-# ------------------------------------------------------------------ per-cell statistics
-def final_smoothed(m: np.ndarray) -> float:
-    """Seed mean of the last point of the smoothed curve (the last 10 evaluations)."""
-    return float(m[:, -1].mean())
-
-
-def cell_stats(curves: pd.DataFrame, stat: Callable[[np.ndarray], float], *,
-               column: str = "return", n_boot: int = 2000, min_seeds: int = 1) -> pd.DataFrame:
-    """``stat`` of each (task, variant) seeds x steps matrix of ``ok`` runs, with a bootstrap CI.
-
-    Columns: task, variant, value, ci_lo, ci_hi, ok (runs behind the value), not_ok. A cell
-    with fewer than ``min_seeds`` ok runs (2 for a variance) gets NaN.
-    """
-    rows = []
-    if len(curves):
-        for (task, variant), sub in curves.groupby(["task", "variant"], sort=False):
-            ok = sub[sub["status"] == "ok"]
-            n_ok, n_bad = ok["seed"].nunique(), sub.loc[sub["status"] != "ok", "seed"].nunique()
-            value = lo = hi = np.nan
-            if n_ok >= max(min_seeds, 1):
-                _, m = seed_matrix(ok, column)
-                value = stat(m)
-                if n_ok >= 2 and n_boot:
-                    lo, hi = bootstrap_ci(m, stat, n=n_boot)
-            rows.append({"task": task, "variant": variant, "value": value, "ci_lo": lo,
-                         "ci_hi": hi, "ok": n_ok, "not_ok": n_bad})
-    return pd.DataFrame(rows, columns=["task", "variant", "value", "ci_lo", "ci_hi", "ok", "not_ok"])
-
-
-def ci_text(stats: pd.DataFrame, index: Sequence[str], digits: int = 1) -> list[str]:
-    """``[lo, hi]`` of each entry of ``index`` in ``stats`` (:func:`cell_stats` indexed by
-    variant), "" where it has no interval (a missing cell, or under two seeds)."""
-    return [f"[{stats.loc[v, 'ci_lo']:.{digits}f}, {stats.loc[v, 'ci_hi']:.{digits}f}]"
-            if v in stats.index and np.isfinite(stats.loc[v, "ci_lo"]) else "" for v in index]
-
-
-def wide(stats: pd.DataFrame, column: str, rows: Sequence[str], cols: Sequence[str],
-         rows_by: str = "task", cols_by: str = "variant") -> pd.DataFrame:
-    """One column of :func:`cell_stats` / :func:`time_stats` as a rows x cols table (NaN if absent)."""
-    w = (stats.pivot(index=rows_by, columns=cols_by, values=column) if len(stats)
-         else pd.DataFrame())
-    out = w.reindex(index=list(rows), columns=list(cols)).astype(float)
-    out.index.name, out.columns.name = rows_by, None
-    return out
-
-
-def time_stats(runs: pd.DataFrame, column: str = "cpu_s",
-               retimes: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Mean and standard deviation over ``ok`` runs of a timing column, per (task, variant).
-
-    ``runs`` is :meth:`bcda.results.SpecResults.runs`; the mean is Table II's statistic.
-    Diverged runs stop early, so their time is left out (and counted in ``not_ok``).
-    ``allocator`` lists the malloc settings the ok runs were timed under
-    (:func:`bcda.utils.keep_freed_memory`): a broad-critic cell timed under "default"
-    carries the page-fault system time the other setting removes (5-8 % of an update,
-    ``bench --allocator``). ``bcn_path`` lists the broad critic's rounding paths
-    (:func:`bcda.results.bcn_path`: "reference" or "fused", 1.2-1.5x faster per update).
-    Times are compared on one CPU model per task (:func:`bcda.results.timed_runs`): ``cpu``
-    names it, ``ok`` counts the runs timed on it, and ``other_cpu`` the ok runs left out
-    because they ran on another CPU (their returns still count in the curves).
-    ``retimes`` (:meth:`bcda.results.SpecResults.retimes`) time stored runs again on
-    another CPU model; ``retimed`` counts those among the ``ok`` timed runs.
-    """
-
-    cols = ["task", "variant", "mean", "sd", "ok", "not_ok", "other_cpu", "retimed", "cpu",
-            "allocator", "bcn_path"]
-    if not len(runs):
-        return pd.DataFrame(columns=cols)
-    g = runs.groupby(["task", "variant"], sort=False)
-    # frames without the columns: runs stored before the malloc setting was recorded ran
-    # glibc's default; the rounding path is not known
-    runs = runs.assign(**{c: v for c, v in (("allocator", "default"), ("bcn_path", "-"),
-                                            ("cpu", "-")) if c not in runs})
-    n_ok = (runs["status"] == "ok").groupby([runs["task"], runs["variant"]], sort=False).sum()
-    n_ok = n_ok.reindex(g.size().index).astype(int)
-    timed = timed_runs(runs, retimes)
-    timed = timed.assign(retime=timed["retime"].fillna(False).astype(bool)
-                         if "retime" in timed else False)
-    ok_runs = timed.groupby(["task", "variant"], sort=False)
-    ok = ok_runs[column]
-    out = pd.DataFrame({"mean": ok.mean(), "sd": ok.std(ddof=1), "ok": ok.size(),
-                        "retimed": ok_runs["retime"].sum(),
-                        "cpu": ok_runs["cpu"].agg(distinct),
-                        "allocator": ok_runs["allocator"].agg(distinct),
-                        "bcn_path": ok_runs["bcn_path"].agg(distinct)})
-    out = out.reindex(g.size().index)
-    out["ok"] = out["ok"].fillna(0).astype(int)
-    out["retimed"] = out["retimed"].fillna(0).astype(int)
-    out["not_ok"] = g.size() - n_ok
-    out["other_cpu"] = n_ok - out["ok"]
-    return out.reset_index()[cols]
-
-
-def run_counts(stats: pd.DataFrame, times: pd.DataFrame, variants: Sequence[str],
-               path: bool = False) -> pd.DataFrame:
-    """The run counts a table shows next to its values, one row per variant: ``ok`` and
-    ``not_ok``, the seeds behind the returns (from :func:`cell_stats`), and ``timed`` and
-    ``timing CPU``, the ok runs behind the training time and their CPU model (from
-    :func:`time_stats`, which compares on one CPU model only); with ``path``, also the
-    broad critic's rounding path of the timed runs. Both frames are indexed by variant."""
-    s, t = stats.reindex(list(variants)), times.reindex(list(variants))
-    out = pd.DataFrame(index=pd.Index(list(variants), name="variant"))
-    out["ok"] = s["ok"].fillna(0).astype(int)
-    out["not_ok"] = s["not_ok"].fillna(0).astype(int)
-    out["timed"] = t["ok"].fillna(0).astype(int)
-    out["timing CPU"] = t["cpu"].fillna("")
-    if path:
-        out["path"] = t["bcn_path"].fillna("")
-    return out
-
-
-# ------------------------------------------------------------------ tables
-def side_by_side(ours: pd.DataFrame, paper: pd.DataFrame, columns: Sequence[str] | None = None,
-                 decimals: int | None = 2, ratio: Sequence[str] = ()) -> pd.DataFrame:
-    """For each column: ours, the paper's and ``ours - paper``, side by side; for the
-    columns in ``ratio`` (times measured on other hardware), ``ours / paper`` instead.
-
-    Rows are the paper's index (rows we lack are NaN, extra rows of ours are kept).
-    """
-    columns = list(columns if columns is not None else paper.columns)
-    index = list(paper.index) + [i for i in ours.index if i not in paper.index]
-    ours, paper = ours.reindex(index), paper.reindex(index)
-    out = pd.DataFrame(index=pd.Index(index, name=paper.index.name or ours.index.name))
-    for c in columns:
-        a = pd.to_numeric(ours[c], errors="coerce") if c in ours else pd.Series(np.nan, index)
-        b = pd.to_numeric(paper[c], errors="coerce") if c in paper else pd.Series(np.nan, index)
-        out[f"{c} (ours)"], out[f"{c} (paper)"] = a, b
-        if c in ratio:
-            out[f"{c} (ours / paper)"] = a / b
-        else:
-            out[f"{c} (ours - paper)"] = a - b
-    return out.round(decimals) if decimals is not None else out
-
-
-# ------------------------------------------------------------------ output files
+# ------------------------------------------------------------------ other pages' figures
 def capability_figure(table: pd.DataFrame) -> Figure:
     """The capability tests (:func:`bcda.studies.capability_table`): per target, the held-out
     error of the v1 and v2 broad critics and the MLP reference on each task (log scale), with
@@ -338,27 +200,6 @@ def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     return fig
 
 
-def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[str],
-                algo: str, variance: bool = False) -> pd.DataFrame:
-    """Per task: each variant's final smoothed return (:func:`final_smoothed`), the public
-    ``algo`` return at about 100k steps (``PUBLIC_100K``), with ``variance`` each variant's
-    seed variance over the second half (Table III's statistic), and the ok / not ok runs
-    behind each value (Figs. 3-5)."""
-    final = cell_stats(curves, final_smoothed, column="smoothed", n_boot=0)
-    table = pd.DataFrame(index=pd.Index(list(tasks), name="task"))
-    for v in variants:
-        table[f"{v} final (ours)"] = wide(final, "value", tasks, variants)[v].round(2)
-    table[f"{algo} at ~100k (public)"] = PUBLIC_100K.loc[list(tasks), algo]
-    if variance:
-        var = cell_stats(curves, seed_variance, n_boot=0, min_seeds=2)
-        for v in variants:
-            table[f"{v} seed variance (ours)"] = wide(var, "value", tasks, variants)[v].round(1)
-    for v in variants:
-        for c in ("ok", "not_ok"):
-            table[f"{v} {c}"] = wide(final, c, tasks, variants)[v].fillna(0).astype(int)
-    return table
-
-
 def versus_curves(curves: pd.DataFrame, tasks: Sequence[str], spec_tasks: Sequence[str],
                   algo: str, figure: int, ncols: int = 2, paper_lines: bool = False) -> Figure:
     """The learning curves of a figure that sets ``algo`` against BCDA-``algo`` (Figs. 3-5):
@@ -372,63 +213,17 @@ def versus_curves(curves: pd.DataFrame, tasks: Sequence[str], spec_tasks: Sequen
                            public_label=f"public {algo}, ~100k steps")
 
 
-def final_numbers(table: pd.DataFrame, spec: str, tasks: Sequence[str],
-                  variants: Sequence[str], algo: str, stored: int, expected: int,
-                  tags: Sequence[str] = ("mlp", "bcda")) -> dict[str, float | int | str]:
-    """The numbers a figure page quotes from :func:`final_table`, by their glue names:
-    ``{spec}_final_{tag}_{task}``, ``_var_`` (where the table has seed variances), ``_ok_``
-    (the seeds behind the final return), ``{spec}_public_{task}``, and the runs stored and
-    expected (``{spec}_runs_stored``, ``{spec}_runs_expected``)."""
-    out: dict[str, float | int | str] = {}
-    for t in tasks:
-        row = table.loc[t] if t in table.index else None
-        for v, tag in zip(variants, tags):
-            out[f"{spec}_final_{tag}_{t}"] = float(row[f"{v} final (ours)"]) if row is not None else np.nan
-            if f"{v} seed variance (ours)" in table:
-                out[f"{spec}_var_{tag}_{t}"] = (float(row[f"{v} seed variance (ours)"])
-                                                if row is not None else np.nan)
-            out[f"{spec}_ok_{tag}_{t}"] = int(row[f"{v} ok"]) if row is not None else 0
-        out[f"{spec}_public_{t}"] = str(PUBLIC_100K.loc[t, algo])
-    out[f"{spec}_runs_stored"], out[f"{spec}_runs_expected"] = stored, expected
-    return out
+def phase_bars(by_phase: pd.DataFrame) -> Figure:
+    """Table II's time split by phase (:func:`bcda.tables.phase_table`): one stacked bar of
+    mean thread CPU seconds per (task, variant), in the table's order from the top."""
+    ax = by_phase.plot.barh(stacked=True, figsize=(7, 0.35 * len(by_phase) + 1.2))
+    ax.set_xlabel("thread CPU seconds per run (mean over ok seeds)")
+    ax.invert_yaxis()
+    fig = ax.figure
+    fig.tight_layout()
+    return fig
 
-
-def with_interval(value: pd.DataFrame, lo: pd.DataFrame, hi: pd.DataFrame) -> pd.DataFrame:
-    """Each cell as "value [lo, hi]" (:func:`bcda.show.number`), the interval left out where
-    it is missing."""
-    return pd.DataFrame({c: [show.interval({"ours": v, "ci_lo": a, "ci_hi": b})
-                             for v, a, b in zip(value[c], lo[c], hi[c])]
-                         for c in value.columns}, index=value.index)
-
-
-COUNTS = ("ok", "not_ok", "timed", "timing CPU", "path", "retimed", "other cpu", "malloc",
-          "bcn path")
-"""Run-count and provenance columns: in the CSV a table page offers, not in the table shown."""
-
-
-def reader_view(table: pd.DataFrame) -> pd.DataFrame:
-    """The table as a page shows it: each "X" beside an "X 95% CI" column becomes one
-    "X [95 % CI]" column, and the run-count and provenance columns (:data:`COUNTS`, alone or
-    after a variant's name) go, except ``not_ok`` where a run is not ok. The full table is
-    the page's CSV download."""
-    out = table.copy()
-    for c in list(out.columns):
-        ci = next((k for k in (f"{c} 95% CI", c.replace(" (ours)", " 95% CI (ours)"))
-                   if k != c and k in out), None)
-        if ci is not None:
-            values = [show.number(v) if isinstance(v, (int, float, np.number)) else str(v)
-                      for v in out[c]]
-            out[c] = [v if v == "—" or not i else f"{v} {i}" for v, i in zip(values, out[ci])]
-            out = out.drop(columns=ci).rename(columns={c: f"{c} [95 % CI]"})
-    for c in list(out.columns):
-        if c == "not_ok" or c.endswith(" not_ok"):
-            if pd.to_numeric(out[c], errors="coerce").fillna(0).gt(0).any():
-                continue
-        if c in COUNTS or any(c.endswith(f" {k}") for k in COUNTS):
-            out = out.drop(columns=c)
-    return out
-
-
+# ------------------------------------------------------------------ output files
 def save_figure(fig: Figure | None, outdir: str | Path, stem: str, alt: str | None = None
                 ) -> list[Path]:
     """Write ``stem.png`` and ``stem.svg`` into ``outdir``. In a notebook, show the figure

@@ -11,7 +11,7 @@ Statistics (Section III-B, Tables I-III):
   (``allocator``, :func:`bcda.utils.keep_freed_memory`; "default" for runs stored before
   it): keeping freed memory removes a broad-critic update's page-fault system time (5-8 %
   of an update, ``bench --allocator``) and leaves an MLP update about as cheap, so
-  :func:`bcda.plots.time_stats` names the settings behind every mean, and the broad
+  :func:`bcda.tables.time_stats` names the settings behind every mean, and the broad
   critic's rounding path (``bcn_path``: "fused" or "reference"), which
   computes the same sums 1.2-1.5x faster per update (``bench --fused``);
 * **reward variance among seeds** (Table III): for each evaluation step in the second half

@@ -61,7 +61,7 @@ import matplotlib.pyplot as plt
 from IPython.display import HTML
 from myst_nb import glue
 
-from bcda import interactive, nbparams, plots
+from bcda import interactive, nbparams, plots, tables
 from bcda.envs import TASKS
 
 p = nbparams.params("fig3", "fig3_ddpg", tasks=tasks, seeds=seeds, steps=steps,
@@ -94,12 +94,12 @@ HTML(interactive.seed_curves(sel.curves, p.tasks, titles, div_id="fig3-seeds"))
 # 100k steps, mostly on Gym v1-v3.
 
 # %% tags=["nbval-check-output", "hide-input"]
-table = plots.final_table(sel.curves, p.tasks, [v.label for v in p.spec.variants], "DDPG")
+table = tables.final_table(sel.curves, p.tasks, [v.label for v in p.spec.variants], "DDPG")
 plots.save_table(table, p.out, "fig3_final_returns")
-plots.reader_view(table)
+tables.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
-numbers = plots.final_numbers(table, "fig3", p.spec.tasks, ["DDPG", "BCDA-DDPG"], "DDPG",
+numbers = tables.final_numbers(table, "fig3", p.spec.tasks, ["DDPG", "BCDA-DDPG"], "DDPG",
                               len(sel.expected) - len(sel.missing), len(sel.expected),
                               tags=("ddpg", "bcda"))
 for name, value in numbers.items():  # quoted by this page and the scorecard

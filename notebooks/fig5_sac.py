@@ -54,7 +54,7 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 import matplotlib.pyplot as plt
 from myst_nb import glue
 
-from bcda import nbparams, plots
+from bcda import nbparams, plots, tables
 
 SPEC, NOTEBOOK, ALGO = "fig5", "fig5_sac", "SAC"
 p = nbparams.params(SPEC, NOTEBOOK, tasks=tasks, seeds=seeds, steps=steps,
@@ -78,12 +78,12 @@ plt.show()
 # `not_ok`.
 
 # %% tags=["nbval-check-output", "hide-input"]
-table = plots.final_table(sel.curves, p.tasks, variants, ALGO, variance=True)
+table = tables.final_table(sel.curves, p.tasks, variants, ALGO, variance=True)
 plots.save_table(table, p.out, f"{SPEC}_final_returns")
-plots.reader_view(table)
+tables.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
-numbers = plots.final_numbers(table, SPEC, p.spec.tasks, variants, ALGO,
+numbers = tables.final_numbers(table, SPEC, p.spec.tasks, variants, ALGO,
                               len(sel.expected) - len(sel.missing), len(sel.expected))
 for name, value in numbers.items():  # quoted by this page and the scorecard
     glue(name, value, display=False)

@@ -64,11 +64,9 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
 from myst_nb import glue
 
-from bcda import nbparams, plots
-from bcda.results import seed_variance
+from bcda import nbparams, plots, tables
 
 p = nbparams.params("fig6", "fig6_lambda", tasks=tasks, seeds=seeds, steps=steps,
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
@@ -112,26 +110,9 @@ plt.show()
 # ok runs behind the time, all of them on `timing CPU` (the others ran on another model).
 
 # %% tags=["nbval-check-output", "hide-input"]
-base = "lam=2**-30"
-var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
-cpu = plots.time_stats(sel.runs).set_index("variant")
-ours = pd.DataFrame(index=pd.Index(variants, name="variant"))
-ours["training time (s)"] = cpu["mean"]
-ours["variance"] = var["value"]
-ours["%"] = (100 * (ours["variance"] / ours.loc[base, "variance"] - 1)
-             if base in ours.index else np.nan)
-if base in ours.index:
-    ours.loc[base, "%"] = np.nan
-else:
-    print(f"{base} is not selected: no % column of ours")
-paper = plots.PAPER_TABLE3.loc[[v for v in plots.PAPER_TABLE3.index if v in variants]]
-table3 = plots.side_by_side(ours, paper, ["training time (s)", "variance", "%"],
-                            ratio=["training time (s)"])
-table3["stated % (paper)"] = paper["stated %"]
-table3["variance 95% CI (ours)"] = plots.ci_text(var, table3.index)
-table3 = table3.join(plots.run_counts(var, cpu, table3.index))
+table3, ours = tables.table3(sel.curves, sel.runs, variants, n_boot=n_boot)
 plots.save_table(table3, p.out, "table3")
-plots.reader_view(table3)
+tables.reader_view(table3)
 
 # %% tags=["nbval-check-output", "hide-input"]
 for label in (v.label for v in p.spec.variants):

@@ -57,12 +57,9 @@ import warnings
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
 
 import matplotlib.pyplot as plt
-import numpy as np
-import pandas as pd
 from myst_nb import glue
 
-from bcda import nbparams, plots
-from bcda.results import max_average_reward, seed_variance
+from bcda import nbparams, plots, tables
 
 p = nbparams.params("fig7", "fig7_ensemble_dropout", tasks=tasks, seeds=seeds, steps=steps,
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
@@ -102,39 +99,20 @@ plt.show()
 # `timing CPU`. The paper has no numbers for Fig. 7, so there is no paper column.
 
 # %% tags=["nbval-check-output", "hide-input"]
-var = plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
-mar = plots.cell_stats(sel.curves, max_average_reward, n_boot=0).set_index("variant")
-final = plots.cell_stats(sel.curves, plots.final_smoothed, column="smoothed",
-                         n_boot=n_boot).set_index("variant")
-cpu = plots.time_stats(sel.runs).set_index("variant")
-table = pd.DataFrame(index=pd.Index(variants, name="variant"))
-table["seed variance, 2nd half"] = var["value"].round(2)
-table["seed variance, 2nd half 95% CI"] = plots.ci_text(var, variants)
-table["max average reward"] = mar["value"].round(2)
-table["final smoothed return"] = final["value"].round(2)
-table["final smoothed return 95% CI"] = plots.ci_text(final, variants)
-table["training time (s)"] = cpu["mean"].round(1)
-table = table.join(plots.run_counts(mar, cpu, variants))
-counts = ("seed variance, 2nd half 95% CI", "final smoothed return 95% CI", "ok", "not_ok",
-          "timed", "timing CPU")
-table = table.astype(object)
-table.loc["ratio (ensemble / plain)"] = [
-    table.loc[ensemble, c] / table.loc[plain, c] if c not in counts else ""
-    for c in table.columns]
+table, values = tables.variants_table(sel.curves, sel.runs, variants, n_boot=n_boot,
+                                     ratio=(ensemble, plain, "ratio (ensemble / plain)"))
 plots.save_table(table, p.out, "fig7_variance")
-plots.reader_view(table)
+tables.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
 for v, tag in ((plain, "plain"), (ensemble, "ensemble")):
-    glue(f"fig7_var_{tag}", float(var["value"].get(v, np.nan)), display=False)
-    glue(f"fig7_cpu_s_{tag}", float(cpu["mean"].get(v, np.nan)), display=False)
-    glue(f"fig7_final_{tag}", float(final["value"].get(v, np.nan)), display=False)
-    glue(f"fig7_timed_{tag}", float(table["timed"].get(v, np.nan)), display=False)
-glue("fig7_var_ratio", float(var["value"].get(ensemble, np.nan) / var["value"].get(plain, np.nan)),
-     display=False)
-ens = sel.curves[(sel.curves["variant"] == ensemble) & (sel.curves["status"] == "ok")]
-first_1000 = ens[ens["return"] >= 1000].groupby("seed")["step"].min()  # seeds that reach 1000
-glue("fig7_ens_seeds_ok", ens["seed"].nunique(), display=False)
+    glue(f"fig7_var_{tag}", float(values.loc[v, "var"]), display=False)
+    glue(f"fig7_cpu_s_{tag}", float(values.loc[v, "cpu_s"]), display=False)
+    glue(f"fig7_final_{tag}", float(values.loc[v, "final"]), display=False)
+    glue(f"fig7_timed_{tag}", float(table.loc[v, "timed"]), display=False)
+glue("fig7_var_ratio", float(values.loc[ensemble, "var"] / values.loc[plain, "var"]), display=False)
+first_1000 = tables.first_at_least(sel.curves, ensemble, 1000)  # seeds that reach 1000
+glue("fig7_ens_seeds_ok", int(table.loc[ensemble, "ok"]), display=False)
 glue("fig7_ens_seeds_1000", len(first_1000), display=False)
 glue("fig7_ens_last_first_1000", int(first_1000.max()) if len(first_1000) else 0, display=False)
 glue("fig7_runs_stored", len(sel.expected) - len(sel.missing), display=False)

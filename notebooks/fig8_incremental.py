@@ -59,11 +59,9 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
 from myst_nb import glue
 
-from bcda import nbparams, plots
-from bcda.results import max_average_reward, seed_variance
+from bcda import nbparams, plots, tables
 
 p = nbparams.params("fig8", "fig8_incremental", tasks=tasks, seeds=seeds, steps=steps,
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
@@ -93,22 +91,7 @@ plt.show()
 # `timing CPU` and the broad critic's rounding `path` (the others ran on another model).
 
 # %% tags=["nbval-check-output", "hide-input"]
-stats = {
-    "max average reward": plots.cell_stats(sel.curves, max_average_reward, n_boot=n_boot),
-    "final smoothed return": plots.cell_stats(sel.curves, plots.final_smoothed,
-                                              column="smoothed", n_boot=n_boot),
-    "seed variance, 2nd half": plots.cell_stats(sel.curves, seed_variance, n_boot=n_boot,
-                                                min_seeds=2),
-}
-table = pd.DataFrame(index=pd.Index(variants, name="variant"))
-for name, s in stats.items():
-    s = s.set_index("variant")
-    table[name] = s["value"].round(2)
-    table[f"{name} 95% CI"] = plots.ci_text(s, variants, digits=2)
-cpu = plots.time_stats(sel.runs).set_index("variant")
-table["training time (s)"] = cpu["mean"].round(1)
-table = table.join(plots.run_counts(stats["final smoothed return"].set_index("variant"),
-                                   cpu, variants, path=True))
+table, values = tables.variants_table(sel.curves, sel.runs, variants, n_boot=n_boot, path=True)
 plots.save_table(table, p.out, "fig8_schemes")
 best = table["max average reward"].dropna()
 if len(best):
@@ -117,7 +100,7 @@ if len(best):
           f"highest max average reward: a tie of {', '.join(top)} (paper: Scheme-3)")
 else:
     print("no stored run: no ranking (paper: Scheme-3 highest)")
-plots.reader_view(table)
+tables.reader_view(table)
 
 # %% tags=["nbval-check-output", "hide-input"]
 for n in (1, 2, 3, 4):
@@ -141,20 +124,9 @@ glue("fig8_runs_expected", len(sel.expected), display=False)
 
 # %% tags=["nbval-check-output", "hide-input"]
 from bcda.config import BCNConfig, DDPGConfig
-from bcda.results import seed_matrix
 
 start, il_step = DDPGConfig().learning_starts, BCNConfig().il_step  # fig8.toml sets neither
-when = pd.DataFrame(index=pd.Index(variants, name="variant"),
-                    columns=["max average reward", "at step", f"max up to step {start}",
-                             f"max after step {il_step}"], dtype=float)
-for v in variants:
-    ok = sel.curves[(sel.curves["variant"] == v) & (sel.curves["status"] == "ok")]
-    if len(ok):
-        s, m = seed_matrix(ok)
-        mean = m.mean(0)
-        when.loc[v] = [max_average_reward(m), s[mean.argmax()], mean[s <= start].max(),
-                       mean[s > il_step].max()]
-when = when.round(2).astype({"at step": "Int64"})
+when = tables.maximum_steps(sel.curves, variants, start, il_step)
 untrained = int((when["at step"] <= start).sum())
 for n in (1, 2, 3, 4):
     label = next(v.label for v in p.spec.variants if v.label.startswith(f"Scheme-{n} "))

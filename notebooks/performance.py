@@ -52,25 +52,12 @@ import warnings
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
 
 import matplotlib.pyplot as plt
-import pandas as pd
 from myst_nb import glue
 
-from bcda import nbparams, plots
+from bcda import bench, nbparams, plots
 
-bench_dir = nbparams.data_path(data_dir) / "bench"
 out = nbparams.out_path(out_dir, "performance")
-
-
-def read_bench(name, flag):
-    """A benchmark CSV of <data_dir>/bench/, or a loud error naming the command that writes it."""
-    path = bench_dir / name
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist: `python -m bcda bench --{flag} {path}` "
-                                "writes it")
-    return path, pd.read_csv(path)
-
-
-path, scaling = read_bench(scaling_file, "scaling")
+path, scaling = nbparams.read_bench(data_dir, scaling_file, "scaling")
 print(f"read {nbparams.shown(path)}: {len(scaling)} timings")
 
 # %% tags=["hide-input"]
@@ -84,23 +71,20 @@ plt.show()
 # Filled markers above are the rows with `auto` true.
 
 # %% tags=["nbval-check-output", "hide-input"]
-table = scaling.pivot_table(index=["kind", "x"], columns="form", values="ms").round(3)
+table = bench.scaling_table(scaling)
 plots.save_table(table, out, "performance_scaling")
 table
 
 # %% tags=["nbval-check-output", "hide-input"]
 from IPython.display import Markdown
 
-bcn = scaling[scaling["kind"] != "mlp-width"]
-best = bcn.loc[bcn.groupby(["kind", "x"])["ms"].idxmin()]
-agree = int(best["auto"].sum())
-mlp256 = float(scaling.query("kind == 'mlp-width' and x == 256")["ms"].iloc[0])
-lit = float(bcn.query("kind == 'bcn-nodes' and x == 500 and auto")["ms"].iloc[0])
+facts = bench.scaling_facts(scaling)
 Markdown(
-    f"The BCN's automatic choice of form is the faster one in {agree} of {len(best)} settings "
+    f"The BCN's automatic choice of form is the faster one in {facts['agree']} of "
+    f"{facts['settings']} settings "
     "(it can miss only near $L = N$, where the two cost about the same). At the paper's size "
-    f"(500 enhancement nodes, batch 256) a literal ridge fit costs {lit:.2f} ms against "
-    f"{mlp256:.2f} ms for a 256-256 MLP critic's Adam step. The `default` rule's update is "
+    f"(500 enhancement nodes, batch 256) a literal ridge fit costs {facts['literal_ms']:.2f} ms "
+    f"against {facts['mlp_ms']:.2f} ms for a 256-256 MLP critic's Adam step. The `default` rule's update is "
     "not on this page's curves: it adds each batch's $L \\times L$ Gram matrix to its "
     "statistics (a cost that grows with $L^2 N$) and factorises the $L \\times L$ matrix "
     "every fourth fit ($L^3/3$), so its cost is that of the primal form at any batch size.")
@@ -128,9 +112,7 @@ Markdown(
 # `scripts/gpu_bench.sh` measures it (pending: no GPU machine yet).
 
 # %% tags=["hide-input"]
-from bcda import bench
-
-path, steps = read_bench(steps_file, "steps")
+path, steps = nbparams.read_bench(data_dir, steps_file, "steps")
 print(f"read {nbparams.shown(path)}: {steps['task'].nunique()} tasks x "
       f"{steps['variant'].nunique()} variants")
 fig = plots.step_phases_figure(steps)
@@ -170,10 +152,7 @@ Markdown(
 # small-tensor overhead could still save. `mujoco_steps_per_s` is the env alone.
 
 # %% tags=["nbval-check-output", "hide-input"]
-order = list(dict.fromkeys(steps["task"]))  # as the benchmark ran them
-head = steps.pivot_table(index="task", columns="variant", values="headroom").loc[order]
-head.insert(0, "mujoco steps/s", steps.groupby("task")["mujoco_steps_per_s"].first().loc[order])
-head = head.round(3)
+head = bench.headroom_table(steps)
 plots.save_table(head, out, "performance_headroom")
 head
 
@@ -189,7 +168,7 @@ head
 # %% tags=["nbval-check-output", "hide-input"]
 from bcda import sb3bench
 
-path, sb3_runs = read_bench(sb3_file, "sb3")
+path, sb3_runs = nbparams.read_bench(data_dir, sb3_file, "sb3")
 sb3 = sb3bench.summary(sb3_runs)
 plots.save_table(sb3, out, "performance_sb3")
 print(f"read {nbparams.shown(path)}: {int(sb3_runs['steps'].iloc[0]):,} steps per run, "
@@ -235,7 +214,7 @@ Markdown(
 # on INP; cells already in the file are kept).
 
 # %% tags=["nbval-check-output", "hide-input"]
-path, sb3_full = read_bench(sb3_full_file, "sb3-full")
+path, sb3_full = nbparams.read_bench(data_dir, sb3_full_file, "sb3-full")
 full_tasks = list(dict.fromkeys(sb3_full["task"]))
 full_algos = list(dict.fromkeys(sb3_full["algo"]))
 full_steps = int(sb3_full["steps"].max())
@@ -282,10 +261,9 @@ Markdown(" ".join(
 # data/bench/options_HCH.csv --reps 200`.
 
 # %% tags=["nbval-check-output", "hide-input"]
-path, options = read_bench(options_file, "options")
+path, options = nbparams.read_bench(data_dir, options_file, "options")
 print(f"read {nbparams.shown(path)}")
-opt = options.pivot_table(index="option", columns="algo", values="speedup").loc[
-    list(dict.fromkeys(options["option"]))].round(3)
+opt = bench.options_table(options)
 plots.save_table(opt, out, "performance_options")
 opt
 
@@ -305,12 +283,9 @@ opt
 # `python -m bcda bench --fused data/bench/bcn_fused.csv --reps 100`.
 
 # %% tags=["nbval-check-output", "hide-input"]
-path, fused = read_bench(fused_file, "fused")
+path, fused = nbparams.read_bench(data_dir, fused_file, "fused")
 print(f"read {nbparams.shown(path)}")
-fused_table = fused.pivot_table(index="task", columns="option", values="ms", sort=False)[
-    ["reference", "fused"]]
-fused_table["speed-up"] = fused_table["reference"] / fused_table["fused"]
-fused_table = fused_table.round(3)
+fused_table = bench.fused_table(fused)
 plots.save_table(fused_table, out, "performance_fused")
 glue("perf_fused_min", float(fused_table["speed-up"].min()), display=False)
 glue("perf_fused_max", float(fused_table["speed-up"].max()), display=False)
@@ -333,9 +308,7 @@ fused_table
 # data/bench/allocator.csv --reps 100`.
 
 # %% tags=["nbval-check-output", "hide-input"]
-from bcda import bench
-
-path, alloc = read_bench(allocator_file, "allocator")
+path, alloc = nbparams.read_bench(data_dir, allocator_file, "allocator")
 print(f"read {nbparams.shown(path)}: {alloc['round'].nunique()} rounds")
 alloc_table = bench.allocator_summary(alloc).set_index(["task", "variant"]).round(2)
 plots.save_table(alloc_table, out, "performance_allocator")

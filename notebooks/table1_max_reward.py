@@ -56,11 +56,9 @@ import warnings
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
 
 import numpy as np
-import pandas as pd
 from myst_nb import glue
 
-from bcda import nbparams, plots
-from bcda.results import max_average_reward, peak_step
+from bcda import nbparams, plots, tables
 
 p = nbparams.params("fig3", "table1_max_reward", tasks=tasks, seeds=seeds, steps=steps,
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
@@ -78,33 +76,11 @@ sel = nbparams.load(p)
 # not a result of training.
 
 # %% tags=["nbval-check-output", "hide-input"]
-stats = plots.cell_stats(sel.curves, max_average_reward, n_boot=n_boot)
 variants = [v.label for v in p.spec.variants]
-ours, lo, hi, ok, not_ok = (plots.wide(stats, c, p.tasks, variants)
-                            for c in ("value", "ci_lo", "ci_hi", "ok", "not_ok"))
-peak = pd.DataFrame(np.nan, index=pd.Index(p.tasks, name="task"), columns=variants)
-if len(sel.curves):  # the step of each maximum: before learning_starts, the untrained actor's
-    ok_curves = sel.curves[(sel.curves["status"] == "ok") & sel.curves["variant"].isin(variants)]
-    for (t, v), sub in ok_curves.groupby(["task", "variant"]):
-        peak.loc[t, v] = peak_step(sub)
 learning_starts = min(r.config.learning_starts for r in sel.expected)
-table1 = plots.side_by_side(ours, plots.PAPER_TABLE1.loc[list(p.tasks)], variants)
-for v in variants:
-    table1[f"{v} 95% CI (ours)"] = [f"[{a:.2f}, {b:.2f}]" if np.isfinite(a) else ""
-                                    for a, b in zip(lo[v], hi[v])]
-    table1[f"{v} peak step (ours)"] = [
-        "" if not np.isfinite(s) else f"{s:,.0f}" + (" (untrained)" if s <= learning_starts else "")
-        for s in peak[v]]
-    table1[f"{v} ok"] = ok[v].fillna(0).astype(int)
-    table1[f"{v} not_ok"] = not_ok[v].fillna(0).astype(int)
+table1, compact, sign, ours, peak = tables.table1(sel.curves, p.tasks, variants,
+                                                  learning_starts, n_boot=n_boot)
 plots.save_table(table1, p.out, "table1")  # every column, for download
-shown = plots.with_interval(ours, lo, hi)
-compact = pd.DataFrame(index=table1.index)
-for v in variants:
-    if f"{v} (paper)" in table1 and table1[f"{v} (paper)"].notna().any():
-        compact[f"{v}: paper"] = table1[f"{v} (paper)"]
-    compact[f"{v}: ours [95 % CI]"] = shown[v]
-compact["BCDA-DDPG: peak step"] = table1["BCDA-DDPG peak step (ours)"]
 compact
 
 # %% [markdown]
@@ -115,13 +91,6 @@ compact
 # they overlap, five seeds do not separate the methods.
 
 # %% tags=["nbval-check-output", "hide-input"]
-sign = pd.DataFrame(index=pd.Index(p.tasks, name="task"))
-paper1 = plots.PAPER_TABLE1.loc[list(p.tasks)]
-sign["BCDA - DDPG (paper)"] = paper1["BCDA-DDPG"] - paper1["DDPG"]
-sign["BCDA - DDPG (ours)"] = (ours["BCDA-DDPG"] - ours["DDPG"]).round(2)
-sign["95% CIs overlap (ours)"] = [
-    "" if not np.isfinite(np.r_[lo.loc[t], hi.loc[t]]).all() else
-    ("yes" if lo.loc[t].max() <= hi.loc[t].min() else "no") for t in p.tasks]
 plots.save_table(sign, p.out, "table1_sign")
 sign
 

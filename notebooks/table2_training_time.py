@@ -64,10 +64,9 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
 from myst_nb import glue
 
-from bcda import nbparams, plots
+from bcda import nbparams, plots, tables
 
 p = nbparams.params("fig3", "table2_training_time", tasks=tasks, seeds=seeds, steps=steps,
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
@@ -103,46 +102,13 @@ sel = nbparams.load(p)
 
 # %% tags=["nbval-check-output", "hide-input"]
 variants = [v.label for v in p.spec.variants]
-t = plots.time_stats(sel.runs, time_column, sel.retimes)
-ours, sd, ok, not_ok = (plots.wide(t, c, p.tasks, variants) for c in ("mean", "sd", "ok", "not_ok"))
-ours["improvement %"] = 100 * (1 - ours["BCDA-DDPG"] / ours["DDPG"])
-table2 = plots.side_by_side(ours, plots.PAPER_TABLE2.loc[list(p.tasks)],
-                            ["DDPG", "BCDA-DDPG", "improvement %"], ratio=["DDPG", "BCDA-DDPG"])
-table2 = table2.rename(columns=lambda c: c.replace("DDPG (", "DDPG s ("))
-for v in variants:
-    table2[f"{v} s sd (ours)"] = sd[v].round(2)
-    table2[f"{v} ok"] = ok[v].fillna(0).astype(int)
-    table2[f"{v} not_ok"] = not_ok[v].fillna(0).astype(int)
-    timed = t[t["variant"] == v].set_index("task")["allocator"]
-    table2[f"{v} malloc"] = timed.reindex(table2.index).fillna("")
-    path = t[t["variant"] == v].set_index("task")["bcn_path"]
-    if (path.dropna() != "-").any():  # the broad critics' rounding paths
-        table2[f"{v} bcn path"] = path.reindex(table2.index).fillna("")
-    retimed = t[t["variant"] == v].set_index("task")["retimed"]
-    if retimed.gt(0).any():  # ok runs timed again on the timing CPU (reproduce --retime)
-        table2[f"{v} retimed"] = retimed.reindex(table2.index).fillna(0).astype(int)
-    other = t[t["variant"] == v].set_index("task")["other_cpu"]
-    if other.gt(0).any():  # ok runs timed on another CPU model: left out of the mean
-        table2[f"{v} other cpu"] = other.reindex(table2.index).fillna(0).astype(int)
-table2["timed on"] = (t.groupby("task", sort=False)["cpu"]
-                      .agg(lambda c: ", ".join(sorted({x for x in c if isinstance(x, str) and x})))
-                      .reindex(table2.index).fillna(""))
+table2, compact, ours = tables.table2(sel.runs, sel.retimes, p.tasks, variants, time_column)
 plots.save_table(table2, p.out, "table2")  # every column, allocator and path included
-compact = table2[[c for c in table2 if c.endswith(("(ours)", "(paper)")) and " sd " not in c]]
-compact = compact.assign(**{"timed on": table2["timed on"]})
 compact
 
 # %% tags=["nbval-check-output", "hide-input"]
-if len(sel.retimes):  # stored runs of another CPU model, trained again for their time
-    stored = sel.runs.set_index("file")
-    retimed = sel.retimes
-    retimed = pd.DataFrame({
-        "task": retimed["task"], "variant": retimed["variant"], "seed": retimed["seed"],
-        "stored on": retimed["stored_file"].map(stored["cpu"]),
-        "stored s": retimed["stored_file"].map(stored[time_column]).round(0),
-        "retimed on": retimed["cpu"], "retimed s": retimed[time_column].round(0),
-        "same curve": retimed["same_curve"], "status": retimed["status"]})
-    retimed["retimed / stored"] = (retimed["retimed s"] / retimed["stored s"]).round(2)
+retimed = tables.retime_table(sel.runs, sel.retimes, time_column)
+if len(retimed):  # stored runs of another CPU model, trained again for their time
     plots.save_table(retimed, p.out, "table2_retimes")
 else:
     retimed = "no stored run has been retimed"
@@ -154,24 +120,11 @@ retimed
 # Mean thread CPU seconds per phase, over the `ok` runs of each cell.
 
 # %% tags=["hide-input"]
-phases = [c for c in sel.runs.columns if c.endswith("_cpu_s") and c != "cpu_s"] if len(sel.runs) else []
-rows = []
-for ph in phases:
-    s = plots.time_stats(sel.runs, ph, sel.retimes)
-    s["phase"] = ph.removesuffix("_cpu_s")
-    rows.append(s)
-if rows:
-    by_phase = (pd.concat(rows).pivot_table(index=["task", "variant"], columns="phase",
-                                            values="mean", sort=False).round(1))
+by_phase = tables.phase_table(sel.runs, sel.retimes)
+if len(by_phase):
     plots.save_table(by_phase, p.out, "table2_phases")
-    ax = by_phase.plot.barh(stacked=True, figsize=(7, 0.35 * len(by_phase) + 1.2))
-    ax.set_xlabel("thread CPU seconds per run (mean over ok seeds)")
-    ax.invert_yaxis()
-    fig = ax.figure
-    fig.tight_layout()
-    plots.save_figure(fig, p.out, "table2_phases")
+    plots.save_figure(plots.phase_bars(by_phase), p.out, "table2_phases")
 else:
-    by_phase = None
     print("no stored run: no phase breakdown")
 plt.show()
 

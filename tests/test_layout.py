@@ -13,7 +13,7 @@ LAYERS = [
     {"bcn", "critics", "td3", "sac", "train"},  # the core: one run
     {"runs", "costs", "runner", "ray_backend", "results", "replay", "bench", "diagnostics",
      "capability", "sb3bench", "scorecard", "studies"},  # experiments, their results
-    {"plots", "interactive"},  # figures and tables
+    {"plots", "tables", "interactive"},  # figures and tables
     {"nbparams"},  # notebooks' parameters and loading
     {"cli", "__main__", "__init__"},  # entry points
 ]

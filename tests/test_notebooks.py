@@ -17,7 +17,7 @@ import pandas as pd
 import papermill
 import pytest
 
-from bcda import nbparams, plots
+from bcda import nbparams, plots, tables
 from bcda import runner, runs
 from bcda.config import ConfigError
 
@@ -154,13 +154,13 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     assert [t.get_text() for t in legend.get_texts()] == ["A", "B"]
     assert [t.get_text() for t in ax.texts] == ["A: 2 in band, 1 diverged (×)"]
     assert ax.xaxis.get_major_formatter()(100_000, 0) == "100k"
-    stats = plots.cell_stats(curves, lambda m: float(m.max()), n_boot=0)
+    stats = tables.cell_stats(curves, lambda m: float(m.max()), n_boot=0)
     assert stats.set_index("variant").loc["A", ["ok", "not_ok"]].tolist() == [2, 1]
     assert plots.learning_curves(curves, ["REA"]) is None
     # an interval where one was computed, "" where none (one seed) or the cell is absent
     ci = pd.DataFrame({"ci_lo": [1.234, np.nan], "ci_hi": [5.678, np.nan]}, index=["A", "B"])
-    assert plots.ci_text(ci, ["A", "B", "C"]) == ["[1.2, 5.7]", "", ""]
-    assert plots.ci_text(ci, ["A"], digits=2) == ["[1.23, 5.68]"]
+    assert tables.ci_text(ci, ["A", "B", "C"]) == ["[1.2, 5.7]", "", ""]
+    assert tables.ci_text(ci, ["A"], digits=2) == ["[1.23, 5.68]"]
     matplotlib.pyplot.close(fig)
 
 
@@ -168,10 +168,10 @@ def test_time_stats_name_the_malloc_settings_behind_each_mean():
     runs = pd.DataFrame({"task": "INP", "variant": ["A", "A", "A", "B"],
                          "status": ["ok", "ok", "diverged", "ok"], "cpu_s": [10.0, 20.0, 1.0, 5.0],
                          "allocator": ["default", "keep freed", "keep freed", "keep freed"]})
-    t = plots.time_stats(runs).set_index("variant")
+    t = tables.time_stats(runs).set_index("variant")
     assert t.loc["A", "mean"] == 15.0 and t.loc["A", "allocator"] == "default, keep freed"
     assert t.loc["B", "allocator"] == "keep freed"
-    older = plots.time_stats(runs.drop(columns="allocator")).set_index("variant")
+    older = tables.time_stats(runs.drop(columns="allocator")).set_index("variant")
     assert older.loc["A", "allocator"] == "default"  # runs stored before the setting
 
 
@@ -180,11 +180,11 @@ def test_run_counts_take_seeds_from_the_returns_and_timed_runs_from_the_times():
     stats = pd.DataFrame({"variant": ["A", "B"], "ok": [5, 3], "not_ok": [0, 1]}).set_index("variant")
     times = pd.DataFrame({"variant": ["A", "B"], "ok": [2, 3], "cpu": ["amd", "amd"],
                           "bcn_path": ["fused", "reference"]}).set_index("variant")
-    c = plots.run_counts(stats, times, ["A", "B", "C"], path=True)
+    c = tables.run_counts(stats, times, ["A", "B", "C"], path=True)
     assert c.loc["A", ["ok", "not_ok", "timed", "timing CPU", "path"]].tolist() == [5, 0, 2, "amd", "fused"]
     assert c.loc["B", ["ok", "not_ok", "timed"]].tolist() == [3, 1, 3]
     assert c.loc["C", ["ok", "not_ok", "timed", "timing CPU", "path"]].tolist() == [0, 0, 0, "", ""]
-    assert "path" not in plots.run_counts(stats, times, ["A"])
+    assert "path" not in tables.run_counts(stats, times, ["A"])
 
 
 def test_time_stats_compare_run_times_on_one_cpu_per_task():
@@ -193,21 +193,73 @@ def test_time_stats_compare_run_times_on_one_cpu_per_task():
                          "cpu": ["amd"] * 2 + ["xeon"] * 3 + ["amd"] * 5,
                          "cpu_s": [10.0, 20.0, 50.0, 50.0, 50.0] + [4.0] * 5})
     runs = pd.concat([runs, runs.assign(task="REA", cpu="xeon")])  # REA: all on "xeon"
-    t = plots.time_stats(runs).set_index(["task", "variant"])
+    t = tables.time_stats(runs).set_index(["task", "variant"])
     assert t.loc[("INP", "A"), ["mean", "ok", "other_cpu", "cpu"]].tolist() == [15.0, 2, 3, "amd"]
     assert t.loc[("INP", "B"), ["ok", "other_cpu"]].tolist() == [5, 0]
     assert t.loc[("REA", "A"), ["mean", "ok", "other_cpu", "cpu"]].tolist() == [36.0, 5, 0, "xeon"]
-    assert plots.time_stats(runs.drop(columns="cpu")).loc[0, "ok"] == 5  # one CPU: all timed
+    assert tables.time_stats(runs.drop(columns="cpu")).loc[0, "ok"] == 5  # one CPU: all timed
 
 
 def test_side_by_side_puts_ours_next_to_the_paper():
     ours = pd.DataFrame({"DDPG": [999.0]}, index=pd.Index(["INP"], name="task"))
-    t = plots.side_by_side(ours, plots.PAPER_TABLE1.loc[["INP", "DIN"]], ["DDPG"])
+    t = tables.side_by_side(ours, tables.PAPER_TABLE1.loc[["INP", "DIN"]], ["DDPG"])
     assert list(t.columns) == ["DDPG (ours)", "DDPG (paper)", "DDPG (ours - paper)"]
     assert t.loc["INP"].tolist() == [999.0, 1000.0, -1.0] and np.isnan(t.loc["DIN", "DDPG (ours)"])
-    assert plots.PAPER_TABLE3.loc["lam=2**-20", "%"] == pytest.approx(-45.88, abs=0.01)
-    assert plots.PAPER_TABLE3.loc["lam=2**-40", "%"] == pytest.approx(57.59, abs=0.01)
+    assert tables.PAPER_TABLE3.loc["lam=2**-20", "%"] == pytest.approx(-45.88, abs=0.01)
+    assert tables.PAPER_TABLE3.loc["lam=2**-40", "%"] == pytest.approx(57.59, abs=0.01)
 
+
+
+def _cell(task, variant, seed, returns, status="ok"):
+    r = np.asarray(returns, float)
+    return pd.DataFrame({"task": task, "variant": variant, "seed": seed,
+                         "step": np.arange(1, len(r) + 1) * 100, "return": r, "smoothed": r,
+                         "status": status})
+
+
+def test_table1_marks_an_untrained_peak_and_whether_the_intervals_separate():
+    # INP: DDPG climbs to ~1000; BCDA-DDPG peaks at step 100, before learning_starts = 200
+    up, down = np.linspace(100, 1000, 5), np.r_[50.0, 10, 10, 10, 10]
+    curves = pd.concat([_cell("INP", "DDPG", s, up + s) for s in range(3)]
+                       + [_cell("INP", "BCDA-DDPG", s, down + s) for s in range(3)]
+                       + [_cell("INP", "BCDA-DDPG", 3, down, "diverged")])
+    full, compact, sign, ours, peak = tables.table1(curves, ["INP"], ["DDPG", "BCDA-DDPG"],
+                                                    learning_starts=200, n_boot=200)
+    assert ours.loc["INP", "DDPG"] == pytest.approx(1001.0) and peak.loc["INP", "DDPG"] == 500
+    assert full.loc["INP", "BCDA-DDPG peak step (ours)"] == "100 (untrained)"
+    assert full.loc["INP", "DDPG peak step (ours)"] == "500"
+    assert full.loc["INP", ["BCDA-DDPG ok", "BCDA-DDPG not_ok"]].tolist() == [3, 1]
+    assert sign.loc["INP", "95% CIs overlap (ours)"] == "no"
+    assert sign.loc["INP", "BCDA - DDPG (ours)"] == pytest.approx(51.0 - 1001.0)
+    assert list(compact.columns) == ["DDPG: paper", "DDPG: ours [95 % CI]", "BCDA-DDPG: paper",
+                                     "BCDA-DDPG: ours [95 % CI]", "BCDA-DDPG: peak step"]
+
+
+def test_variants_table_divides_one_variant_by_the_other_and_table3_compares_with_its_base():
+    # A's seeds spread 0, 10, 20 around the curve, B's 0, 1, 2: variance ratio 1/100
+    curves = pd.concat([_cell("INP", v, s, np.full(10, 100.0) + k * s)
+                        for v, k in (("A", 10), ("B", 1)) for s in range(3)])
+    runs = pd.DataFrame({"task": "INP", "variant": ["A"] * 3 + ["B"] * 3, "status": "ok",
+                         "cpu_s": [10.0] * 3 + [30.0] * 3})
+    table, values = tables.variants_table(curves, runs, ["A", "B"], n_boot=0,
+                                          ratio=("B", "A", "B / A"))
+    assert values.loc["A", "var"] == pytest.approx(100.0) and values.loc["B", "var"] == pytest.approx(1.0)
+    assert table.loc["B / A", "seed variance, 2nd half"] == pytest.approx(0.01)
+    assert table.loc["B / A", "training time (s)"] == pytest.approx(3.0)
+    assert table.loc["B / A", "ok"] == "" and table.loc["A", "ok"] == 3
+    lam = pd.concat([curves.assign(variant=curves["variant"].map({"A": "lam=2**-30", "B": "lam=2**-20"}))])
+    t3, ours = tables.table3(lam, runs.assign(variant=runs["variant"].map(
+        {"A": "lam=2**-30", "B": "lam=2**-20"})), ["lam=2**-30", "lam=2**-20"], n_boot=0)
+    assert ours.loc["lam=2**-20", "%"] == pytest.approx(-99.0) and np.isnan(ours.loc["lam=2**-30", "%"])
+    assert t3.loc["lam=2**-20", "% (paper)"] == pytest.approx(-45.88, abs=0.01)
+
+
+def test_maximum_steps_tells_the_untrained_maximum_from_the_trained_one():
+    curves = pd.concat([_cell("REA", "S", s, [-5.0, -9, -8, -6, -7] ) for s in range(2)])
+    when = tables.maximum_steps(curves, ["S", "absent"], learning_starts=200, il_step=300)
+    assert when.loc["S"].tolist() == [-5.0, 100, -5.0, -6.0]
+    assert when.loc["absent"].isna().all()
+    assert tables.first_at_least(curves, "S", -6.5).tolist() == [100, 100]
 
 # ------------------------------------------------------------------ papermill end to end
 def _papermill(out_nb, *args, cwd):

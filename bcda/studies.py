@@ -179,6 +179,41 @@ def rule_trials_table(trials: dict) -> pd.DataFrame:
     return table
 
 
+
+def trial_costs(trials: dict) -> tuple[float, float]:
+    """The exploratory trials' mean critic ms per update of the one-BCN ``default`` rule, and
+    its ratio to the ``paper-literal`` rule's."""
+    t = pd.DataFrame(trials["trials"])
+    default = t.loc[t["variant"] == "default", "critic_ms"].mean()
+    return float(default), float(default / t.loc[t["variant"] == "paper-literal", "critic_ms"].mean())
+
+
+def probe_table(probe: dict) -> pd.DataFrame:
+    """The action-scale probe (``inp_pe_probe.json``), one row per critic: the fit's NMSE,
+    the action-gradient cosines to the reference critic, Q over the Monte Carlo return, the
+    output-weight norm and ms per update."""
+    return pd.DataFrame(probe["rows"]).set_index("name")[
+        ["fit_nmse", "grad_cos_ref", "grad_cos_ref_pi", "q_over_mc", "w_norm", "ms"]]
+
+
+def rules_summary(rules: pd.DataFrame) -> str:
+    """One sentence per task of :func:`rules_table`: MLP-DDPG's best and final seed-mean
+    return, each stored broad-critic variant's, and how many reach 90 % of MLP-DDPG's final."""
+    lines = []
+    for task in rules.index.get_level_values("task").unique():
+        sub = rules.loc[task]
+        mlp, best = sub.loc["DDPG (MLP)"], sub.drop(index="DDPG (MLP)")
+        hit = best["step to 90% of MLP final"].notna()
+        lines.append(
+            f"**{task}**: MLP-DDPG's best seed-mean return is {mlp['max average return']:,.1f} "
+            f"(final {mlp['final return']:,.1f}); the broad-critic variants' best is "
+            + ", ".join(f"{v} {r['max average return']:,.1f} (final {r['final return']:,.1f}, "
+                        f"{int(r['seeds'])} seeds)" for v, r in best.iterrows() if r["seeds"] > 0)
+            + (f"; {int(hit.sum())} of them {'reaches' if hit.sum() == 1 else 'reach'} 90 % of "
+               "MLP-DDPG's final return." if hit.any()
+               else "; none reaches 90 % of MLP-DDPG's final return."))
+    return "\n\n".join(lines)
+
 def first_reaching(data: Path, seeds: list[int], within: int, target: float,
                    spec: str = "rules", variant: str = "BCDA-DDPG (default)",
                    task: str = "INP") -> dict[int, tuple[bool, str]]:

@@ -238,21 +238,19 @@ table.style.set_uuid("rule-trials").format({"critic ms/update": "{:.1f}", "actor
                    na_rep="")
 
 # %% tags=["nbval-check-output", "hide-input"]
-t = pd.DataFrame(trials["trials"])
-dflt = t[t["variant"].eq("default")]
+default_ms, trial_ratio = studies.trial_costs(trials)
 # the criterion, on the clean runs of the rules study (their first 30k steps are exactly what
 # a 30k run gives): first evaluation >= target, per seed
 reached = studies.first_reaching(nbparams.data_path(data_dir), criterion_seeds, within_steps,
                                  target)
 reached_text = [line for _, line in reached.values()]
 met = all(ok for ok, _ in reached.values())
-trial_ratio = dflt["critic_ms"].mean() / t.loc[t["variant"] == "paper-literal", "critic_ms"].mean()
 Markdown(
     f"**The learning criterion** (the `default` rule reaches {target} on seeds "
     f"{', '.join(map(str, criterion_seeds))} within {within_steps:,} steps, checked on the clean "
     f"runs of the rules study below) is **{'met' if met else 'NOT met'}**: "
     + "; ".join(reached_text) + ".\n\n"
-    f"**Cost.** A one-BCN `default`-rule critic update took {dflt['critic_ms'].mean():.1f} ms "
+    f"**Cost.** A one-BCN `default`-rule critic update took {default_ms:.1f} ms "
     f"in these trials, {trial_ratio:.1f}x the literal rule's (the pair costs twice that: "
     "see the table of the next section). In the policy-evaluation study, "
     f"measured in one process on the same buffer, the `default` rule costs "
@@ -337,8 +335,7 @@ if probe is None:
     print("no probe file (data/diagnostics/inp_pe_probe.json)")
 else:
     print(probe["what"])
-    probe_table = pd.DataFrame(probe["rows"]).set_index("name")[
-        ["fit_nmse", "grad_cos_ref", "grad_cos_ref_pi", "q_over_mc", "w_norm", "ms"]]
+    probe_table = studies.probe_table(probe)
 probe_table if probe is not None else None
 
 # %% [markdown]
@@ -358,20 +355,7 @@ plots.save_table(rules, out, "rules_table")
 rules.round(2)
 
 # %% tags=["nbval-check-output", "hide-input"]
-def _summary(task):
-    sub = rules.loc[task]
-    mlp, best = sub.loc["DDPG (MLP)"], sub.drop(index="DDPG (MLP)")
-    hit = best["step to 90% of MLP final"].notna()
-    return (f"**{task}**: MLP-DDPG's best seed-mean return is {mlp['max average return']:,.1f} "
-            f"(final {mlp['final return']:,.1f}); the broad-critic variants' best is "
-            + ", ".join(f"{v} {r['max average return']:,.1f} (final {r['final return']:,.1f}, "
-                        f"{int(r['seeds'])} seeds)" for v, r in best.iterrows()
-                        if r["seeds"] > 0)
-            + (f"; {int(hit.sum())} of them {'reaches' if hit.sum() == 1 else 'reach'} 90 % of MLP-DDPG's final return."
-               if hit.any() else "; none reaches 90 % of MLP-DDPG's final return."))
-
-
-Markdown("\n\n".join(_summary(t) for t in rules.index.get_level_values("task").unique()))
+Markdown(studies.rules_summary(rules))
 
 # %% [markdown]
 # ## Reacher: the actor's actions grow under a broad critic

@@ -125,23 +125,22 @@ plots.save_table(ratio, out, "performance_step_ratios")
 ratio
 
 # %% tags=["nbval-check-output", "hide-input"]
-lit = ratio[ratio["variant"].str.contains("literal")]
-dft = ratio[ratio["variant"].str.contains("default")]
-one = ratio[ratio["variant"].str.contains("one BCN")]
-for tag, sub in (("literal", lit), ("default", dft), ("one", one)):  # quoted on other pages
-    glue(f"perf_ratio_{tag}_min", float(sub["ratio"].min()), display=False)
-    glue(f"perf_ratio_{tag}_max", float(sub["ratio"].max()), display=False)
+ranges = bench.ratio_ranges(ratio)
+for tag in ("literal", "default", "one"):  # quoted on other pages
+    glue(f"perf_ratio_{tag}_min", ranges[tag][0], display=False)
+    glue(f"perf_ratio_{tag}_max", ranges[tag][1], display=False)
+lit, dft, one, paper_ratio = (ranges[k] for k in ("literal", "default", "one", "paper"))
 Markdown(
     f"**Table II's ratio does not hold on a CPU.** No variant reaches the paper's ratio on "
     f"any task ({int(ratio['meets paper'].sum())} of {len(ratio)} cells). The literal rule's "
-    f"step costs {lit['ratio'].min():.2f}-{lit['ratio'].max():.2f} of DDPG's: its ridge fit "
+    f"step costs {lit[0]:.2f}-{lit[1]:.2f} of DDPG's: its ridge fit "
     "costs about an MLP critic's Adam step, and the actor's update (the same deep actor, "
     "back-propagated through the BCN instead of the MLP) costs the same. One BCN of the "
-    f"default rule costs {one['ratio'].min():.2f}-{one['ratio'].max():.2f}: each fit adds a "
+    f"default rule costs {one[0]:.2f}-{one[1]:.2f}: each fit adds a "
     "$600 \\times 600$ float64 Gram matrix to its statistics. BCDA-DDPG's default critic, "
-    f"a pair of such BCNs, costs {dft['ratio'].min():.2f}-{dft['ratio'].max():.2f}. The paper's ratios "
-    "(0.32-0.78) would need the critic update to be nearly free *and* the actor update to "
-    "be cheaper than DDPG's; neither holds here.")
+    f"a pair of such BCNs, costs {dft[0]:.2f}-{dft[1]:.2f}. The paper's ratios "
+    f"({paper_ratio[0]:.2f}-{paper_ratio[1]:.2f}) would need the critic update to be nearly free "
+    "*and* the actor update to be cheaper than DDPG's; neither holds here.")
 
 # %% [markdown]
 # ### Headroom and MuJoCo's own rate

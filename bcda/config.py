@@ -136,19 +136,29 @@ feature nodes (no action windows), BLS's max-scaled enhancement nodes, the actor
 online weights of one BCN, at the algorithm's own actor learning rate. With
 ``features="v2"`` its nodes carry the random biases of Eq. (3) and (5)."""
 
-FEATURES = ("v1", "v2")
+FEATURES = ("v1", "v2", "v3")
 """Constructions of the broad critic's nodes (``bcn.features``): 'v1' as first stored (no
-node biases, no intercept, scales from the first minibatch), 'v2' the fixed one."""
+node biases, no intercept, scales from the first minibatch); 'v2' with random biases, an
+intercept and warm-up scales, on tanh feature nodes; 'v3' (the default) 'v2' on BLS's
+linear feature nodes and max-scaled enhancement nodes, which the capability tests choose."""
+
+CONSTRUCTIONS: dict[str, dict[str, Any]] = {
+    "v1": {"action_windows": 0, "feature_act": "tanh", "enh_scale": "std"},
+    "v2": {"feature_act": "tanh", "enh_scale": "std"},
+    "v3": {"feature_act": "linear", "enh_scale": "max"},
+}
+"""The node fields each construction implies: what ``--set bcn.features=NAME`` sets unless
+they are given too, or pinned by the rule (Algorithm 1's max scaling). ``v3`` requires its."""
 
 BCN_RULES: dict[str, dict[str, Any]] = {
     "paper-literal": PAPER_LITERAL,
-    # Accumulated statistics, 10 windows, std scaling, the actor on the Polyak-
-    # averaged weights, a solve every 4 fits (evidence: the book's diagnostics page). The
+    # Accumulated statistics, 10 windows, the actor on the Polyak-averaged weights, a solve
+    # every 4 fits (evidence: the book's diagnostics page); the enhancement scaling is the
+    # construction's (CONSTRUCTIONS: std under v1 and v2, max under v3). The
     # ensemble is not part of the rule: BCDA-DDPG's default is a pessimistic pair of BCNs
     # (ensemble=2, ensemble_q="min") and a slower actor (actor_lr=1e-4); BCDA-TD3 and
     # BCDA-SAC have twin critics already and keep their algorithm's actor.
-    "default": {"fit": "accumulate", "windows": 10, "enh_scale": "std", "policy_weights": "target",
-                "solve_every": 4},
+    "default": {"fit": "accumulate", "windows": 10, "policy_weights": "target", "solve_every": 4},
     "custom": {},
 }
 """Named training rules of the broad critic; ``bcn.rule=NAME`` selects one."""
@@ -164,11 +174,12 @@ class BCNConfig:
 
     rule: str = knob("default", cost=True)
     """Training rule these fields implement: 'default', 'paper-literal' or 'custom' (any)."""
-    features: str = knob("v2", before="v1", cost=True)
-    """Node construction: 'v2' (random biases at each pre-activation's scale, Eq. (3) and
-    (5); an intercept column in A; input and enhancement scales from the whole warm-up
-    buffer) or 'v1' (no biases or intercept, scales from the first minibatch: the critic
-    of the first stored runs, which cannot fit a constant)."""
+    features: str = knob("v3", before="v1", cost=True)
+    """Node construction (:data:`CONSTRUCTIONS`): 'v3' ('v2' on linear feature nodes and
+    max-scaled enhancement nodes, as in BLS), 'v2' (random biases at each pre-activation's
+    scale, Eq. (3) and (5); an intercept column in A; input and enhancement scales from the
+    whole warm-up buffer; tanh feature nodes) or 'v1' (no biases or intercept, scales from
+    the first minibatch: the critic of the first stored runs, which cannot fit a constant)."""
     action_windows: int = knob(10, before=0, cost=True)
     """Extra windows of ``feature_nodes`` fed by the action alone, so the nodes resolve how
     Q depends on a (the capability tests); 0 under 'v1' and Algorithm 1."""
@@ -197,10 +208,11 @@ class BCNConfig:
     """Which output weights the actor ascends: 'online' (Algorithm 1) or 'target'."""
     precision: str = knob("float32", cost=True)
     """Dtype of the node outputs in forward passes: 'float32' or 'float64' (ridge: float64)."""
-    feature_act: str = "tanh"
-    """Feature map theta of Eq. (3): 'tanh' or 'linear' (authors' BLS: linear)."""
-    enh_scale: str = "std"
-    """Enhancement scaling: 'max' (BLS: shrink / max|pre|) or 'std' (shrink / per-node std)."""
+    feature_act: str = "linear"
+    """Feature map theta of Eq. (3): 'linear' (authors' BLS; 'v3') or 'tanh' ('v1', 'v2')."""
+    enh_scale: str = "max"
+    """Enhancement scaling: 'max' (BLS: shrink / max|pre|; 'v3', Algorithm 1) or 'std'
+    (shrink / per-node std; the default rule under 'v1' and 'v2')."""
     dropout: float = 0.0
     """Dropout rate on enhancement nodes during the fit (Section III-C; paper: 0.2)."""
     ensemble: int = 2
@@ -238,7 +250,13 @@ class BCNConfig:
         object.__setattr__(self, "shrink", parse_float("bcn.shrink", self.shrink, positive=True))
         object.__setattr__(self, "action_scale",
                            parse_float("bcn.action_scale", self.action_scale, positive=True))
-        _check(self.features in FEATURES, "bcn.features", "'v1' or 'v2'", self.features)
+        _check(self.features in FEATURES, "bcn.features", "'v1', 'v2' or 'v3'", self.features)
+        _check(self.features == "v3" or self.feature_act == "tanh", "bcn.feature_act",
+               f"'tanh' under bcn.features={self.features!r}", self.feature_act)
+        if self.features == "v3":
+            for name, value in CONSTRUCTIONS["v3"].items():
+                _check(getattr(self, name) == value, f"bcn.{name}",
+                       f"{value!r} under bcn.features='v3'", getattr(self, name))
         _check(self.features != "v1" or self.action_windows == 0, "bcn.action_windows",
                "0 under bcn.features='v1'", self.action_windows)
         for name in ("feature_nodes", "windows", "action_windows", "enhancement_nodes",
@@ -533,11 +551,14 @@ def with_overrides(config: Config, overrides: list[str] | dict[str, Any]) -> Con
         rule = BCN_RULES[config.bcn.rule]
         if any(rule.get(k, v) != v for k, v in bcn.items() if k in rule_fields):
             bcn["rule"] = "custom"  # a hand-set rule field leaves the named rule
-    if bcn.get("features") == "v1":  # v1 has no action windows unless asked
-        bcn.setdefault("action_windows", 0)
     if "rule" in bcn:  # a named rule sets its fields unless they are given too
         _check(bcn["rule"] in BCN_RULES, "bcn.rule", f"one of {', '.join(BCN_RULES)}", bcn["rule"])
         bcn = {**BCN_RULES[bcn["rule"]], **bcn}
+    if bcn.get("features") in CONSTRUCTIONS:  # a construction sets its node fields, unless
+        pinned = BCN_RULES[bcn.get("rule", config.bcn.rule)]  # given or the rule's own
+        for k, v in CONSTRUCTIONS[bcn["features"]].items():
+            if k not in pinned:
+                bcn.setdefault(k, v)
     if bcn:
         top["bcn"] = dataclasses.replace(config.bcn, **bcn)
     return dataclasses.replace(config, **top)

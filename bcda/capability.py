@@ -189,10 +189,10 @@ def lambda_strength(sample: Sample, cfg: BCNConfig, lams: tuple[float, ...],
 
 TRAIN, HELD_OUT = 10_000, 2_000
 """Random-policy steps the tests fit on, and the later steps they score on."""
-V3 = BCNConfig(ensemble=1)
-"""The default broad critic (one BCN of the default rule, v3 construction)."""
-V2 = BCNConfig(ensemble=1, features="v2", feature_act="tanh", enh_scale="std")
-"""The first fixed construction: biases and an intercept, on tanh feature nodes."""
+V2 = BCNConfig(ensemble=1)
+"""The default broad critic (one BCN of the default rule, v2 construction)."""
+V3 = BCNConfig(ensemble=1, features="v3", feature_act="linear", enh_scale="max")
+"""v2 on BLS's linear feature nodes and max-scaled enhancement nodes."""
 V1 = BCNConfig(ensemble=1, features="v1", action_windows=0, feature_act="tanh", enh_scale="std")
 """The first stored construction: no node biases, no intercept."""
 

@@ -138,9 +138,10 @@ online weights of one BCN, at the algorithm's own actor learning rate. With
 
 FEATURES = ("v1", "v2", "v3")
 """Constructions of the broad critic's nodes (``bcn.features``): 'v1' as first stored (no
-node biases, no intercept, scales from the first minibatch); 'v2' with random biases, an
-intercept and warm-up scales, on tanh feature nodes; 'v3' (the default) 'v2' on BLS's
-linear feature nodes and max-scaled enhancement nodes, which the capability tests choose."""
+node biases, no intercept, scales from the first minibatch); 'v2' (the default) with random
+biases, an intercept and warm-up scales, on tanh feature nodes; 'v3' 'v2' on BLS's linear
+feature nodes and max-scaled enhancement nodes: a closer fit on random-policy data, but its
+linear windows repeat one another's span, so its Gram matrix is singular (the method page)."""
 
 CONSTRUCTIONS: dict[str, dict[str, Any]] = {
     "v1": {"action_windows": 0, "feature_act": "tanh", "enh_scale": "std"},
@@ -174,11 +175,11 @@ class BCNConfig:
 
     rule: str = knob("default", cost=True)
     """Training rule these fields implement: 'default', 'paper-literal' or 'custom' (any)."""
-    features: str = knob("v3", before="v1", cost=True)
-    """Node construction (:data:`CONSTRUCTIONS`): 'v3' ('v2' on linear feature nodes and
-    max-scaled enhancement nodes, as in BLS), 'v2' (random biases at each pre-activation's
+    features: str = knob("v2", before="v1", cost=True)
+    """Node construction (:data:`CONSTRUCTIONS`): 'v2' (random biases at each pre-activation's
     scale, Eq. (3) and (5); an intercept column in A; input and enhancement scales from the
-    whole warm-up buffer; tanh feature nodes) or 'v1' (no biases or intercept, scales from
+    whole warm-up buffer; tanh feature nodes), 'v3' ('v2' on linear feature nodes and
+    max-scaled enhancement nodes, as in BLS) or 'v1' (no biases or intercept, scales from
     the first minibatch: the critic of the first stored runs, which cannot fit a constant)."""
     action_windows: int = knob(10, before=0, cost=True)
     """Extra windows of ``feature_nodes`` fed by the action alone, so the nodes resolve how
@@ -208,11 +209,11 @@ class BCNConfig:
     """Which output weights the actor ascends: 'online' (Algorithm 1) or 'target'."""
     precision: str = knob("float32", cost=True)
     """Dtype of the node outputs in forward passes: 'float32' or 'float64' (ridge: float64)."""
-    feature_act: str = "linear"
-    """Feature map theta of Eq. (3): 'linear' (authors' BLS; 'v3') or 'tanh' ('v1', 'v2')."""
-    enh_scale: str = "max"
-    """Enhancement scaling: 'max' (BLS: shrink / max|pre|; 'v3', Algorithm 1) or 'std'
-    (shrink / per-node std; the default rule under 'v1' and 'v2')."""
+    feature_act: str = "tanh"
+    """Feature map theta of Eq. (3): 'tanh' ('v1', 'v2') or 'linear' (authors' BLS; 'v3')."""
+    enh_scale: str = "std"
+    """Enhancement scaling: 'std' (shrink / per-node std; the default rule under 'v1' and
+    'v2') or 'max' (BLS: shrink / max|pre|; 'v3', Algorithm 1)."""
     dropout: float = 0.0
     """Dropout rate on enhancement nodes during the fit (Section III-C; paper: 0.2)."""
     ensemble: int = 2

@@ -153,20 +153,22 @@ def _draw_line(ax, sub: pd.DataFrame, line: str, color: str) -> tuple[object, st
 # ------------------------------------------------------------------ other pages' figures
 def capability_figure(table: pd.DataFrame) -> Figure:
     """The capability tests (:func:`bcda.studies.capability_table`): per target, the held-out
-    error of the v1 and v2 broad critics and the MLP reference on each task (log scale), with
-    each task's bound as a black tick."""
+    error of the v1, v2 and v3 broad critics and the MLP reference on each task (log scale),
+    one panel per target, with each task's bound as a black tick."""
     targets = list(dict.fromkeys(table.index.get_level_values("target")))
     tasks = list(dict.fromkeys(table.index.get_level_values("task")))
-    regs = [("v1", "broad critic v1 (as stored)", "#d62728"), ("v2", "broad critic v2 (fixed)", "#1f77b4"),
-            ("mlp", "MLP reference", "#7f7f7f")]
-    fig, axes = plt.subplots(1, len(targets), figsize=(4 * len(targets), 3.6), sharey=True)
-    x = np.arange(len(tasks))
-    for ax, target in zip(np.atleast_1d(axes), targets):
+    regs = [("v1", "v1 (no biases)", "#d62728"), ("v2", "v2 (biases, tanh features)", "#ff7f0e"),
+            ("v3", "v3 (default)", "#1f77b4"), ("mlp", "MLP reference", "#7f7f7f")]
+    ncols = 2 if len(targets) > 1 else 1
+    nrows = -(-len(targets) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(11, 3.4 * nrows), sharey=True, squeeze=False)
+    x, width = np.arange(len(tasks)), 0.2
+    for ax, target in zip(axes.flat, targets):
         sub = table.xs(target, level="target").reindex(tasks)
         for j, (reg, label, color) in enumerate(regs):
             if f"{reg} NMSE" in sub:
                 vals = sub[f"{reg} NMSE"].clip(lower=1e-6)
-                ax.bar(x + (j - 1) * 0.27, vals, 0.27, color=color, label=label)
+                ax.bar(x + (j - 1.5) * width, vals, width, color=color, label=label)
         ax.scatter(x, sub["NMSE bound"], marker="_", s=400, color="black", zorder=3,
                    label="bound")
         ax.set_yscale("log")
@@ -174,9 +176,12 @@ def capability_figure(table: pd.DataFrame) -> Figure:
         ax.set_title({"constant": "constant Q = 100 (rel. RMSE)", "action_cost": r"$-|a|^2$",
                       "reward": "one-step reward r(s, a)",
                       "bowl": r"bowl $-|a - c(s)|^2$"}.get(target, target))
-    np.atleast_1d(axes)[0].set_ylabel("held-out NMSE (log)")
-    handles, labels = np.atleast_1d(axes)[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, bbox_to_anchor=(0.5, -0.08),
+    for ax in axes[:, 0]:
+        ax.set_ylabel("held-out NMSE (log)")
+    for ax in list(axes.flat)[len(targets):]:
+        ax.set_visible(False)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=5, bbox_to_anchor=(0.5, -0.04),
                frameon=False)
     fig.tight_layout()
     return fig

@@ -83,7 +83,7 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
 
 def capability_table(rows: list[dict] | None = None) -> pd.DataFrame:
     """Per task and target: the held-out NMSE (a constant: relative RMSE) and action-gradient
-    cosine of the v1 and v2 broad critics and the MLP reference, with the test's bounds and
+    cosine of the v1, v2 and v3 broad critics and the MLP reference, with the test's bounds and
     whether each critic passes (``bcda.capability``; scores from ``scripts/capability_scores.py``)."""
 
     rows = rows or reference_rows()
@@ -93,7 +93,7 @@ def capability_table(rows: list[dict] | None = None) -> pd.DataFrame:
         limit = bounds(task, target, rows)
         row = {"task": task, "target": target, "NMSE bound": limit["nmse"],
                "cosine bound": limit.get("cosine", np.nan)}
-        for reg in ("v1", "v2", "mlp"):
+        for reg in ("v1", "v2", "v3", "mlp"):
             r = by.get((task, target, reg))
             if r is None:
                 continue

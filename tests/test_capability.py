@@ -3,11 +3,12 @@ task, the default BCN fits the functions a Q must be, on held-out samples, withi
 the MLP reference meets (``bcda.capability.bounds``; scores in
 ``data/diagnostics/capability.json``, written by ``scripts/capability_scores.py``).
 
-The same test also runs on the v1 construction wherever v1's stored score misses the bound
-by a clear margin, and is then expected to fail (strict xfail: were v1 to pass, the test
-could not tell the two apart). :func:`test_v1_fails_every_target_somewhere` checks that
-those cells cover every target. The v2 cells that miss their bound are strict xfails too,
-listed with their reason in :data:`V2_GAPS`: what the fixed critic still cannot do.
+The default is the v2 construction; the cells where it misses its bound are strict xfails,
+listed with their reason in :data:`V2_GAPS`: what the critic still cannot do. The same test
+runs on v3 (linear feature nodes, max scaling: the closer fit, not the default), whose misses
+are in :data:`V3_GAPS`, and on v1 wherever v1's stored score misses the bound by a clear
+margin (strict xfail: were v1 to pass, the test could not tell the two apart).
+:func:`test_v1_fails_every_target_somewhere` checks that those cells cover every target.
 """
 
 import functools
@@ -16,12 +17,16 @@ import pytest
 import torch
 
 from bcda.bcn import BCN
-from bcda.capability import (HELD_OUT, TARGETS, TRAIN, V1, V2, bcn_regressor, bounds,
+from bcda.capability import (HELD_OUT, TARGETS, TRAIN, V1, V2, V3, bcn_regressor, bounds,
                              even_fraction, passes, random_policy_sample, reference_rows, score)
 from bcda.envs import TASKS
 
 ROWS = reference_rows()
-V2_GAPS = {  # what the fixed critic still cannot do as well as the bound asks (measured)
+V3_GAPS = {  # what v3 cannot do as well as the bound asks (measured)
+    ("INP", "reward"): "InvertedPendulum's reward, 1 until the pole falls: NMSE 1.1x its bound",
+    ("HUM", "bowl"): "Humanoid's bowl: NMSE 1.3x its bound (its gradient cosine passes)",
+}
+V2_GAPS = {  # what the default critic cannot do as well as the bound asks: v3 fits all but HUM
     ("PUS", "bowl"): "the bowl around a state-dependent centre: NMSE twice its bound",
     ("HCH", "bowl"): "the bowl around a state-dependent centre: NMSE 1.8x its bound",
     ("HCH", "reward"): "HalfCheetah's one-step reward: NMSE 1.7x its bound",
@@ -47,9 +52,10 @@ def _sample(task: str):
 def _cases():
     for task in TASKS:
         for name in TARGETS:
-            gap = V2_GAPS.get((task, name))
-            marks = (pytest.mark.xfail(strict=True, reason=gap),) if gap else ()
-            yield pytest.param(task, name, V2, id=f"{task}-{name}-v2", marks=marks)
+            for label, cfg, gaps in (("v2", V2, V2_GAPS), ("v3", V3, V3_GAPS)):
+                gap = gaps.get((task, name))
+                marks = (pytest.mark.xfail(strict=True, reason=gap),) if gap else ()
+                yield pytest.param(task, name, cfg, id=f"{task}-{name}-{label}", marks=marks)
             if _clear_miss(task, name):
                 yield pytest.param(task, name, V1, id=f"{task}-{name}-v1", marks=(
                     pytest.mark.xfail(strict=True, reason="v1 cannot represent it"),))
@@ -70,44 +76,65 @@ def test_v1_fails_every_target_somewhere_and_the_constant_everywhere():
 
 
 def test_the_stored_scores_are_those_the_code_gives_now():
-    """The bounds rest on stored scores: v2's on one task are recomputed here."""
+    """The bounds and the book's figure rest on stored scores: v2's and v3's on one task are
+    recomputed here."""
     train, test = _sample("REA")
-    for name in TARGETS:
-        got = score(bcn_regressor(V2), train, test, name)
-        want = _stored("REA", name, "v2")
-        assert got["nmse"] == pytest.approx(want["nmse"], rel=1e-3, abs=1e-6), name
+    for label, cfg in (("v3", V3), ("v2", V2)):
+        for name in TARGETS:
+            got = score(bcn_regressor(cfg), train, test, name)
+            want = _stored("REA", name, label)
+            assert got["nmse"] == pytest.approx(want["nmse"], rel=1e-3, abs=1e-6), (label, name)
 
 
 @pytest.mark.parametrize("task", ["INP", "REA", "HCH"])
 def test_the_nodes_have_a_nontrivial_even_part(task):
     """v1's nodes are nearly odd in the standardised input (under 1 % of their energy even);
-    v2's biases make a large share even, which a constant or -|a|^2 needs."""
+    v2's and v3's biases make a large share even, which a constant or -|a|^2 needs."""
     train, _ = _sample(task)
     x = train.x[:2000]
     shares = {}
-    for label, cfg in (("v1", V1), ("v2", V2)):
+    for label, cfg in (("v1", V1), ("v2", V2), ("v3", V3)):
         net = BCN(x.shape[1], cfg, torch.Generator().manual_seed(0), act_dim=train.act.shape[1])
         net.features.calibrate(x)
         shares[label] = even_fraction(net, x)
-    assert shares["v1"] < 0.02 and shares["v2"] > 0.2, shares
+    assert shares["v1"] < 0.02 and shares["v2"] > 0.2 and shares["v3"] > 0.2, shares
 
 
-NOISY = {"INP": "the bowl's gradient at cosine 0.86 under lambda = 2**-30",
-         "REA": "the bowl's gradient at cosine 0.88 under lambda = 2**-30"}
+NOISY_V2 = {"INP": "v2: the bowl's gradient at cosine 0.86", "REA": "v2: cosine 0.88"}
 
 
-@pytest.mark.parametrize("task,lam", [
-    pytest.param(t, lam, id=f"{t}-lam{lam:g}", marks=(
-        (pytest.mark.xfail(strict=True, reason=NOISY[t]),) if t in NOISY and lam < 1 else ()))
-    for t in ("INP", "REA", "HCH") for lam in (V2.lam, 256.0)])
-def test_the_action_gradient_survives_noisy_targets(task, lam):
+@pytest.mark.parametrize("task,label", [
+    pytest.param(t, label, id=f"{t}-{label}", marks=(
+        (pytest.mark.xfail(strict=True, reason=NOISY_V2[t]),) if label == "v2" and t in NOISY_V2
+        else ()))
+    for t in ("INP", "REA", "HCH") for label in ("v3", "v2")])
+def test_the_action_gradient_survives_noisy_targets(task, label):
     """TD targets are noisy. Fitted to the bowl plus noise of one standard deviation, the
     default BCN's dQ/da must still point along the true gradient (cosine >= 0.9) on
-    held-out samples. At the default lambda the fit follows the noise on the one-action
-    tasks (strict xfails: what the rule must fix); lambda = 256 shows the bound is met by
-    the same nodes (``scripts/noisy_target_probe.py`` has the grid)."""
-    import dataclasses
-
+    held-out samples, at the default lambda. v2, the default, follows the noise on the
+    one-action tasks (strict xfails; its lambda grid: ``scripts/noisy_target_probe.py``);
+    v3's nodes do not."""
     train, test = _sample(task)
-    got = score(bcn_regressor(dataclasses.replace(V2, lam=lam)), train, test, "bowl", noise=1.0)
+    got = score(bcn_regressor({"v3": V3, "v2": V2}[label]), train, test, "bowl", noise=1.0)
     assert got["cosine"] >= 0.9, got
+
+
+@pytest.mark.parametrize("task", ["REA", "HCH"])
+def test_v3s_linear_windows_repeat_one_anothers_span_and_v2s_do_not(task):
+    """Why v3, the closer fit, is not the default: a linear window is a linear map of the
+    input, so v3's 200 feature nodes span at most the input's d + 1 directions (the action
+    windows the action's), and its Gram matrix is singular but for the float32 nodes'
+    rounding; the ridge then fixes W along those directions by rounding at lambda = 2**-30.
+    v2's tanh windows span several times as many."""
+    train, _ = _sample(task)
+    x = train.x[:4000]
+    ranks = {}
+    for label, cfg in (("v2", V2), ("v3", V3)):
+        net = BCN(x.shape[1], cfg, torch.Generator().manual_seed(0), act_dim=train.act.shape[1])
+        net.features.calibrate(x)
+        with torch.no_grad():
+            A = net.features(x).double()
+        z = A[:, 1:1 + (cfg.windows + cfg.action_windows) * cfg.feature_nodes]  # after the intercept
+        ranks[label] = int(torch.linalg.matrix_rank(z, rtol=1e-5))  # nodes are float32
+    d = x.shape[1]
+    assert ranks["v3"] <= d + train.act.shape[1] + 2 and ranks["v2"] > 3 * ranks["v3"], ranks

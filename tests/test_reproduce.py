@@ -131,8 +131,9 @@ def test_a_new_knob_out_of_the_key_is_said_in_one_place():
     assert "fast_path" in rounding_fields(BCNWithKnob)
     assert config_from_dict(base.to_dict()).bcn.features == "v2"
     stored = {k: v for k, v in base.to_dict().items() if k != "device"}
-    stored["bcn"] = {k: v for k, v in stored["bcn"].items()
-                     if k not in ("features", "action_windows")}
+    stored["bcn"] = {**{k: v for k, v in stored["bcn"].items()
+                        if k not in ("features", "action_windows")},
+                     "feature_act": "tanh", "enh_scale": "std"}  # as every v1 file has them
     back = config_from_dict(stored)  # a file written before the two knobs: read as then
     assert back.device == "cpu" and back.bcn.features == "v1"
 
@@ -279,7 +280,7 @@ def test_retime_trains_another_cpus_runs_again_here_for_table_ii_and_only_once(t
     to do."""
     import pandas as pd
 
-    from bcda.plots import time_stats
+    from bcda.tables import time_stats
     from bcda.train import cpu_name
 
     data = tmp_path / "data"

@@ -157,8 +157,8 @@ def capability_figure(table: pd.DataFrame) -> Figure:
     one panel per target, with each task's bound as a black tick."""
     targets = list(dict.fromkeys(table.index.get_level_values("target")))
     tasks = list(dict.fromkeys(table.index.get_level_values("task")))
-    regs = [("v1", "v1 (no biases)", "#d62728"), ("v2", "v2 (biases, tanh features)", "#ff7f0e"),
-            ("v3", "v3 (default)", "#1f77b4"), ("mlp", "MLP reference", "#7f7f7f")]
+    regs = [("v1", "v1 (no biases)", "#d62728"), ("v2", "v2 (default: biases, tanh features)", "#1f77b4"),
+            ("v3", "v3 (linear features)", "#ff7f0e"), ("mlp", "MLP reference", "#7f7f7f")]
     ncols = 2 if len(targets) > 1 else 1
     nrows = -(-len(targets) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(11, 3.4 * nrows), sharey=True, squeeze=False)

@@ -14,14 +14,15 @@
 # ---
 
 # %% [markdown]
-# # Can the broad critic represent Q? v1 against the fixed critic
+# # Can the broad critic represent Q? Three constructions
 #
 # **Why this page comes first.** A critic that cannot represent the value of a task
 # cannot train an actor on it, whatever the training rule. Every broad-critic run stored
 # before issue 36 used the `v1` construction. Its nodes had no effective bias and its
 # readout no intercept, so its $Q$ was nearly an odd function of the standardised input
-# ({doc}`method <../book/method>`). This page tests the `v1` critic and the fixed `v2`
-# critic, the default now, on the functions a $Q$ must be able to take.
+# ({doc}`method <../book/method>`). This page tests the `v1` critic, the fixed `v2` critic
+# (the default) and `v3`, `v2` on BLS's linear feature nodes and max-scaled enhancement
+# nodes, on the functions a $Q$ must be able to take.
 #
 # **The tests** (`bcda.capability`, run in `make test` by `tests/test_capability.py`). On
 # each task, 12,000 steps of the random policy give real $(s, a)$ samples. One BCN is
@@ -73,12 +74,13 @@ plt.show()
 
 # %% tags=["nbval-check-output", "hide-input"]
 n = len(table)
-passed = {reg: int(table[f"{reg} passes"].sum()) for reg in ("v1", "v2", "mlp")}
+passed = {reg: int(table[f"{reg} passes"].sum()) for reg in ("v1", "v2", "v3", "mlp")}
 for reg, k in passed.items():
     glue(f"cap_{reg}_passes", k, display=False)
 glue("cap_tests", n, display=False)
 v1_left = table.index[table["v1 passes"].astype(bool)]
 v2_gaps = table.index[~table["v2 passes"].astype(bool)]
+v3_gaps = table.index[~table["v3 passes"].astype(bool)]
 
 
 def cells(index):
@@ -92,7 +94,9 @@ Markdown(
     "dimension, where its odd $Q$ is enough. v2 misses "
     f"{cells(v2_gaps)}: a bowl around a state-dependent centre, and HalfCheetah's reward, "
     "need interactions of state and action that 500 random enhancement nodes resolve less "
-    "well than the MLP. Bars below $10^{-6}$ are drawn at $10^{-6}$.")
+    f"well than the MLP. v3 passes {passed['v3']}, missing {cells(v3_gaps)}, by less; it is "
+    "not the default because its linear windows repeat one another's span (see the method "
+    "page). Bars below $10^{-6}$ are drawn at $10^{-6}$.")
 
 
 # %% [markdown]
@@ -103,8 +107,8 @@ Markdown(
 # gradient.
 
 # %% tags=["nbval-check-output", "hide-input"]
-shown = table[["NMSE bound", "v1 NMSE", "v2 NMSE", "mlp NMSE", "cosine bound", "v1 cosine",
-               "v2 cosine", "mlp cosine"]]
+shown = table[["NMSE bound", "v1 NMSE", "v2 NMSE", "v3 NMSE", "mlp NMSE", "cosine bound",
+               "v1 cosine", "v2 cosine", "v3 cosine", "mlp cosine"]]
 plots.save_table(shown, out, "capability")
 shown.map(lambda v: f"{v:.3g}" if v == v else "—")
 
@@ -126,3 +130,14 @@ rules = rules_table(data, spec="rules_v2")
 plots.save_table(rules, out, "rules_v2_table")
 rules[["seeds", "diverged", "diverged at", "max average return", "final return",
        "step to 90% of MLP final", "ms/step"]]
+
+# %% [markdown]
+# The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at
+# the default λ `v3`'s action gradient already survives noisy targets). Its first runs
+# came after `v2`'s; a row with fewer than 3 seeds is not complete.
+
+# %% tags=["nbval-check-output", "hide-input"]
+rules_v3 = rules_table(data, spec="rules_v3")
+plots.save_table(rules_v3, out, "rules_v3_table")
+rules_v3[["seeds", "diverged", "diverged at", "max average return", "final return",
+          "step to 90% of MLP final", "ms/step"]]

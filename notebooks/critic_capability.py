@@ -103,14 +103,19 @@ Markdown(
 # ## The numbers
 #
 # `NMSE` is held-out error over the target's variance (for the constant, the RMSE over
-# 100); `cosine` is the mean cosine of $\partial Q/\partial a$ with the target's action
-# gradient.
+# 100); `cosine`, in the second table, is the mean cosine of $\partial Q/\partial a$ with
+# the target's action gradient. The CSV holds both.
 
 # %% tags=["nbval-check-output", "hide-input"]
-shown = table[["NMSE bound", "v1 NMSE", "v2 NMSE", "v3 NMSE", "mlp NMSE", "cosine bound",
-               "v1 cosine", "v2 cosine", "v3 cosine", "mlp cosine"]]
-plots.save_table(shown, out, "capability")
-shown.map(lambda v: f"{v:.3g}" if v == v else "—")
+regs = ("v1", "v2", "v3", "mlp")
+plots.save_table(table[["NMSE bound", *(f"{r} NMSE" for r in regs), "cosine bound",
+                        *(f"{r} cosine" for r in regs)]], out, "capability")
+nmse = table[["NMSE bound", *(f"{r} NMSE" for r in regs)]]
+nmse.map(lambda v: f"{v:.3g}" if v == v else "—")
+
+# %% tags=["nbval-check-output", "hide-input"]
+cosine = table[["cosine bound", *(f"{r} cosine" for r in regs)]].dropna(subset=["cosine bound"])
+cosine.map(lambda v: f"{v:.3g}" if v == v else "—")
 
 # %% [markdown]
 # ## The training rule on the fixed critic

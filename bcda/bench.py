@@ -262,7 +262,6 @@ def step_ratios(costs: pd.DataFrame, baseline: str = "DDPG") -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-
 def ratio_ranges(ratios: pd.DataFrame) -> dict[str, tuple[float, float]]:
     """The lowest and highest step ratio over tasks (:func:`step_ratios`) of the literal
     rule, the default pair and one BCN of the default rule, and the paper's ratios."""
@@ -272,6 +271,7 @@ def ratio_ranges(ratios: pd.DataFrame) -> dict[str, tuple[float, float]]:
                                              ("one", "one BCN")))}
     out["paper"] = (float(ratios["paper ratio"].min()), float(ratios["paper ratio"].max()))
     return out
+
 
 SPEED_OPTIONS = {  # name -> overrides of an MLP-critic config: the opt-in fast paths
     "float32": [],

@@ -193,7 +193,7 @@ V2 = BCNConfig(ensemble=1)
 """The default broad critic (one BCN of the default rule, v2 construction)."""
 V3 = BCNConfig(ensemble=1, features="v3", feature_act="linear", enh_scale="max")
 """v2 on BLS's linear feature nodes and max-scaled enhancement nodes."""
-V1 = BCNConfig(ensemble=1, features="v1", action_windows=0, feature_act="tanh", enh_scale="std")
+V1 = BCNConfig(ensemble=1, features="v1", action_windows=0)
 """The first stored construction: no node biases, no intercept."""
 
 

@@ -149,7 +149,12 @@ CONSTRUCTIONS: dict[str, dict[str, Any]] = {
     "v3": {"feature_act": "linear", "enh_scale": "max"},
 }
 """The node fields each construction implies: what ``--set bcn.features=NAME`` sets unless
-they are given too, or pinned by the rule (Algorithm 1's max scaling). ``v3`` requires its."""
+they are given too, or pinned by the rule (Algorithm 1's max scaling)."""
+
+CONSTRUCTION_FIXED: dict[str, tuple[str, ...]] = {
+    "v1": ("action_windows", "feature_act"), "v2": ("feature_act",),
+    "v3": ("feature_act", "enh_scale")}
+"""The fields of :data:`CONSTRUCTIONS` a construction requires (the others are defaults)."""
 
 BCN_RULES: dict[str, dict[str, Any]] = {
     "paper-literal": PAPER_LITERAL,
@@ -252,14 +257,10 @@ class BCNConfig:
         object.__setattr__(self, "action_scale",
                            parse_float("bcn.action_scale", self.action_scale, positive=True))
         _check(self.features in FEATURES, "bcn.features", "'v1', 'v2' or 'v3'", self.features)
-        _check(self.features == "v3" or self.feature_act == "tanh", "bcn.feature_act",
-               f"'tanh' under bcn.features={self.features!r}", self.feature_act)
-        if self.features == "v3":
-            for name, value in CONSTRUCTIONS["v3"].items():
-                _check(getattr(self, name) == value, f"bcn.{name}",
-                       f"{value!r} under bcn.features='v3'", getattr(self, name))
-        _check(self.features != "v1" or self.action_windows == 0, "bcn.action_windows",
-               "0 under bcn.features='v1'", self.action_windows)
+        for name in CONSTRUCTION_FIXED[self.features]:
+            value = CONSTRUCTIONS[self.features][name]
+            _check(getattr(self, name) == value, f"bcn.{name}",
+                   f"{value!r} under bcn.features={self.features!r}", getattr(self, name))
         for name in ("feature_nodes", "windows", "action_windows", "enhancement_nodes",
                      "il_feature_nodes",
                      "il_enhancement_nodes", "il_step", "il_max_events"):

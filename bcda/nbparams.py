@@ -179,6 +179,7 @@ def read_bench(data_dir: Any, name: str, flag: str) -> tuple[Path, pd.DataFrame]
                                 "writes it")
     return path, pd.read_csv(path)
 
+
 def out_path(value: Any, notebook: str) -> Path:
     """Where figures and tables go; ``None`` is ``<repo>/_build/artefacts/<notebook>``."""
     if value is None:

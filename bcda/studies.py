@@ -179,7 +179,6 @@ def rule_trials_table(trials: dict) -> pd.DataFrame:
     return table
 
 
-
 def trial_costs(trials: dict) -> tuple[float, float]:
     """The exploratory trials' mean critic ms per update of the one-BCN ``default`` rule, and
     its ratio to the ``paper-literal`` rule's."""
@@ -213,6 +212,7 @@ def rules_summary(rules: pd.DataFrame) -> str:
                "MLP-DDPG's final return." if hit.any()
                else "; none reaches 90 % of MLP-DDPG's final return."))
     return "\n\n".join(lines)
+
 
 def first_reaching(data: Path, seeds: list[int], within: int, target: float,
                    spec: str = "rules", variant: str = "BCDA-DDPG (default)",

@@ -156,7 +156,6 @@ def side_by_side(ours: pd.DataFrame, paper: pd.DataFrame, columns: Sequence[str]
     return out.round(decimals) if decimals is not None else out
 
 
-
 def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[str],
                 algo: str, variance: bool = False) -> pd.DataFrame:
     """Per task: each variant's final smoothed return (:func:`final_smoothed`), the public
@@ -176,7 +175,6 @@ def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[s
         for c in ("ok", "not_ok"):
             table[f"{v} {c}"] = wide(final, c, tasks, variants)[v].fillna(0).astype(int)
     return table
-
 
 
 def final_numbers(table: pd.DataFrame, spec: str, tasks: Sequence[str],
@@ -234,7 +232,6 @@ def reader_view(table: pd.DataFrame) -> pd.DataFrame:
         if c in COUNTS or any(c.endswith(f" {k}") for k in COUNTS):
             out = out.drop(columns=c)
     return out
-
 
 
 # ------------------------------------------------------------------ the figure pages' tables
@@ -436,7 +433,7 @@ def maximum_steps(curves: pd.DataFrame, variants: Sequence[str], learning_starts
         if len(ok):
             s, m = seed_matrix(ok)
             mean = m.mean(0)
-            when.loc[v] = [max_average_reward(m), s[mean.argmax()], mean[s <= learning_starts].max(),
+            when.loc[v] = [max_average_reward(m), peak_step(ok), mean[s <= learning_starts].max(),
                            mean[s > il_step].max()]
     return when.round(2).astype({"at step": "Int64"})
 

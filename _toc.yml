@@ -19,6 +19,7 @@ parts:
       - file: notebooks/fig7_ensemble_dropout
       - file: notebooks/fig8_incremental
       - file: notebooks/scorecard
+      - file: notebooks/v1_ablation
   - caption: Running it
     chapters:
       - file: notebooks/performance

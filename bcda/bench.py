@@ -210,7 +210,8 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
     update_ms, step_ms (means), load (1-minute load average at the start), arith_frac (share of the update in dense products and ridge
     factorisations, under torch.profiler), headroom (share of the step outside the env and
     that arithmetic: what faster Python could still remove), mujoco_steps_per_s, allocator
-    (:func:`bcda.utils.keep_freed_memory`).
+    (:func:`bcda.utils.keep_freed_memory`), critic ("mlp" or the broad critic's
+    construction, ``bcn.features``: a step cost is a fact about one construction).
     """
 
     torch.set_num_threads(1)
@@ -225,10 +226,11 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
         env_ms = env_step_ms(task, env_steps)
         low, high = -np.ones(act_dim), np.ones(act_dim)
         buf = _buffer(obs_dim, act_dim)
-        agents = {name: make_agent(with_overrides(CONFIGS["ddpg"](batch_size=batch_size),
-                                                  [*ov, *(overrides or [])]),
-                                   obs_dim, act_dim, low, high)
-                  for name, ov in variants.items()}
+        configs = {name: with_overrides(CONFIGS["ddpg"](batch_size=batch_size),
+                                        [*ov, *(overrides or [])])
+                   for name, ov in variants.items()}
+        agents = {name: make_agent(cfg, obs_dim, act_dim, low, high)
+                  for name, cfg in configs.items()}
         sums = _interleaved(agents, buf, batch_size, reps, warmup)
         for name, agent in agents.items():
             ph = {p: 1000 * s / reps for p, s in sums[name].seconds.items()}
@@ -241,8 +243,42 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
                          "update_ms": update, "step_ms": step, "load": load,
                          "arith_frac": frac,
                          "headroom": (update * (1 - frac)) / step,
-                         "mujoco_steps_per_s": 1000 / env_ms, "allocator": allocator})
+                         "mujoco_steps_per_s": 1000 / env_ms, "allocator": allocator,
+                         "critic": critic_kind(configs[name])})
     return pd.DataFrame(rows)
+
+
+def bcn_width(obs_dim: int = 17, act_dim: int = 6) -> int:
+    """Nodes L of one default BCN (the columns of A, intercept included): the side of the
+    Gram matrix each fit adds to its statistics. It does not depend on the task's sizes."""
+    cfg = CONFIGS["ddpg"]().bcn
+    return BroadFeatures(obs_dim + act_dim, cfg, torch.Generator().manual_seed(0), act_dim).width
+
+
+def critic_kind(cfg) -> str:
+    """"mlp", or the broad critic's construction (``bcn.features``)."""
+    return cfg.bcn.features if cfg.critic == "bcn" else "mlp"
+
+
+def constructions(costs: pd.DataFrame) -> str:
+    """The broad-critic constructions a :func:`step_costs` frame measured, e.g. "v1"."""
+    return ", ".join(sorted(set(_kinds(costs)) - {"mlp"}))
+
+
+def _kinds(costs: pd.DataFrame) -> pd.Series:
+    """Each row's critic; a file written before the ``critic`` column holds the first
+    construction's costs ("v1")."""
+    if "critic" in costs:
+        return costs["critic"]
+    return pd.Series(np.where(costs["variant"].str.startswith("BCDA"), "v1", "mlp"),
+                     index=costs.index)
+
+
+def of_construction(costs: pd.DataFrame, construction: str) -> pd.DataFrame:
+    """The rows of :func:`step_costs` on the MLP and on one broad-critic construction, with
+    their ``critic`` (:func:`_kinds`)."""
+    kind = _kinds(costs)
+    return costs.assign(critic=kind)[kind.isin(["mlp", construction])]
 
 
 def step_ratios(costs: pd.DataFrame, baseline: str = "DDPG") -> pd.DataFrame:

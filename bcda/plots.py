@@ -189,11 +189,14 @@ def capability_figure(table: pd.DataFrame) -> Figure:
 
 def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     """The share of runs (all tasks) whose normalised score exceeds tau, per arm
-    (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean."""
-
+    (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean. An arm
+    with no task stored is named in the legend with no line."""
     taus = np.linspace(-2.0, 2.0, 201)  # runs below -2 count as above no tau shown
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for name, x in scores.items():
+        if not len(x):
+            ax.plot([], [], label=f"{name} (no task stored)")
+            continue
         ax.step(taus, profile(np.concatenate(list(x)), taus), where="post", label=name)
     ax.axvline(0, color="grey", lw=0.8, ls=":")
     ax.axvline(1, color="grey", lw=0.8, ls=":")
@@ -216,6 +219,17 @@ def versus_curves(curves: pd.DataFrame, tasks: Sequence[str], spec_tasks: Sequen
                            paper=paper.table1_lines() if paper_lines else None,
                            public=paper.public_bands(algo),
                            public_label=f"public {algo}, ~100k steps")
+
+
+def construction_figure(curves: pd.DataFrame, spec_tasks: Sequence[str], algo: str,
+                        figure: int, ncols: int = 4) -> Figure | None:
+    """A versus figure (Figs. 3-5) on :func:`bcda.results.construction_curves`: ``algo``,
+    and BCDA-``algo`` on the first broad critic (v1) and on the fixed one, same axes."""
+    titles = lettered(spec_tasks, lambda t: f"{t} ({TASKS[t]})")
+    tasks = [t for t in spec_tasks if len(curves) and (curves["task"] == t).any()]
+    return learning_curves(curves, tasks, titles=titles, ncols=ncols,
+                           suptitle=f"Fig. {figure}: {algo} and BCDA-{algo} on the v1 critic "
+                                    "and on the fixed one")
 
 
 def phase_bars(by_phase: pd.DataFrame) -> Figure:

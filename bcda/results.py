@@ -37,7 +37,7 @@ import pandas as pd
 
 from .config import BCN_ADDED_LATER
 from .envs import ABBR
-from .runs import RETIMES, Run, checksum, load_spec, spec_names
+from .runs import RETIMES, Run, archive_names, checksum, load_spec, spec_names
 from .train import CODE_VERSION, SCHEMA
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -236,6 +236,51 @@ class SpecResults:
         return pd.concat(frames, ignore_index=True)[cols] if frames else pd.DataFrame(columns=cols)
 
 
+ARCHIVE = "_v1"
+"""Suffix of a figure's archived spec: its runs on the first broad critic (``fig3_v1``)."""
+
+
+def construction_curves(spec: str, data: Path = DATA, steps: int = 100_000, seeds: int = 5,
+                        window: int = 10) -> pd.DataFrame:
+    """:meth:`SpecResults.curves` of ``spec`` and of its archived ``v1`` runs on one frame,
+    with a ``critic`` column ("mlp" or the construction, ``bcn.features``) and the spec's
+    ``label``. Each broad variant's name adds its construction ("BCDA-DDPG, v1"); the MLP
+    runs, the same in both specs, come once. The ablation page's frame: v1 beside the
+    fixed critic."""
+    frames = []
+    for name in (spec, spec + ARCHIVE):
+        res = SpecResults(name, data, steps, seeds)
+        kind = {r.label: (r.config.bcn.features if r.config.critic == "bcn" else "mlp")
+                for r in res.expected}
+        c = res.curves(window)
+        c["critic"], c["label"] = c["variant"].map(kind), c["variant"]
+        if name != spec:
+            c = c[c["critic"] != "mlp"]
+        bcn = c["critic"] != "mlp"
+        c.loc[bcn, "variant"] = c.loc[bcn, "variant"] + ", " + c.loc[bcn, "critic"]
+        frames.append(c)
+    return pd.concat(frames, ignore_index=True)
+
+
+def rerun_coverage(specs: list[str], data: Path = DATA, steps: int = 100_000,
+                   seeds: int = 5) -> pd.DataFrame:
+    """Per spec, and for all of them ("all", each run counted once): the broad-critic runs
+    on today's construction stored and expected, and those on ``v1`` archived. A spec's
+    count includes runs it shares with another (fig6's 2**-30 arm is fig3's BCDA-DDPG)."""
+    rows, now, old = [], {}, {}
+    for name in specs:
+        counts = {}
+        for tag, spec, seen in (("fixed", name, now), ("v1", name + ARCHIVE, old)):
+            runs = [r for r in load_spec(spec).runs(steps, seeds) if r.config.critic == "bcn"]
+            stored = [r for r in runs if r.path(data).exists()]
+            seen.update({r.key: (r in stored) for r in runs})
+            counts[f"{tag} stored"], counts[f"{tag} expected"] = len(stored), len(runs)
+        rows.append({"spec": name, **counts})
+    rows.append({"spec": "all", "fixed stored": sum(now.values()), "fixed expected": len(now),
+                 "v1 stored": sum(old.values()), "v1 expected": len(old)})
+    return pd.DataFrame(rows).set_index("spec")
+
+
 def _row(r: Run, d: dict[str, Any], file: str, retime: bool) -> dict[str, Any]:
     t = d["timing"]
     return {
@@ -310,10 +355,11 @@ def bootstrap_ci(m: np.ndarray, stat: Callable[[np.ndarray], float], n: int = 20
 
 
 def provenance_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
-    """Per spec: runs stored / expected, CPU hours, and the commits, versions and machines
-    the stored runs came from (the book's provenance page)."""
+    """Per spec, the archived ones (``fig3_v1``, ...) included: runs stored / expected, CPU
+    hours, and the commits, versions and machines the stored runs came from (the book's
+    provenance page)."""
     rows = []
-    for name in spec_names():
+    for name in spec_names() + archive_names():
         res = SpecResults(name, data, steps, seeds)
         prov = [d["provenance"] for d in res.raw.values()]
 
@@ -389,14 +435,15 @@ def bcn_path(result: dict[str, Any]) -> str:
 
 
 def cost_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
-    """Measured cost of the stored protocol runs, per task and variant (the first spec that
-    plans a run names it; a run two specs share is counted once): runs, mean thread-CPU
+    """Measured cost of the stored protocol runs, the archived ones included, per task and
+    variant (the first spec that plans a run names it, a figure's before its archive; a run
+    two specs share is counted once): runs, mean thread-CPU
     hours per run, thread-CPU ms per step, and the malloc settings they ran under; one row
     per CPU model the runs were timed on (:func:`cpu_model`). A retime (a stored run trained
     again on another CPU model, ``reproduce --retime``) is a timing of its CPU: ``runs``
     counts the stored runs of a row and ``retimed`` its retimes, and the means take both."""
     seen: dict[str, list[dict[str, Any]]] = {}
-    for name in spec_names():
+    for name in spec_names() + archive_names():
         res = SpecResults(name, data, steps, seeds)
         for r in res.expected:
             d = res.raw.get(r.key)

@@ -36,10 +36,11 @@ import numpy as np
 import pandas as pd
 
 from . import show
-from .bench import step_ratios
+from .bench import of_construction, step_ratios
+from .config import BCNConfig
 from .envs import ABBR
 from .paper import PAPER_TIME_RATIO, PAPER_VAR_RATIO
-from .results import (DATA, SpecResults, max_average_reward, moving_average, peak_step,
+from .results import (ARCHIVE, DATA, SpecResults, max_average_reward, moving_average, peak_step,
                       seed_matrix, seed_variance, timed_runs)
 from .runs import load_spec
 from .stats import ALPHA, improvement_interval, iqm_interval, permutation_p, welch_interval
@@ -303,12 +304,18 @@ def _hollow(cells: _Cells, task: str, a: str, b: str, must_train: bool) -> bool:
     return bool(worse or untrained or (must_train and cells.peaks_untrained(task, a)))
 
 
-def _step_rows(path: Path, tasks) -> list[dict]:
-    """The per-step rows of Table II's claim, from the benchmark file (one measurement per
-    cell, interleaved: no seeds to resample, so no interval; a ratio within 5 % of 1 is
-    inconclusive, since two runs of the benchmark agreed within about 2 %)."""
+STEP_FILES = {False: "steps_7tasks.csv", True: "steps_7tasks_v1.csv"}
+"""The step benchmark (``bench --steps``) on today's critic, and the one kept from v1."""
 
-    ratios = step_ratios(pd.read_csv(path)) if path.is_file() else None
+
+def _step_rows(path: Path, tasks, construction: str) -> list[dict]:
+    """The per-step rows of Table II's claim, from the benchmark file's rows on the broad
+    critic ``construction`` (one measurement per cell, interleaved: no seeds to resample,
+    so no interval; a ratio within 5 % of 1 is inconclusive, since two runs of the
+    benchmark agreed within about 2 %)."""
+    costs = of_construction(pd.read_csv(path), construction) if path.is_file() else None
+    ratios = step_ratios(costs) if costs is not None and (costs["critic"] != "mlp").any() \
+        else None
     rows = []
     for t in tasks:
         for rule in ("default", "paper-literal"):
@@ -326,10 +333,14 @@ def _step_rows(path: Path, tasks) -> list[dict]:
     return rows
 
 
-def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
-    """One row per (claim, setting); see the module docstring for the columns."""
+def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
+              archive: bool = False) -> pd.DataFrame:
+    """One row per (claim, setting); see the module docstring for the columns. ``archive``:
+    on the figures' archived ``v1`` runs (``fig3_v1``, ...) and the step benchmark's v1
+    rows instead: the card before the rerun."""
+    suffix = ARCHIVE if archive else ""
     rows: list[dict] = []
-    f3 = _Cells("fig3", data, steps, seeds)
+    f3 = _Cells("fig3" + suffix, data, steps, seeds)
     for t in f3.res.spec.tasks:
         rows.append(_row("speed-ddpg", t, "early return, BCDA - DDPG", f3, t, "BCDA-DDPG",
                          "DDPG", early_return, "diff", "higher"))
@@ -342,9 +353,10 @@ def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.Dat
                          lambda m: float(m.mean()), "ratio", "lower",
                          paper=PAPER_TIME_RATIO[t], matrices=f3.cpu,
                          per_seed=lambda m: m[:, 0]))
-    rows.extend(_step_rows(Path(data) / "bench" / "steps_7tasks.csv", f3.res.spec.tasks))
+    rows.extend(_step_rows(Path(data) / "bench" / STEP_FILES[archive], f3.res.spec.tasks,
+                           "v1" if archive else BCNConfig().features))
     for spec, algo in (("fig4", "TD3"), ("fig5", "SAC")):
-        c = _Cells(spec, data, steps, seeds)
+        c = _Cells(spec + suffix, data, steps, seeds)
         claim = algo.lower()
         for t in c.res.spec.tasks:
             rows.append(_row(claim, f"{t} final", f"final return, BCDA-{algo} - {algo}", c, t,
@@ -354,18 +366,18 @@ def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.Dat
             if algo == "TD3":
                 rows.append(_row("td3-variance", t, "seed variance, BCDA-TD3 / TD3", c, t,
                                  "BCDA-TD3", "TD3", seed_variance, "ratio", "lower"))
-    f6 = _Cells("fig6", data, steps, seeds)
+    f6 = _Cells("fig6" + suffix, data, steps, seeds)
     rows.append(_row("lambda", "2**-20 vs 2**-30", "seed variance ratio", f6, "INP", "lam=2**-20",
                      "lam=2**-30", seed_variance, "ratio", "lower",
                      paper=PAPER_VAR_RATIO["lam=2**-20"]))
     rows.append(_row("lambda", "2**-40 vs 2**-30", "seed variance ratio", f6, "INP", "lam=2**-40",
                      "lam=2**-30", seed_variance, "ratio", "higher",
                      paper=PAPER_VAR_RATIO["lam=2**-40"]))
-    f7 = _Cells("fig7", data, steps, seeds)
+    f7 = _Cells("fig7" + suffix, data, steps, seeds)
     labels7 = [v.label for v in f7.res.spec.variants]
     rows.append(_row("ensemble", "INP", "seed variance ratio, ensemble / plain", f7, "INP",
                      labels7[1], labels7[0], seed_variance, "ratio", "lower"))
-    f8 = _Cells("fig8", data, steps, seeds)
+    f8 = _Cells("fig8" + suffix, data, steps, seeds)
     labels8 = [v.label for v in f8.res.spec.variants]
     best = next(v for v in labels8 if v.startswith("Scheme-3"))
     for other in labels8:
@@ -412,6 +424,15 @@ def summary(card: pd.DataFrame) -> pd.DataFrame:
                     "verdict": claim_verdict(v, c.scope),
                     "rows": ", ".join(f"{k} {x}" for k, x in n.items() if x)})
     return pd.DataFrame(out)
+
+
+def before_after(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:
+    """Each claim's verdict on the archived ``v1`` runs and on the fixed critic's, side by
+    side (:func:`summary` of both cards): what the rerun changed, claim by claim."""
+    before = summary(scorecard(data, steps, seeds, archive=True)).set_index("claim")
+    after = summary(scorecard(data, steps, seeds)).set_index("claim")
+    return pd.DataFrame({"paper says": after["paper says"], "v1 critic": before["verdict"],
+                         "fixed critic": after["verdict"]})
 
 
 def shown_rows(card: pd.DataFrame) -> pd.DataFrame:
@@ -535,9 +556,13 @@ def normalised_finals(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
 
 def aggregates(scores: dict[str, list[np.ndarray]], n: int = 2000) -> pd.DataFrame:
     """The IQM of each arm's normalised scores and the probability that a BCDA-DDPG run
-    beats a DDPG run on the same task, each with a stratified 95 % bootstrap interval."""
-
+    beats a DDPG run on the same task, each with a stratified 95 % bootstrap interval; NaN
+    while no task has runs of both arms."""
     (a, xa), (b, xb) = list(scores.items())[:2]
+    if not xa:
+        names = [f"IQM, {a}", f"IQM, {b}", f"P({b} > {a})"]
+        return pd.DataFrame({"value": np.nan, "ci_lo": np.nan, "ci_hi": np.nan},
+                            index=pd.Index(names, name="statistic"))
     rows = [{"statistic": f"IQM, {name}", "value": v, "ci_lo": lo, "ci_hi": hi}
             for name, x in ((a, xa), (b, xb)) for v, lo, hi in [iqm_interval(x, n)]]
     v, lo, hi = improvement_interval(xb, xa, n)

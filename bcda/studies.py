@@ -104,6 +104,28 @@ def capability_table(rows: list[dict] | None = None) -> pd.DataFrame:
     return pd.DataFrame(out).set_index(["task", "target"])
 
 
+def capability_variants_table(path: Path | None = None) -> pd.DataFrame:
+    """Cheap changes to the v2 critic against its capability gaps
+    (``scripts/capability_variants.py``): per variant, its nodes L, the tests it passes of
+    those run, and its held-out NMSE (for a gap missed on the gradient, cosine) on each test
+    the plain v2 critic fails, the bound in the column's name."""
+    d = pd.read_csv(path or DATA / "diagnostics" / "capability_variants.csv")
+    base = d[d["variant"] == "v2"]
+    gaps = base[~base["passes"].astype(bool)]
+    out = d.groupby("variant", sort=False).agg(nodes=("nodes", "first"),
+                                               passes=("passes", "sum"))
+    out["passes"] = [f"{int(n)} of {len(sub)}" for n, (_, sub) in
+                     zip(out["passes"], d.groupby("variant", sort=False))]
+    for _, g in gaps.iterrows():
+        limit = bounds(g["task"], g["target"])
+        cos = bool(g["nmse"] <= limit["nmse"])  # missed on the cosine
+        head = (f"{g['task']} {g['target']} cosine (≥ {limit['cosine']:.3g})" if cos else
+                f"{g['task']} {g['target']} NMSE (≤ {limit['nmse']:.3g})")
+        cell = d[(d["task"] == g["task"]) & (d["target"] == g["target"])].set_index("variant")
+        out[head] = cell["cosine" if cos else "nmse"]
+    return out.round(3)
+
+
 def lambda_strength_table(task: str = "INP", path: Path | None = None) -> pd.DataFrame:
     """How strongly each lambda acts on a BCN's ridge fit (``scripts/lambda_strength.py``,
     :func:`bcda.capability.lambda_strength`), per construction, on one task: lambda over the

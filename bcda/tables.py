@@ -443,3 +443,42 @@ def first_at_least(curves: pd.DataFrame, variant: str, target: float) -> pd.Seri
     or above it."""
     ok = curves[(curves["variant"] == variant) & (curves["status"] == "ok")] if len(curves) else curves
     return ok[ok["return"] >= target].groupby("seed")["step"].min() if len(ok) else pd.Series(dtype=float)
+
+
+def construction_table(curves: dict[str, pd.DataFrame],
+                       constructions: Sequence[str] = ("v1", "v2")) -> pd.DataFrame:
+    """Per figure, task and broad-critic variant of :func:`bcda.results.construction_curves`
+    (``curves`` by spec): the final smoothed return (:func:`final_smoothed`) on each of
+    ``constructions``, the MLP baseline's on the task where the figure has one, and the ok
+    runs behind each value ("5 / 0": v1's and the fixed critic's)."""
+    rows = []
+    for spec, c in curves.items():
+        final = cell_stats(c, final_smoothed, column="smoothed", n_boot=0)
+        final = final.merge(c[["variant", "critic", "label"]].drop_duplicates(), on="variant")
+        base = final[final["critic"] == "mlp"].set_index("task")["value"]
+        bcn = final[final["critic"] != "mlp"]
+        for (task, label), cell in bcn.groupby(["task", "label"], sort=False):
+            by = cell.set_index("critic")
+            row = {"figure": spec, "task": task, "variant": label}
+            row.update({k: by["value"].get(k, np.nan) for k in constructions})
+            row["MLP baseline"] = base.get(task, np.nan)
+            row["ok runs"] = " / ".join(str(int(by["ok"].get(k, 0))) for k in constructions)
+            rows.append(row)
+    return pd.DataFrame(rows).set_index(["figure", "task", "variant"]).round(2)
+
+
+def construction_numbers(table: pd.DataFrame, figure: str, variant: str,
+                         constructions: Sequence[str] = ("v1", "v2")) -> dict[str, float]:
+    """The numbers a page quotes from :func:`construction_table` for one variant of a
+    figure, by glue name: ``abl_{figure}_{task}_{construction}`` and ``abl_{figure}_{task}_mlp``
+    (NaN where a cell is not stored)."""
+    out: dict[str, float] = {}
+    rows = table.xs((figure,), level=["figure"]) if figure in table.index.get_level_values(0) else None
+    for (task, v), row in (rows.iterrows() if rows is not None else []):
+        if v != variant:
+            continue
+        for k in constructions:
+            out[f"abl_{figure}_{task}_{k}"] = float(row[k])
+        out[f"abl_{figure}_{task}_mlp"] = float(row["MLP baseline"])
+    return out
+

@@ -118,23 +118,59 @@ cosine = table[["cosine bound", *(f"{r} cosine" for r in regs)]].dropna(subset=[
 cosine.map(lambda v: f"{v:.3g}" if v == v else "—")
 
 # %% [markdown]
+# **Can a cheap change close the gaps?** The same tests on five tasks (the four gaps' and
+# two without one) for variants of one `v2` BCN (`scripts/capability_variants.py`): other
+# input and enhancement scales, more nodes, and RVFL's direct links from the inputs (and
+# the squared actions) to the output. `passes` counts all 20 tests; each other column is a
+# test the plain `v2` critic fails.
+
+# %% tags=["nbval-check-output", "hide-input"]
+from bcda.studies import capability_variants_table
+
+variants = capability_variants_table()
+plots.save_table(variants, out, "capability_variants")
+variants
+
+# %% [markdown]
+# Several close Humanoid's bowl; none closes HalfCheetah's reward or bowl, or Pusher's
+# bowl. Twice the nodes come nearest, at about four times the cost of a fit (its Gram
+# matrix grows with $L^2$). So `v2` stays as it is, and its gaps stay on the record as
+# strict expected failures of `make test`.
+
+# %% [markdown]
 # ## The training rule on the fixed critic
 #
 # Issue 36's rules study (spec `bcda/specs/studies/rules_v2.toml`, run with
 # `python -m bcda reproduce --only rules_v2 --steps 50000 --seeds 3`): MLP-DDPG against
 # BCDA-DDPG on the `v2` critic with one BCN of the default rule (the algorithm's actor
-# learning rate), the pessimistic pair with the slower actor (the `v1` default), and
-# Algorithm 1 as written (`paper-literal`). `step to 90% of MLP final` is the first
+# learning rate), the pessimistic pair with the slower actor (the `v1` default), one BCN
+# with that slower actor (added after seed 1, to tell the pair from the actor's learning
+# rate), and Algorithm 1 as written (`paper-literal`). `step to 90% of MLP final` is the first
 # evaluation at which the seed-mean curve reaches 90 % of MLP-DDPG's final return. A row
 # with fewer than 3 seeds is not complete yet: no rule is chosen on it.
 
 # %% tags=["nbval-check-output", "hide-input"]
-from bcda.studies import rules_table
+from bcda.studies import rules_summary, rules_table
 
 rules = rules_table(data, spec="rules_v2")
 plots.save_table(rules, out, "rules_v2_table")
+glue("rules_v2_summary", Markdown(rules_summary(rules)), display=False)  # the method page's
 rules[["seeds", "diverged", "diverged at", "max average return", "final return",
        "step to 90% of MLP final", "ms/step"]]
+
+# %% [markdown]
+# The curves of the rules without the λ variants: each line the seed mean of the moving
+# average over 10 evaluations, the band half a standard deviation across seeds.
+
+# %% tags=["hide-input"]
+from bcda.results import SpecResults
+
+study = SpecResults("rules_v2", data, 50_000, 3)
+rules_lines = [v.label for v in study.spec.variants if "lam" not in v.label]
+fig = plots.learning_curves(study.curves(), study.spec.tasks, lines=rules_lines, ncols=3,
+                            suptitle="rules_v2: BCDA-DDPG's rules on the fixed critic")
+plots.save_figure(fig, out, "rules_v2_curves")
+plt.show()
 
 # %% [markdown]
 # The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at

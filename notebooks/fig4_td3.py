@@ -95,16 +95,8 @@ for name, value in numbers.items():  # quoted by this page and the scorecard
 
 # %% [markdown]
 # **Reading the seed variance.** A lower seed variance supports "reduced fluctuations"
-# only for an arm that learns. On HalfCheetah BCDA-TD3's seed variance is
-# {glue:text}`fig4_var_bcda_HCH:.0f` against TD3's {glue:text}`fig4_var_mlp_HCH:.0f`, but
-# its final return is {glue:text}`fig4_final_bcda_HCH:.0f` against
-# {glue:text}`fig4_final_mlp_HCH:.0f`: the seeds agree because every one of them fails
-# the same way, not because a learned policy fluctuates less. The
+# only for an arm that learns: seeds that all fail the same way agree too. The
 # {doc}`scorecard <scorecard>` marks such a row *hollow* (lower variance, final return
-# below the baseline's over the whole 95 % interval) and does not count it as a yes.
-#
-# On Humanoid BCDA-TD3 learns less than TD3 and does not fluctuate less: its final return
-# is {glue:text}`fig4_final_bcda_HUM:.0f` against {glue:text}`fig4_final_mlp_HUM:.0f`, and
-# its seed variance {glue:text}`fig4_var_bcda_HUM:.0f` against TD3's
-# {glue:text}`fig4_var_mlp_HUM:.0f`. Five seeds do not separate the two variances: the
-# {doc}`scorecard <scorecard>` gives the ratio's 95 % interval.
+# below the baseline's over the whole 95 % interval) and does not count it as a yes. On the
+# first broad critic (`v1`) that is what happened on HalfCheetah (the
+# {doc}`ablation page <v1_ablation>`).

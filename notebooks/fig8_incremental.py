@@ -128,9 +128,6 @@ from bcda.config import BCNConfig, DDPGConfig
 start, il_step = DDPGConfig().learning_starts, BCNConfig().il_step  # fig8.toml sets neither
 when = tables.maximum_steps(sel.curves, variants, start, il_step)
 untrained = int((when["at step"] <= start).sum())
-for n in (1, 2, 3, 4):
-    label = next(v.label for v in p.spec.variants if v.label.startswith(f"Scheme-{n} "))
-    glue(f"fig8_max_step_s{n}", int(when["at step"].get(label, 0)), display=False)
 glue("fig8_n_max_untrained", untrained, display=False)
 glue("fig8_learning_starts", start, display=False)
 print(f"{untrained} of {when['at step'].notna().sum()} schemes reach their maximum average "
@@ -138,14 +135,10 @@ print(f"{untrained} of {when['at step'].notna().sum()} schemes reach their maxim
 when
 
 # %% [markdown]
-# **Reading the ranking.** By final smoothed return Scheme-3 ranks first, as the paper
-# says: it ends at {glue:text}`fig8_final_s3:.1f`, against {glue:text}`fig8_final_s1:.1f`
-# (Scheme-1), {glue:text}`fig8_final_s2:.1f` (Scheme-2) and {glue:text}`fig8_final_s4:.1f`
-# (Scheme-4); the {doc}`scorecard <scorecard>` gives each difference's 95 % interval and
-# the claim's verdict. By the paper's own statistic, the maximum average reward, the
-# schemes barely differ: {glue:text}`fig8_n_max_untrained:.0f` of the four reach it with the
-# untrained actor, in an evaluation up to step {glue:text}`fig8_learning_starts:.0f` (before
-# any update, so before IL), and Scheme-3's {glue:text}`fig8_max_s3:.2f` is close to
-# their {glue:text}`fig8_max_s1:.2f`. Every scheme stays far below MLP-DDPG on Reacher
-# (the {doc}`Fig. 3 <fig3_ddpg>` page): IL ranks broad critics none of which learns the
-# task.
+# **Reading the ranking.** The {doc}`scorecard <scorecard>` gives each difference of final
+# return against Scheme-3 with its 95 % interval, and the claim's verdict. The paper's own
+# statistic, the maximum average reward, can be the untrained actor's: a maximum in the
+# table above at or before `learning_starts` (step {glue:text}`fig8_learning_starts:.0f`)
+# came before any update, so before IL. And IL ranks broad critics only where they learn:
+# set the schemes against MLP-DDPG on Reacher (the {doc}`Fig. 3 <fig3_ddpg>` page). On the
+# first broad critic (`v1`) none did (the {doc}`ablation page <v1_ablation>`).

@@ -114,7 +114,8 @@ Markdown(
 # %% tags=["hide-input"]
 path, steps = nbparams.read_bench(data_dir, steps_file, "steps")
 print(f"read {nbparams.shown(path)}: {steps['task'].nunique()} tasks x "
-      f"{steps['variant'].nunique()} variants")
+      f"{steps['variant'].nunique()} variants, broad critic {bench.constructions(steps)}")
+glue("perf_steps_critic", bench.constructions(steps), display=False)
 fig = plots.step_phases_figure(steps)
 plots.save_figure(fig, out, "performance_steps")
 plt.show()
@@ -137,7 +138,8 @@ Markdown(
     "costs about an MLP critic's Adam step, and the actor's update (the same deep actor, "
     "back-propagated through the BCN instead of the MLP) costs the same. One BCN of the "
     f"default rule costs {one[0]:.2f}-{one[1]:.2f}: each fit adds a "
-    "$600 \\times 600$ float64 Gram matrix to its statistics. BCDA-DDPG's default critic, "
+    f"${bench.bcn_width()} \\times {bench.bcn_width()}$ float64 Gram matrix to its "
+    "statistics. BCDA-DDPG's default critic, "
     f"a pair of such BCNs, costs {dft[0]:.2f}-{dft[1]:.2f}. The paper's ratios "
     f"({paper_ratio[0]:.2f}-{paper_ratio[1]:.2f}) would need the critic update to be nearly free "
     "*and* the actor update to be cheaper than DDPG's; neither holds here.")

@@ -53,7 +53,8 @@ table
 # %% [markdown]
 # In all, {glue:text}`prov_stored` result files of the {glue:text}`prov_expected` planned
 # cells are stored, from {glue:text}`prov_cpu_h:.1f` CPU hours of training. A run shared by
-# two specs (e.g. fig6's `lam=2**-30` is fig3's INP BCDA-DDPG) is counted in both.
+# two specs (e.g. fig6's `lam=2**-30` is fig3's INP BCDA-DDPG, and an archived `_v1` spec
+# holds its figure's MLP runs) is counted in both.
 
 # %% [markdown]
 # ## What a run costs

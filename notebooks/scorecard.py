@@ -88,9 +88,11 @@ HTML(show.verdict_table_html(lines, ""))
 # bootstrap used before did not (`tests/test_stats.py`). The claim-level words and
 # their rules are in the table below.
 #
-# **Which critic.** Every broad-critic verdict on this page rests on the `v1` broad
-# critic, which could not fit a constant (the {doc}`capability page <critic_capability>`).
-# They are redone on the fixed critic as its runs land (issue 37).
+# **Which critic.** Every broad-critic verdict on this page rests on the fixed critic
+# (`v2`, the `critic` column of the verdicts), and reads *not measured* until each of its
+# runs is stored. The first critic (`v1`), which could not fit a constant (the
+# {doc}`capability page <critic_capability>`), has its verdicts on the
+# {doc}`ablation page <v1_ablation>` only.
 
 # %% tags=["nbval-check-output", "hide-input"]
 scorecard.RULES

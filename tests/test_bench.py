@@ -33,6 +33,9 @@ def test_step_costs_add_the_env_to_every_update_and_compare_with_table_ii():
                              batch_size=32)
     assert list(costs["variant"]) == list(bench.STEP_VARIANTS)
     assert (costs[["obs_dim", "act_dim"]].values == [4, 1]).all()  # InvertedPendulum-v5
+    assert costs["critic"].tolist() == ["mlp", "v2", "v2", "v2"]  # the construction timed
+    assert bench.constructions(costs) == "v2"
+    assert bench.constructions(costs.drop(columns="critic")) == "v1"  # a file from before
     np.testing.assert_allclose(costs["step_ms"], costs["env_ms"] + costs["update_ms"])
     np.testing.assert_allclose(costs["update_ms"],
                                costs[["critic_ms", "actor_ms", "target_ms"]].sum(axis=1))

@@ -28,7 +28,7 @@ SHARED = {"tasks", "seeds", "steps", "data_dir", "out_dir", "run_missing", "allo
           "overrides"}
 DIAGNOSTICS = "bcn_diagnostics"  # reads data/diagnostics/, not the runner's runs
 EVERY = NOTEBOOKS + [DIAGNOSTICS, "scorecard", "provenance", "performance",
-                     "critic_capability"]  # all committed
+                     "critic_capability", "v1_ablation"]  # all committed
 QUICK = {"learning_starts": "100", "eval_every": "100", "eval_episodes": "2",
          "batch_size": "64", "hidden": "32,32"}
 

@@ -82,9 +82,16 @@ def test_per_step_rows_read_the_benchmark_against_table_ii(tmp_path):
     for task, (default, literal) in ratios.items():
         for variant, r in (("DDPG", 1.0), ("BCDA-DDPG (default)", default),
                            ("BCDA-DDPG (paper-literal)", literal)):
-            rows.append({"task": task, "variant": variant, "step_ms": 10.0 * r})
+            rows.append({"task": task, "variant": variant, "step_ms": 10.0 * r,
+                         "critic": "mlp" if variant == "DDPG" else "v2"})
     (tmp_path / "bench").mkdir()
-    pd.DataFrame(rows).to_csv(tmp_path / "bench" / "steps_7tasks.csv", index=False)
+    csv = tmp_path / "bench" / "steps_7tasks.csv"
+    pd.DataFrame(rows).to_csv(csv, index=False)
+    # the card reads the rows of its own construction only: none of v1 here
+    (tmp_path / "bench" / sc.STEP_FILES[True]).write_text(csv.read_text())
+    assert set(sc.scorecard(tmp_path, archive=True).query("claim == 'time-step'")["verdict"]) \
+        == {"missing"}
+    (tmp_path / "bench" / sc.STEP_FILES[True]).unlink()
     card = sc.scorecard(tmp_path).set_index(["claim", "setting"])
     got = lambda s: card.loc[("time-step", s)]  # noqa: E731
     assert got("INP (default rule)")["verdict"] == "yes"  # 0.30 <= the paper's 0.32
@@ -93,6 +100,12 @@ def test_per_step_rows_read_the_benchmark_against_table_ii(tmp_path):
     assert got("HUM (default rule)")["verdict"] == "partly"  # below 1, above the paper's 0.78
     assert got("HUM (paper-literal rule)")["verdict"] == "no"
     assert got("ANT (default rule)")["verdict"] == "missing"  # not in the file
+    # a file written before the critic column holds v1's costs: the fixed card has none
+    pd.DataFrame(rows).drop(columns="critic").to_csv(csv, index=False)
+    assert set(sc.scorecard(tmp_path).query("claim == 'time-step'")["verdict"]) == {"missing"}
+    csv.rename(tmp_path / "bench" / sc.STEP_FILES[True])  # the archived card's file
+    old = sc.scorecard(tmp_path, archive=True).set_index(["claim", "setting"])
+    assert old.loc[("time-step", "INP (default rule)"), "verdict"] == "yes"
 
 
 class _FakeCells:
@@ -236,3 +249,60 @@ def test_peaks_untrained_reads_the_step_of_the_seed_mean_maximum(tmp_path):
     assert cells.peaks_untrained("INP", "BCDA-DDPG")
     assert not cells.peaks_untrained("INP", "DDPG")
     assert not cells.peaks_untrained("REA", "BCDA-DDPG")  # no run stored
+
+
+# ------------------------------------------------------------------ the v1 ablation
+def test_every_broad_critic_run_of_the_figures_is_on_the_fixed_critic_and_v1_is_archived():
+    from bcda.config import BCNConfig
+    from bcda.runs import load_spec
+    for name in sc.CARD_SPECS:
+        now = [r for r in load_spec(name).runs() if r.config.critic == "bcn"]
+        old = [r for r in load_spec(name + "_v1").runs() if r.config.critic == "bcn"]
+        assert {r.config.bcn.features for r in now} == {BCNConfig().features} != {"v1"}
+        assert {r.config.bcn.features for r in old} == {"v1"} and len(old) == len(now)
+        mlp = lambda runs: {r.key for r in runs if r.config.critic == "mlp"}  # noqa: E731
+        assert mlp(load_spec(name).runs()) == mlp(load_spec(name + "_v1").runs())
+
+
+def test_the_archived_card_reads_the_v1_runs():
+    old = sc.scorecard(archive=True)
+    runs = old[old["claim"] != "time-step"]["runs"].str.extract(r"^(\d+)/(\d+)")
+    assert len(runs) and (runs[0] == runs[1]).all(), runs  # every run stored
+    ba = sc.before_after()
+    assert ba["v1 critic"].tolist() == sc.summary(old)["verdict"].tolist()
+    assert "does not hold" in set(ba["v1 critic"])
+
+
+def test_the_ablation_frames_put_v1_beside_the_fixed_critic_without_doubling_the_baseline():
+    from bcda import tables
+    from bcda.results import SpecResults, construction_curves, rerun_coverage
+    c = construction_curves("fig4")
+    mlp = c[c["critic"] == "mlp"]
+    assert set(mlp["variant"]) == {"TD3"}
+    assert not mlp.duplicated(["task", "seed", "step"]).any()
+    v1 = c[c["critic"] == "v1"]
+    assert set(v1["variant"]) == {"BCDA-TD3, v1"} and set(v1["label"]) == {"BCDA-TD3"}
+    # the table's v1 column is the archived figure's final return, by another path
+    arch = SpecResults("fig4_v1").curves()
+    ref = tables.final_table(arch, ["HCH", "HUM"], ["TD3", "BCDA-TD3"], "TD3")
+    t = tables.construction_table({"fig4": c})
+    for task in ("HCH", "HUM"):
+        assert t.loc[("fig4", task, "BCDA-TD3"), "v1"] == ref.loc[task, "BCDA-TD3 final (ours)"]
+        assert t.loc[("fig4", task, "BCDA-TD3"), "MLP baseline"] == ref.loc[task, "TD3 final (ours)"]
+    cov = rerun_coverage(list(sc.CARD_SPECS))
+    assert cov.loc["all", "v1 stored"] == cov.loc["all", "v1 expected"] == 95
+    assert cov.loc["all", "fixed expected"] == 95
+    assert cov.drop("all")["fixed expected"].sum() > 95  # figures share runs, counted once
+
+
+def test_the_across_task_numbers_wait_for_runs_instead_of_failing():
+    """Before any fixed-critic run is stored, the aggregates are NaN and the profile names
+    the arm without a line (the pages build while a rerun is under way)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from bcda import plots
+    agg = sc.aggregates({"DDPG": [], "BCDA-DDPG": []})
+    assert len(agg) == 3 and agg.isna().all().all()
+    fig = plots.performance_profile({"DDPG": [np.array([0.5, 1.5])], "BCDA-DDPG": []})
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["DDPG", "BCDA-DDPG (no task stored)"]

@@ -294,8 +294,13 @@ def reproduce_command(p: Params) -> str:
     return " ".join(shlex.quote(a) for a in args)
 
 
+SHOW_FILES = 10
+"""Missing run files a notebook names one by one; beyond that it points to the dry run."""
+
+
 def missing_report(sel: Selection) -> str:
-    """A prominent, human-readable list of the selection's missing runs."""
+    """A prominent, human-readable list of the selection's missing runs: per cell, the
+    seeds; the files themselves while there are few."""
     p, miss = sel.params, sel.missing
     cells: dict[tuple[str, str], list[int]] = {}
     for r in miss:
@@ -309,8 +314,12 @@ def missing_report(sel: Selection) -> str:
     lines += [f"  {t:<5} {v:<45} {', '.join(map(str, s))}" for (t, v), s in cells.items()]
     lines += [f"Computing them costs about {hours:.1f} CPU h (one thread per run):",
               f"  {reproduce_command(p)}",
-              "or rerun this notebook with run_missing=True. Missing run files:"]
-    lines += [f"  {r.name}.json  [{r.label}]" for r in miss]
+              "or rerun this notebook with run_missing=True."]
+    if len(miss) <= SHOW_FILES:
+        lines += ["Missing run files:"] + [f"  {r.name}.json  [{r.label}]" for r in miss]
+    else:  # a rerun under way: the cells above say what is missing, the dry run names files
+        lines.append(f"The dry run names the {len(miss)} missing files: "
+                     f"{reproduce_command(p)} --dry-run")
     lines.append(bar)
     return "\n".join(lines)
 

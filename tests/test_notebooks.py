@@ -470,3 +470,16 @@ def test_every_table_cell_is_checked_by_nbval(name):
     for c in nb.cells:
         if c.cell_type == "code" and any(o.output_type == "execute_result" for o in c.outputs):
             assert "nbval-check-output" in c.metadata.get("tags", []), c.source[:80]
+
+
+def test_the_missing_report_names_few_files_and_points_to_the_dry_run_for_many(tmp_path):
+    few = nbparams._select(nbparams.params("fig3", "fig3_ddpg", tasks=["INP"], seeds=1,
+                                           data_dir=tmp_path), ("DDPG", "BCDA-DDPG"), 10)
+    text = nbparams.missing_report(few)
+    assert "MISSING: 2 of 2" in text and all(f"{r.name}.json" in text for r in few.missing)
+    many = nbparams._select(nbparams.params("fig3", "fig3_ddpg", data_dir=tmp_path),
+                            ("DDPG", "BCDA-DDPG"), 10)
+    text = nbparams.missing_report(many)
+    assert len(many.missing) > nbparams.SHOW_FILES
+    assert not any(f"{r.name}.json" in text for r in many.missing)
+    assert "--dry-run" in text and "HUM   BCDA-DDPG" in text  # the cells are all still named

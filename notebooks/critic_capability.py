@@ -159,14 +159,16 @@ rules[["seeds", "diverged", "diverged at", "max average return", "final return",
        "step to 90% of MLP final", "ms/step"]]
 
 # %% [markdown]
-# The curves of the rules without the λ variants: each line the seed mean of the moving
-# average over 10 evaluations, the band half a standard deviation across seeds.
+# The curves of the rules that do not diverge, without the λ variants: each line the seed
+# mean of the moving average over 10 evaluations, the band half a standard deviation across
+# seeds. The literal rule, left out, ends below every one of them (the table above).
 
 # %% tags=["hide-input"]
 from bcda.results import SpecResults
 
 study = SpecResults("rules_v2", data, 50_000, 3)
-rules_lines = [v.label for v in study.spec.variants if "lam" not in v.label]
+rules_lines = [v.label for v in study.spec.variants
+               if "lam" not in v.label and "literal" not in v.label]
 fig = plots.learning_curves(study.curves(), study.spec.tasks, lines=rules_lines, ncols=3,
                             suptitle="rules_v2: BCDA-DDPG's rules on the fixed critic")
 plots.save_figure(fig, out, "rules_v2_curves")

@@ -58,20 +58,24 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
                     ylabel: str = "average return", sharey: bool | None = None,
                     paper: Mapping[str, Mapping[str, float]] | None = None,
                     public: Mapping[str, tuple[float, float]] | None = None,
-                    public_label: str = "public, ~100k steps") -> Figure | None:
+                    public_label: str = "public, ~100k steps",
+                    colors: Mapping[str, str] | None = None,
+                    dashed: Sequence[str] = ()) -> Figure | None:
     """One panel per ``panels`` value of ``panel_by``, one line per value of the other key.
 
     ``curves`` is :meth:`bcda.results.SpecResults.curves`. One legend for the figure, in an
     empty slot of the grid or below it; a panel notes its diverged runs. Panels share their y axis where they
     compare variants of one task (``sharey`` None) . ``paper``: per panel, a value per line
     drawn dashed in the line's colour (the paper's Table I); ``public``: per panel, a grey
-    band (public baselines). Returns ``None`` (and says so) when no panel has a stored run.
+    band (public baselines); ``colors``: a colour per line (default: the colour cycle);
+    ``dashed``: lines drawn dashed. Returns ``None`` (and says so) when no panel has a stored
+    run.
     """
     line_by = "variant" if panel_by == "task" else "task"
     titles = dict(titles or {})
     if lines is None:
         lines = list(dict.fromkeys(curves[line_by])) if len(curves) else []
-    color = _colors(lines)
+    color = {**_colors(lines), **(colors or {})}
     drawn = [k for k in panels if len(curves) and (curves[panel_by] == k).any()]
     for k in panels:
         if k not in drawn:
@@ -96,7 +100,7 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
             if sub.empty:
                 print(f"{_plain(titles.get(k, k))}: no stored runs of {line}")
                 continue
-            handle, note = _draw_line(ax, sub, line, color[line])
+            handle, note = _draw_line(ax, sub, line, color[line], "--" if line in dashed else "-")
             handles.setdefault(line, handle)
             notes += [note] if note else []
             if paper and line in paper.get(k, {}):
@@ -126,7 +130,8 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
     return fig
 
 
-def _draw_line(ax, sub: pd.DataFrame, line: str, color: str) -> tuple[object, str]:
+def _draw_line(ax, sub: pd.DataFrame, line: str, color: str, ls: str = "-"
+               ) -> tuple[object, str]:
     """The band of the ok runs and each diverged run dotted, ending in a cross; returns a
     legend handle and the panel's note on the runs left out of the band ("" if none)."""
     ok = sub[sub["status"] == "ok"]
@@ -138,7 +143,7 @@ def _draw_line(ax, sub: pd.DataFrame, line: str, color: str) -> tuple[object, st
     handle = None
     if n_ok:
         b = band(ok)
-        (handle,) = ax.plot(b["step"], b["mean"], color=color, lw=1.6)
+        (handle,) = ax.plot(b["step"], b["mean"], color=color, lw=1.6, ls=ls)
         ax.fill_between(b["step"], b["lo"], b["hi"], color=color, alpha=0.25, lw=0)
     for (seed, status), run in bad.groupby(["seed", "status"]):
         (h,) = ax.plot(run["step"], run["smoothed"], color=color, lw=0.9, ls=":")
@@ -224,10 +229,16 @@ def versus_curves(curves: pd.DataFrame, tasks: Sequence[str], spec_tasks: Sequen
 def construction_figure(curves: pd.DataFrame, spec_tasks: Sequence[str], algo: str,
                         figure: int, ncols: int = 4) -> Figure | None:
     """A versus figure (Figs. 3-5) on :func:`bcda.results.construction_curves`: ``algo``,
-    and BCDA-``algo`` on the first broad critic (v1) and on the fixed one, same axes."""
+    and BCDA-``algo`` on the first broad critic (v1, dashed) and on the fixed one, same
+    axes; a broad variant keeps its colour on both."""
     titles = lettered(spec_tasks, lambda t: f"{t} ({TASKS[t]})")
     tasks = [t for t in spec_tasks if len(curves) and (curves["task"] == t).any()]
-    return learning_curves(curves, tasks, titles=titles, ncols=ncols,
+    kinds = curves[["variant", "critic", "label"]].drop_duplicates() if len(curves) else curves
+    hue = _colors(list(dict.fromkeys(kinds["label"])))
+    colors = {v: hue[lab] for v, lab in zip(kinds["variant"], kinds["label"])}
+    dashed = list(kinds.loc[kinds["critic"] == "v1", "variant"])
+    return learning_curves(curves, tasks, titles=titles, ncols=ncols, colors=colors,
+                           dashed=dashed,
                            suptitle=f"Fig. {figure}: {algo} and BCDA-{algo} on the v1 critic "
                                     "and on the fixed one")
 

@@ -248,11 +248,12 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
     return pd.DataFrame(rows)
 
 
-def bcn_width(obs_dim: int = 17, act_dim: int = 6) -> int:
+def bcn_width() -> int:
     """Nodes L of one default BCN (the columns of A, intercept included): the side of the
-    Gram matrix each fit adds to its statistics. It does not depend on the task's sizes."""
+    Gram matrix each fit adds to its statistics. It does not depend on the task's sizes
+    (HalfCheetah's here)."""
     cfg = CONFIGS["ddpg"]().bcn
-    return BroadFeatures(obs_dim + act_dim, cfg, torch.Generator().manual_seed(0), act_dim).width
+    return BroadFeatures(17 + 6, cfg, torch.Generator().manual_seed(0), 6).width
 
 
 def critic_kind(cfg) -> str:

@@ -271,10 +271,10 @@ def rerun_coverage(specs: list[str], data: Path = DATA, steps: int = 100_000,
     for name in specs:
         counts = {}
         for tag, spec, seen in (("fixed", name, now), ("v1", name + ARCHIVE, old)):
-            runs = [r for r in load_spec(spec).runs(steps, seeds) if r.config.critic == "bcn"]
-            stored = [r for r in runs if r.path(data).exists()]
-            seen.update({r.key: (r in stored) for r in runs})
-            counts[f"{tag} stored"], counts[f"{tag} expected"] = len(stored), len(runs)
+            here = {r.key: r.path(data).exists() for r in load_spec(spec).runs(steps, seeds)
+                    if r.config.critic == "bcn"}
+            seen.update(here)
+            counts[f"{tag} stored"], counts[f"{tag} expected"] = sum(here.values()), len(here)
         rows.append({"spec": name, **counts})
     rows.append({"spec": "all", "fixed stored": sum(now.values()), "fixed expected": len(now),
                  "v1 stored": sum(old.values()), "v1 expected": len(old)})

@@ -354,7 +354,7 @@ def scorecard(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
                          paper=PAPER_TIME_RATIO[t], matrices=f3.cpu,
                          per_seed=lambda m: m[:, 0]))
     rows.extend(_step_rows(Path(data) / "bench" / STEP_FILES[archive], f3.res.spec.tasks,
-                           "v1" if archive else BCNConfig().features))
+                           f3.res.spec.bcn_features or BCNConfig().features))
     for spec, algo in (("fig4", "TD3"), ("fig5", "SAC")):
         c = _Cells(spec + suffix, data, steps, seeds)
         claim = algo.lower()

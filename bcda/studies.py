@@ -113,9 +113,8 @@ def capability_variants_table(path: Path | None = None) -> pd.DataFrame:
     base = d[d["variant"] == "v2"]
     gaps = base[~base["passes"].astype(bool)]
     out = d.groupby("variant", sort=False).agg(nodes=("nodes", "first"),
-                                               passes=("passes", "sum"))
-    out["passes"] = [f"{int(n)} of {len(sub)}" for n, (_, sub) in
-                     zip(out["passes"], d.groupby("variant", sort=False))]
+                                               passed=("passes", "sum"), run=("passes", "size"))
+    out.insert(1, "passes", [f"{int(n)} of {m}" for n, m in zip(out.pop("passed"), out.pop("run"))])
     for _, g in gaps.iterrows():
         limit = bounds(g["task"], g["target"])
         cos = bool(g["nmse"] <= limit["nmse"])  # missed on the cosine

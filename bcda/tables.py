@@ -473,12 +473,8 @@ def construction_numbers(table: pd.DataFrame, figure: str, variant: str,
     figure, by glue name: ``abl_{figure}_{task}_{construction}`` and ``abl_{figure}_{task}_mlp``
     (NaN where a cell is not stored)."""
     out: dict[str, float] = {}
-    rows = table.xs((figure,), level=["figure"]) if figure in table.index.get_level_values(0) else None
-    for (task, v), row in (rows.iterrows() if rows is not None else []):
-        if v != variant:
-            continue
-        for k in constructions:
-            out[f"abl_{figure}_{task}_{k}"] = float(row[k])
-        out[f"abl_{figure}_{task}_mlp"] = float(row["MLP baseline"])
+    for (fig, task, v), row in table.iterrows():
+        if (fig, v) == (figure, variant):
+            out.update({f"abl_{figure}_{task}_{k}": float(row[k]) for k in constructions})
+            out[f"abl_{figure}_{task}_mlp"] = float(row["MLP baseline"])
     return out
-

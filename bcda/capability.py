@@ -103,14 +103,20 @@ def target(sample: Sample, name: str, reference: Sample) -> tuple[Tensor, Tensor
     raise ValueError(f"target: expected one of {', '.join(TARGETS)}, got {name!r}")
 
 
+def calibrated_bcn(cfg: BCNConfig, train: Sample, seed: int = 0) -> BCN:
+    """One BCN of ``cfg`` for ``train``'s inputs, its scales calibrated as in a run (v2: on
+    the whole warm-up buffer, here the training sample; v1: by its first fit)."""
+    net = BCN(train.x.shape[1], cfg, torch.Generator().manual_seed(seed),
+              act_dim=train.act.shape[1])
+    if cfg.features != "v1":
+        net.features.calibrate(train.x)
+    return net
+
+
 def bcn_regressor(cfg: BCNConfig, seed: int = 0) -> Regressor:
-    """One BCN of ``cfg``, its scales calibrated on the training sample as in a run (v2: the
-    whole warm-up buffer; v1: the first fit's data), then one ridge fit of Eq. (9)."""
+    """:func:`calibrated_bcn`, then one ridge fit of Eq. (9)."""
     def fit(train: Sample, y: Tensor) -> Callable[[Tensor], Tensor]:
-        gen = torch.Generator().manual_seed(seed)
-        net = BCN(train.x.shape[1], cfg, gen, act_dim=train.act.shape[1])
-        if cfg.features != "v1":
-            net.features.calibrate(train.x)
+        net = calibrated_bcn(cfg, train, seed)
         net.fit(train.x, y)
         return lambda x: net(x).to(DTYPE)
     return fit

@@ -64,7 +64,8 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
     """One panel per ``panels`` value of ``panel_by``, one line per value of the other key.
 
     ``curves`` is :meth:`bcda.results.SpecResults.curves`. One legend for the figure, in an
-    empty slot of the grid or below it; a panel notes its diverged runs. Panels share their y axis where they
+    empty slot of the grid or below it; a panel notes its diverged runs (drawn dotted, ending in
+    ×) and its lines with no stored run, and the panels not drawn are printed. Panels share their y axis where they
     compare variants of one task (``sharey`` None) . ``paper``: per panel, a value per line
     drawn dashed in the line's colour (the paper's Table I); ``public``: per panel, a grey
     band (public baselines); ``colors``: a colour per line (default: the colour cycle);
@@ -77,9 +78,9 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
         lines = list(dict.fromkeys(curves[line_by])) if len(curves) else []
     color = {**_colors(lines), **(colors or {})}
     drawn = [k for k in panels if len(curves) and (curves[panel_by] == k).any()]
-    for k in panels:
-        if k not in drawn:
-            print(f"{_plain(titles.get(k, k))}: no stored runs; panel not drawn")
+    if len(drawn) < len(panels):
+        print("no stored runs, so not drawn: "
+              + ", ".join(_plain(titles.get(k, k)) for k in panels if k not in drawn))
     if not drawn:
         print("no panel has a stored run: no figure")
         return None
@@ -98,7 +99,7 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
         for line in lines:
             sub = panel[panel[line_by] == line]
             if sub.empty:
-                print(f"{_plain(titles.get(k, k))}: no stored runs of {line}")
+                notes.append(f"{line}: no run stored yet")
                 continue
             handle, note = _draw_line(ax, sub, line, color[line], "--" if line in dashed else "-")
             handles.setdefault(line, handle)
@@ -149,9 +150,6 @@ def _draw_line(ax, sub: pd.DataFrame, line: str, color: str, ls: str = "-"
         (h,) = ax.plot(run["step"], run["smoothed"], color=color, lw=0.9, ls=":")
         handle = handle or h
         ax.plot(run["step"].iloc[-1:], run["smoothed"].iloc[-1:], "x", color=color, ms=7)
-        print(f"{run['task'].iloc[0]} {run['variant'].iloc[0]} seed {seed}: {status}, its "
-              f"curve ends at step {int(run['step'].iloc[-1])}; drawn dotted, ending in ×, "
-              "and left out of the band")
     return handle, note
 
 

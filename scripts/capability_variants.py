@@ -11,8 +11,8 @@ from pathlib import Path
 import pandas as pd
 import torch
 
-from bcda.bcn import BCN, ridge
-from bcda.capability import (DTYPE, HELD_OUT, TARGETS, TRAIN, bounds, passes,
+from bcda.bcn import ridge
+from bcda.capability import (DTYPE, HELD_OUT, TARGETS, TRAIN, bounds, calibrated_bcn, passes,
                              random_policy_sample, reference_rows, score)
 from bcda.config import BCNConfig
 
@@ -29,13 +29,11 @@ VARIANTS = {  # name -> (BCNConfig overrides, extra columns of A)
 
 
 def regressor(cfg: BCNConfig, extra: tuple[str, ...]):
-    """One BCN as bcda.capability.bcn_regressor, its A widened by the standardised inputs
+    """A BCN of bcda.capability.calibrated_bcn whose A is widened by the standardised inputs
     (RVFL's direct links) and the squared standardised actions where ``extra`` says."""
     def fit(train, y):
         k = train.act.shape[1]
-        net = BCN(train.x.shape[1], cfg, torch.Generator().manual_seed(0), act_dim=k)
-        net.features.calibrate(train.x)
-        f = net.features
+        f = calibrated_bcn(cfg, train).features
 
         def nodes(x):
             xs = (x - f.mean) / f.std

@@ -147,12 +147,14 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
                         _curve("INP", "A", 2, 4, "diverged"), _curve("INP", "B", 0, 10)])
     fig = plots.learning_curves(curves, ["INP", "REA"], titles={"REA": "(b) REA"})
     out = capsys.readouterr().out
-    assert "(b) REA: no stored runs; panel not drawn" in out
-    assert "INP A seed 2: diverged, its curve ends at step 400" in out
+    assert out == "no stored runs, so not drawn: (b) REA\n"
     (ax,) = fig.axes
     (legend,) = fig.legends  # one legend for the figure, below its only panel
     assert [t.get_text() for t in legend.get_texts()] == ["A", "B"]
     assert [t.get_text() for t in ax.texts] == ["A: 2 in band, 1 diverged (×)"]
+    fig_c = plots.learning_curves(curves, ["INP"], lines=["A", "C"])
+    assert fig_c.axes[0].texts[0].get_text().endswith("C: no run stored yet")
+    matplotlib.pyplot.close(fig_c)
     assert ax.xaxis.get_major_formatter()(100_000, 0) == "100k"
     stats = tables.cell_stats(curves, lambda m: float(m.max()), n_boot=0)
     assert stats.set_index("variant").loc["A", ["ok", "not_ok"]].tolist() == [2, 1]

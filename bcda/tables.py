@@ -177,6 +177,38 @@ def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[s
     return table
 
 
+def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: str,
+                 seeds: int) -> pd.DataFrame:
+    """Per task: does ``broad`` end within ``base``'s seed spread? The spread is the range of
+    ``base``'s per-seed final smoothed returns (ok runs); ``broad`` ends within it when its
+    seed-mean final return is at or above the lowest of them ("above" when over the highest)
+    and none of its runs diverged; "so far" while either has fewer than ``seeds`` seeds,
+    "not measured" while either has none."""
+    ok = curves[curves["status"] == "ok"] if len(curves) else curves
+    last = (ok.sort_values("step").groupby(["task", "variant", "seed"])["smoothed"].last()
+            if len(ok) else pd.Series(dtype=float))
+    rows = []
+    for t in tasks:
+        runs = curves[(curves["task"] == t)] if len(curves) else curves
+        n = {v: runs.loc[runs["variant"] == v, "seed"].nunique() for v in (broad, base)}
+        bad = runs.loc[(runs["variant"] == broad) & (runs["status"] != "ok"), "seed"].nunique()
+        lo_hi = last.get(t, pd.Series(dtype=float))
+        b = lo_hi.get(base, pd.Series(dtype=float))
+        m = lo_hi.get(broad, pd.Series(dtype=float))
+        mean = float(m.mean()) if len(m) else np.nan
+        if not min(n.values()) or (len(m) == 0 and not bad):
+            answer = "not measured"
+        else:
+            answer = ("no" if bad or mean < b.min() else "above" if mean > b.max() else "yes"
+                      ) + (" so far" if min(n.values()) < seeds else "")
+        rows.append({"task": t, f"{base} seeds, lowest": b.min() if len(b) else np.nan,
+                     f"{base} seeds, highest": b.max() if len(b) else np.nan,
+                     f"{broad} final": mean, f"{broad} runs": f"{n[broad]} of {seeds}"
+                     + (f", {bad} diverged" if bad else ""),
+                     "within the spread": answer})
+    return pd.DataFrame(rows).set_index("task").round(2)
+
+
 def final_numbers(table: pd.DataFrame, spec: str, tasks: Sequence[str],
                   variants: Sequence[str], algo: str, stored: int, expected: int,
                   tags: Sequence[str] = ("mlp", "bcda")) -> dict[str, float | int | str]:

@@ -104,3 +104,16 @@ numbers = tables.final_numbers(table, "fig3", p.spec.tasks, ["DDPG", "BCDA-DDPG"
                               tags=("ddpg", "bcda"))
 for name, value in numbers.items():  # quoted by this page and the scorecard
     glue(name, value, display=False)
+
+# %% [markdown]
+# ## Does BCDA-DDPG end within DDPG's seed spread?
+#
+# Per task at the last evaluation: the lowest and highest of DDPG's per-seed final
+# returns, and BCDA-DDPG's seed-mean final return. *Yes* where that mean is at or above
+# DDPG's lowest seed and no BCDA-DDPG run diverged; *so far* until both have every
+# seed.
+
+# %% tags=["nbval-check-output", "hide-input"]
+spread = tables.spread_table(sel.curves, p.tasks, "BCDA-DDPG", "DDPG", p.seeds)
+plots.save_table(spread, p.out, "fig3_spread")
+spread

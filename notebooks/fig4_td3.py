@@ -100,3 +100,16 @@ for name, value in numbers.items():  # quoted by this page and the scorecard
 # below the baseline's over the whole 95 % interval) and does not count it as a yes. On the
 # first broad critic (`v1`) that is what happened on HalfCheetah (the
 # {doc}`ablation page <v1_ablation>`).
+
+# %% [markdown]
+# ## Does BCDA-TD3 end within TD3's seed spread?
+#
+# Per task at the last evaluation: the lowest and highest of TD3's per-seed final
+# returns, and BCDA-TD3's seed-mean final return. *Yes* where that mean is at or above
+# TD3's lowest seed and no BCDA-TD3 run diverged; *so far* until both have every
+# seed.
+
+# %% tags=["nbval-check-output", "hide-input"]
+spread = tables.spread_table(sel.curves, p.tasks, f"BCDA-{ALGO}", ALGO, p.seeds)
+plots.save_table(spread, p.out, f"{SPEC}_spread")
+spread

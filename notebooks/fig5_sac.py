@@ -87,3 +87,16 @@ numbers = tables.final_numbers(table, SPEC, p.spec.tasks, variants, ALGO,
                               len(sel.expected) - len(sel.missing), len(sel.expected))
 for name, value in numbers.items():  # quoted by this page and the scorecard
     glue(name, value, display=False)
+
+# %% [markdown]
+# ## Does BCDA-SAC end within SAC's seed spread?
+#
+# Per task at the last evaluation: the lowest and highest of SAC's per-seed final
+# returns, and BCDA-SAC's seed-mean final return. *Yes* where that mean is at or above
+# SAC's lowest seed and no BCDA-SAC run diverged; *so far* until both have every
+# seed.
+
+# %% tags=["nbval-check-output", "hide-input"]
+spread = tables.spread_table(sel.curves, p.tasks, f"BCDA-{ALGO}", ALGO, p.seeds)
+plots.save_table(spread, p.out, f"{SPEC}_spread")
+spread

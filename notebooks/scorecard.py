@@ -34,8 +34,6 @@ import warnings
 
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
 
-import matplotlib.pyplot as plt
-import pandas as pd
 from IPython.display import HTML
 from myst_nb import glue
 

@@ -13,7 +13,6 @@ import torch
 import bcda
 from bcda import bench
 from bcda import runs
-from bcda.results import DATA
 from bcda.config import DDPGConfig, config_from_dict, with_overrides
 from bcda.train import cpu_name
 

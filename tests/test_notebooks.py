@@ -166,6 +166,20 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     matplotlib.pyplot.close(fig)
 
 
+def test_spread_table_answers_within_above_below_and_so_far():
+    base = [_curve(t, "B", k, 10) for t in ("X", "Y", "Z") for k in (0, 1, 2)]  # finals 10-12
+    broad = [_curve("X", "A", 0, 10), _curve("X", "A", 1, 10),  # mean 10.5: within
+             _curve("Y", "A", 5, 10),  # 15: above
+             _curve("Z", "A", 0, 10), _curve("Z", "A", 1, 4, "diverged")]  # one diverged: no
+    curves = pd.concat(base + broad)
+    got = tables.spread_table(curves, ["X", "Y", "Z", "W"], "A", "B", seeds=2)
+    assert got["within the spread"].tolist() == ["yes", "above so far", "no", "not measured"]
+    assert got.loc["X", "B seeds, lowest"] == 10 and got.loc["X", "B seeds, highest"] == 12
+    assert got.loc["Z", "A runs"] == "2 of 2, 1 diverged"
+    low = pd.concat(base + [_curve("X", "A", 0, 10).assign(smoothed=9.0)])
+    assert tables.spread_table(low, ["X"], "A", "B", seeds=1).loc["X", "within the spread"] == "no"
+
+
 def test_time_stats_name_the_malloc_settings_behind_each_mean():
     runs = pd.DataFrame({"task": "INP", "variant": ["A", "A", "A", "B"],
                          "status": ["ok", "ok", "diverged", "ok"], "cpu_s": [10.0, 20.0, 1.0, 5.0],

@@ -166,7 +166,7 @@ class _Fixed(nn.Module):
 
 
 def _tanh(x: Tensor) -> Tensor:
-    """tanh as 2 sigmoid(2x) - 1: the same function, 3x faster than torch.tanh on this CPU."""
+    """tanh as 2 sigmoid(2x) - 1: the same function, faster than torch.tanh on a CPU."""
     return 2 * torch.sigmoid(2 * x) - 1
 
 

@@ -9,11 +9,11 @@ Statistics (Section III-B, Tables I-III):
 * **training time** (Table II): the mean over seeds of a run's thread CPU seconds (wall
   seconds are kept too). Each run records the malloc setting it was timed under
   (``allocator``, :func:`bcda.utils.keep_freed_memory`; "default" for runs stored before
-  it): keeping freed memory removes a broad-critic update's page-fault system time (5-8 %
-  of an update, ``bench --allocator``) and leaves an MLP update about as cheap, so
+  it): keeping freed memory removes a broad-critic update's page-fault system time
+  (``bench --allocator``) and leaves an MLP update about as cheap, so
   :func:`bcda.tables.time_stats` names the settings behind every mean, and the broad
   critic's rounding path (``bcn_path``: "fused" or "reference"), which
-  computes the same sums 1.2-1.5x faster per update (``bench --fused``);
+  computes the same sums faster (``bench --fused``);
 * **reward variance among seeds** (Table III): for each evaluation step in the second half
   of training, the variance (ddof=1) across seeds of the evaluation return; averaged over
   those steps. The paper does not define it; this is our definition.
@@ -426,7 +426,7 @@ def allocator(result: dict[str, Any]) -> str:
 def bcn_path(result: dict[str, Any]) -> str:
     """The broad critic's rounding path a stored run took (``bcn.fused``): "fused" or
     "reference" (runs stored before the field, which ran the reference path); "-" for an
-    MLP critic. The two compute the same sums in another order (1.2-1.5x faster per update,
+    MLP critic. The two compute the same sums in another order (the fused path faster,
     ``bench --fused``): a cell of both is the same experiment, timed on two paths."""
     c = result["config"]
     if c.get("critic") != "bcn":

@@ -76,9 +76,8 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s",
     Diverged runs stop early, so their time is left out (and counted in ``not_ok``).
     ``allocator`` lists the malloc settings the ok runs were timed under
     (:func:`bcda.utils.keep_freed_memory`): a broad-critic cell timed under "default"
-    carries the page-fault system time the other setting removes (5-8 % of an update,
-    ``bench --allocator``). ``bcn_path`` lists the broad critic's rounding paths
-    (:func:`bcda.results.bcn_path`: "reference" or "fused", 1.2-1.5x faster per update).
+    carries the page-fault system time the other setting removes (``bench --allocator``). ``bcn_path`` lists the broad critic's rounding paths
+    (:func:`bcda.results.bcn_path`: "reference" or "fused", the faster).
     Times are compared on one CPU model per task (:func:`bcda.results.timed_runs`): ``cpu``
     names it, ``ok`` counts the runs timed on it, and ``other_cpu`` the ok runs left out
     because they ran on another CPU (their returns still count in the curves).

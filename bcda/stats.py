@@ -81,10 +81,13 @@ def null_rejection_rate(test: Callable[[np.ndarray, np.ndarray], bool], draw: Ca
 def iqm_interval(per_task: list[np.ndarray], n: int = 2000, seed: int = 0
                  ) -> tuple[float, float, float]:
     """IQM of all runs' normalised scores (``scipy.stats.trim_mean``, 25 % cut each side) with
-    a stratified percentile bootstrap (each task's runs resampled on their own)."""
+    a stratified percentile bootstrap (each task's runs resampled on their own; no interval
+    while a task has one run)."""
     def iqm(*xs, axis=-1):
         return stats.trim_mean(np.concatenate(xs, axis=axis), 0.25, axis=axis)
     point = float(iqm(*per_task))
+    if min(len(x) for x in per_task) < 2:  # a task of one run has nothing to resample
+        return point, np.nan, np.nan
     res = stats.bootstrap(per_task, iqm, n_resamples=n, method="percentile", paired=False,
                           random_state=np.random.default_rng(seed))
     return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
@@ -93,7 +96,8 @@ def iqm_interval(per_task: list[np.ndarray], n: int = 2000, seed: int = 0
 def improvement_interval(x: list[np.ndarray], y: list[np.ndarray], n: int = 2000,
                          seed: int = 0) -> tuple[float, float, float]:
     """P(X > Y): per task, the Mann-Whitney probability that a run of X beats a run of Y
-    (ties count half), averaged over tasks; stratified percentile bootstrap."""
+    (ties count half), averaged over tasks; stratified percentile bootstrap (no interval
+    while a task has one run of either)."""
     k = len(x)
 
     def poi(*xy, axis=-1):
@@ -102,6 +106,8 @@ def improvement_interval(x: list[np.ndarray], y: list[np.ndarray], n: int = 2000
                 for a, b in zip(xs, ys)]
         return np.mean(vals, axis=0)
     point = float(poi(*x, *y))
+    if min(len(a) for a in (*x, *y)) < 2:
+        return point, np.nan, np.nan
     res = stats.bootstrap([*x, *y], poi, n_resamples=n, method="percentile", paired=False,
                           random_state=np.random.default_rng(seed))
     return point, float(res.confidence_interval.low), float(res.confidence_interval.high)

@@ -116,4 +116,5 @@ for name, value in numbers.items():  # quoted by this page and the scorecard
 # %% tags=["nbval-check-output", "hide-input"]
 spread = tables.spread_table(sel.curves, p.tasks, "BCDA-DDPG", "DDPG", p.seeds)
 plots.save_table(spread, p.out, "fig3_spread")
+glue("fig3_spread", spread, display=False)  # the status page's headline table
 spread

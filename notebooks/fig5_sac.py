@@ -99,4 +99,5 @@ for name, value in numbers.items():  # quoted by this page and the scorecard
 # %% tags=["nbval-check-output", "hide-input"]
 spread = tables.spread_table(sel.curves, p.tasks, f"BCDA-{ALGO}", ALGO, p.seeds)
 plots.save_table(spread, p.out, f"{SPEC}_spread")
+glue(f"{SPEC}_spread", spread, display=False)  # the status page quotes it
 spread

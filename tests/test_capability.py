@@ -61,7 +61,7 @@ def _cases():
                     pytest.mark.xfail(strict=True, reason="v1 cannot represent it"),))
 
 
-@pytest.mark.parametrize("task,name,cfg", _cases())
+@pytest.mark.parametrize("task,name,cfg", list(_cases()))
 def test_default_bcn_fits_what_a_q_function_must_be(task, name, cfg):
     train, test = _sample(task)
     got = score(bcn_regressor(cfg), train, test, name)

@@ -64,6 +64,13 @@ def test_the_probability_of_improvement_is_a_half_between_equals_and_one_when_al
     assert S.improvement_interval(same, same, n=200)[0] == 0.5
 
 
+def test_a_task_of_one_run_gives_a_point_and_no_interval():
+    one = [np.array([1.0]), np.array([2.0, 3.0])]
+    point, lo, hi = S.iqm_interval(one, n=50)
+    assert np.isfinite(point) and np.isnan(lo) and np.isnan(hi)
+    assert np.isnan(S.improvement_interval(one, [np.array([0.0]), np.array([0.0, 1.0])])[1])
+
+
 def test_the_permutation_test_of_5_against_5_is_exact():
     a, b = np.arange(5.0)[:, None] + 100, np.arange(5.0)[:, None]
     assert S.permutation_p(a, b, final_return) == pytest.approx(2 / 252)  # the two extremes

@@ -24,7 +24,9 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from . import paper, show
+from .config import BCNConfig
 from .envs import TASKS
+from .runs import Spec, Variant
 from .show import shown
 from .results import band
 from .stats import performance_profile as profile
@@ -60,7 +62,8 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
                     public: Mapping[str, tuple[float, float]] | None = None,
                     public_label: str = "public, ~100k steps",
                     colors: Mapping[str, str] | None = None,
-                    dashed: Sequence[str] = ()) -> Figure | None:
+                    dashed: Sequence[str] = (),
+                    planned: Mapping[str, Sequence[str]] | None = None) -> Figure | None:
     """One panel per ``panels`` value of ``panel_by``, one line per value of the other key.
 
     ``curves`` is :meth:`bcda.results.SpecResults.curves`. One legend for the figure, in an
@@ -69,7 +72,8 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
     share their y axis where they compare variants of one task (``sharey`` None). ``paper``: per panel, a value per line
     drawn dashed in the line's colour (the paper's Table I); ``public``: per panel, a grey
     band (public baselines); ``colors``: a colour per line (default: the colour cycle);
-    ``dashed``: lines drawn dashed. Returns ``None`` (and says so) when no panel has a stored
+    ``dashed``: lines drawn dashed; ``planned``: per panel, the lines it is meant to have
+    (default: every line), so that only those are noted as not stored yet. Returns ``None`` (and says so) when no panel has a stored
     run.
     """
     line_by = "variant" if panel_by == "task" else "task"
@@ -99,7 +103,8 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
         for line in lines:
             sub = panel[panel[line_by] == line]
             if sub.empty:
-                notes.append(f"{line}: no run stored yet")
+                if planned is None or line in planned.get(k, ()):
+                    notes.append(f"{line}: no run stored yet")
                 continue
             handle, note = _draw_line(ax, sub, line, color[line], "--" if line in dashed else "-")
             handles.setdefault(line, handle)
@@ -211,32 +216,41 @@ def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     return fig
 
 
-def versus_curves(curves: pd.DataFrame, tasks: Sequence[str], spec_tasks: Sequence[str],
+def _planned(spec: Spec, names: Callable[[Variant], Sequence[str]] = lambda v: [v.label]
+             ) -> dict[str, list[str]]:
+    """Per task of ``spec``, the lines its variants plan there (``names`` of each variant)."""
+    return {t: [n for v in spec.variants if v.tasks is None or t in v.tasks for n in names(v)]
+            for t in spec.tasks}
+
+
+def versus_curves(curves: pd.DataFrame, tasks: Sequence[str], spec: Spec,
                   algo: str, figure: int, ncols: int = 2, paper_lines: bool = False) -> Figure:
     """The learning curves of a figure that sets ``algo`` against BCDA-``algo`` (Figs. 3-5):
-    panels lettered in the paper's order, public ``algo`` at about 100k steps as grey bands,
-    with ``paper_lines`` the paper's Table I maxima dashed."""
-    titles = lettered(spec_tasks, lambda t: f"{t} ({TASKS[t]})")
-    return learning_curves(curves, tasks, titles=titles, ncols=ncols,
+    panels lettered in ``spec``'s (the paper's) order, public ``algo`` at about 100k steps as
+    grey bands, with ``paper_lines`` the paper's Table I maxima dashed."""
+    titles = lettered(spec.tasks, lambda t: f"{t} ({TASKS[t]})")
+    return learning_curves(curves, tasks, titles=titles, ncols=ncols, planned=_planned(spec),
                            suptitle=f"Fig. {figure} reproduced: {algo} vs BCDA-{algo}",
                            paper=paper.table1_lines() if paper_lines else None,
                            public=paper.public_bands(algo),
                            public_label=f"public {algo}, ~100k steps")
 
 
-def construction_figure(curves: pd.DataFrame, spec_tasks: Sequence[str], algo: str,
+def construction_figure(curves: pd.DataFrame, spec: Spec, algo: str,
                         figure: int, ncols: int = 4) -> Figure | None:
     """A versus figure (Figs. 3-5) on :func:`bcda.results.construction_curves`: ``algo``,
     and BCDA-``algo`` on the first broad critic (v1, dashed) and on the fixed one, same
     axes; a broad variant keeps its colour on both."""
-    titles = lettered(spec_tasks, lambda t: f"{t} ({TASKS[t]})")
-    tasks = [t for t in spec_tasks if len(curves) and (curves["task"] == t).any()]
+    titles = lettered(spec.tasks, lambda t: f"{t} ({TASKS[t]})")
+    tasks = [t for t in spec.tasks if len(curves) and (curves["task"] == t).any()]
     kinds = curves[["variant", "critic", "label"]].drop_duplicates() if len(curves) else curves
     hue = _colors(list(dict.fromkeys(kinds["label"])))
     colors = {v: hue[lab] for v, lab in zip(kinds["variant"], kinds["label"])}
     dashed = list(kinds.loc[kinds["critic"] == "v1", "variant"])
+    both = _planned(spec, lambda v: [v.label] if v.critic == "mlp" else
+                    [f"{v.label}, v1", f"{v.label}, {spec.bcn_features or BCNConfig().features}"])
     return learning_curves(curves, tasks, titles=titles, ncols=ncols, colors=colors,
-                           dashed=dashed,
+                           dashed=dashed, planned=both,
                            suptitle=f"Fig. {figure}: {algo} and BCDA-{algo} on the v1 critic "
                                     "and on the fixed one")
 

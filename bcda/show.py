@@ -43,17 +43,18 @@ def badge(verdict: str) -> str:
 
 def verdict_table_html(lines, base: str) -> str:
     """The landing page's table of claims (:func:`bcda.scorecard.headline`): each claim
-    links to its page, ``base`` being the path from the page that shows it to the
+    links to its page, its verdict names the broad critic behind it, ``base`` being the path from the page that shows it to the
     notebooks' pages (e.g. ``../notebooks/``)."""
     body = "".join(
         f"<tr><td><a href=\"{base}{r['page']}.html\">{html.escape(r['source'])}</a>: "
-        f"{html.escape(r['paper says'])}</td><td>{badge(r['verdict'])}</td>"
+        f"{html.escape(r['paper says'])}</td><td>{badge(r['verdict'])}<br>"
+        f"<small>critic <code>{html.escape(r['critic'])}</code></small></td>"
         f"<td class=\"number\">{html.escape(r['deciding number'])}<br>"
         f"<small>{html.escape(r['statistic'])}</small></td>"
-        f"<td>{html.escape(r['rows'])}</td><td><code>{html.escape(r['critic'])}</code></td></tr>"
+        f"<td>{html.escape(r['rows'])}</td></tr>"
         for _, r in lines.iterrows())
     head = ("<tr><th>the paper claims</th><th>verdict</th>"
-            "<th>deciding number [95 % interval]</th><th>rows</th><th>critic</th></tr>")
+            "<th>deciding number [95 % interval]</th><th>rows</th></tr>")
     return f'<table class="bcda-verdicts table"><thead>{head}</thead><tbody>{body}</tbody></table>'
 
 

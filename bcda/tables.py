@@ -181,7 +181,7 @@ def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: s
     """Per task: does ``broad`` end within ``base``'s seed spread? The spread is the range of
     ``base``'s per-seed final smoothed returns (ok runs); ``broad`` ends within it when its
     seed-mean final return is at or above the lowest of them ("above" when over the highest)
-    and none of its runs diverged; "so far" while either has fewer than ``seeds`` seeds,
+    and none of its runs diverged; "(so far)" while either has fewer than ``seeds`` seeds,
     "not measured" while either has none."""
     ok = curves[curves["status"] == "ok"] if len(curves) else curves
     last = (ok.sort_values("step").groupby(["task", "variant", "seed"])["smoothed"].last()
@@ -199,7 +199,7 @@ def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: s
             answer = "not measured"
         else:
             answer = ("no" if bad or mean < b.min() else "above" if mean > b.max() else "yes"
-                      ) + (" so far" if min(n.values()) < seeds else "")
+                      ) + (" (so far)" if min(n.values()) < seeds else "")
         rows.append({"task": t, f"{base} seeds, lowest": b.min() if len(b) else np.nan,
                      f"{base} seeds, highest": b.max() if len(b) else np.nan,
                      f"{broad} final": mean, f"{broad} runs": f"{n[broad]} of {seeds}"

@@ -28,11 +28,13 @@
 # to the DDPG algorithm". Neither method reaches the optimal reward on ANT, HCH and HUM
 # within $10^5$ steps. Fig. 3 (a)-(g) shows INP, DIN, REA, PUS, ANT, HCH and HUM.
 #
-# **What we compute.** The spec `bcda/specs/fig3.toml`: DDPG with an MLP critic and
-# BCDA-DDPG with the base BCN (10 feature nodes, 500 enhancement nodes,
-# $\lambda = 2^{-30}$) on the Gymnasium `-v5` tasks, 5 seeds, 100,000 steps, evaluated
-# every 500 steps without action noise. Each line is the seed mean of the moving average
-# over 10 evaluations; the band is half a standard deviation across seeds, as in the
+# **What we compute.** The spec `bcda/specs/fig3.toml`: DDPG with an MLP critic against
+# BCDA-DDPG on the fixed broad critic (`v2`) with the default rule, a pessimistic pair of
+# BCNs and a slower actor ({doc}`method <../book/method>`), on the Gymnasium `-v5` tasks;
+# on INP and REA also Algorithm 1 read literally (the base BCN, one ridge fit per
+# minibatch). 5 seeds, 100,000 steps, evaluated every 500 steps without action noise.
+# Each line is the seed mean of the moving average over 10 evaluations; the band is half
+# a standard deviation across seeds, as in the
 # paper. The same runs feed [Table I](table1_max_reward.ipynb) and
 # [Table II](table2_training_time.ipynb).
 #
@@ -74,7 +76,7 @@ sel = nbparams.load(p, window=window)
 
 # %% tags=["hide-input"]
 titles = plots.lettered(p.spec.tasks, lambda t: f"{t} ({TASKS[t]})")  # the seeds figure too
-fig = plots.versus_curves(sel.curves, p.tasks, p.spec.tasks, "DDPG", 3, ncols=4,
+fig = plots.versus_curves(sel.curves, p.tasks, p.spec, "DDPG", 3, ncols=2,
                           paper_lines=True)
 plots.save_figure(fig, p.out, "fig3_curves")
 plt.show()

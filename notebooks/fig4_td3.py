@@ -72,7 +72,7 @@ variants = [v.label for v in p.spec.variants]
 # ## Learning curves
 
 # %% tags=["hide-input"]
-fig = plots.versus_curves(sel.curves, p.tasks, p.spec.tasks, ALGO, 4)
+fig = plots.versus_curves(sel.curves, p.tasks, p.spec, ALGO, 4)
 plots.save_figure(fig, p.out, f"{SPEC}_curves")
 plt.show()
 

@@ -87,7 +87,7 @@ HTML(show.verdict_table_html(lines, ""))
 # their rules are in the table below.
 #
 # **Which critic.** Every broad-critic verdict on this page rests on the fixed critic
-# (`v2`, the `critic` column of the verdicts), and reads *not measured* until each of its
+# (`v2`, named under each verdict), and reads *not measured* until each of its
 # runs is stored. The first critic (`v1`), which could not fit a constant (the
 # {doc}`capability page <critic_capability>`), has its verdicts on the
 # {doc}`ablation page <v1_ablation>` only.

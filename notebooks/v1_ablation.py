@@ -92,8 +92,8 @@ coverage
 
 # %% tags=["hide-input"]
 for spec, algo, number in (("fig3", "DDPG", 3), ("fig4", "TD3", 4), ("fig5", "SAC", 5)):
-    fig = plots.construction_figure(curves[spec], load_spec(spec).tasks, algo, number,
-                                     ncols=3)
+    fig = plots.construction_figure(curves[spec], load_spec(spec), algo, number,
+                                     ncols=2)
     plots.save_figure(fig, out, f"{spec}_v1_and_fixed")
     plt.show()
 

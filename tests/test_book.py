@@ -188,9 +188,17 @@ def test_landing_page_leads_with_the_verdicts_and_a_figure_that_enlarges(built, 
     assert zoomed, "the headline figure does not enlarge on a click"
     browser.save_screenshot(str(shots / "landing_figure_enlarged.png"))
     assert img.size["width"] >= before
-    for page in ("notebooks/fig3_ddpg", "notebooks/scorecard"):
+    for page in ("notebooks/fig3_ddpg", "notebooks/scorecard", "book/intro"):
         browser.get((built / f"{page}.html").as_uri())
         browser.save_screenshot(str(shots / f"{page.split('/')[-1]}.png"))
+        browser.set_window_size(1280, 1000)  # a laptop's width: every column in view
+        wide = browser.execute_script(
+            "const t = document.querySelector('table.bcda-verdicts');"
+            "return t ? t.parentElement.scrollWidth - t.parentElement.clientWidth : 0")
+        browser.set_window_size(1400, 1000)
+        assert wide <= 1, f"{page}: the verdicts table scrolls sideways by {wide} px"
+        if page != "notebooks/fig3_ddpg":  # each verdict names its broad critic
+            assert browser.find_elements(By.CSS_SELECTOR, "table.bcda-verdicts td small code")
     print(f"screenshots in {shots}")
 
 

@@ -154,7 +154,9 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     assert [t.get_text() for t in ax.texts] == ["A: 2 in band, 1 diverged (×)"]
     fig_c = plots.learning_curves(curves, ["INP"], lines=["A", "C"])
     assert fig_c.axes[0].texts[0].get_text().endswith("C: no run stored yet")
-    matplotlib.pyplot.close(fig_c)
+    fig_p = plots.learning_curves(curves, ["INP"], lines=["A", "C"], planned={"INP": ["A"]})
+    assert "C:" not in fig_p.axes[0].texts[0].get_text()  # C is not meant for this panel
+    matplotlib.pyplot.close(fig_c), matplotlib.pyplot.close(fig_p)
     assert ax.xaxis.get_major_formatter()(100_000, 0) == "100k"
     stats = tables.cell_stats(curves, lambda m: float(m.max()), n_boot=0)
     assert stats.set_index("variant").loc["A", ["ok", "not_ok"]].tolist() == [2, 1]
@@ -173,7 +175,7 @@ def test_spread_table_answers_within_above_below_and_so_far():
              _curve("Z", "A", 0, 10), _curve("Z", "A", 1, 4, "diverged")]  # one diverged: no
     curves = pd.concat(base + broad)
     got = tables.spread_table(curves, ["X", "Y", "Z", "W"], "A", "B", seeds=2)
-    assert got["within the spread"].tolist() == ["yes", "above so far", "no", "not measured"]
+    assert got["within the spread"].tolist() == ["yes", "above (so far)", "no", "not measured"]
     assert got.loc["X", "B seeds, lowest"] == 10 and got.loc["X", "B seeds, highest"] == 12
     assert got.loc["Z", "A runs"] == "2 of 2, 1 diverged"
     low = pd.concat(base + [_curve("X", "A", 0, 10).assign(smoothed=9.0)])

@@ -71,8 +71,13 @@ with pd.option_context("display.max_colwidth", None):  # the paper's sentences i
 # return fell below the untrained actor's. BCDA-TD3 and BCDA-SAC learned neither
 # HalfCheetah nor Humanoid (HalfCheetah: {glue:text}`abl_fig4_HCH_v1:.0f` against TD3's
 # {glue:text}`abl_fig4_HCH_mlp:.0f`, {glue:text}`abl_fig5_HCH_v1:.0f` against SAC's
-# {glue:text}`abl_fig5_HCH_mlp:.0f`). The fixed critic's numbers join these as its runs
-# land.
+# {glue:text}`abl_fig5_HCH_mlp:.0f`).
+#
+# **The fixed critic so far** (the seed means of the runs stored, counted in the last
+# table): BCDA-DDPG ends at {glue:text}`abl_fig3_INP_v2:.0f` on InvertedPendulum,
+# {glue:text}`abl_fig3_REA_v2:.1f` on Reacher and {glue:text}`abl_fig3_HCH_v2:.0f` on
+# HalfCheetah; BCDA-TD3 at {glue:text}`abl_fig4_HCH_v2:.0f` and BCDA-SAC at
+# {glue:text}`abl_fig5_HCH_v2:.0f` on HalfCheetah.
 #
 # **The rerun so far.** Broad-critic runs on the fixed critic stored, of those each spec
 # expects, and the `v1` runs kept ("all" counts a run two specs share once).

@@ -69,12 +69,12 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
     ``curves`` is :meth:`bcda.results.SpecResults.curves`. One legend for the figure, in an
     empty slot of the grid or below it. A panel notes its diverged runs (drawn dotted,
     ending in ×) and its lines with no stored run; the panels not drawn are printed. Panels
-    share their y axis where they compare variants of one task (``sharey`` None). ``paper``: per panel, a value per line
-    drawn dashed in the line's colour (the paper's Table I); ``public``: per panel, a grey
-    band (public baselines); ``colors``: a colour per line (default: the colour cycle);
-    ``dashed``: lines drawn dashed; ``planned``: per panel, the lines it is meant to have
-    (default: every line), so that only those are noted as not stored yet. Returns ``None`` (and says so) when no panel has a stored
-    run.
+    share their y axis where they compare variants of one task (``sharey`` None).
+    ``paper``: per panel, a value per line drawn dashed in the line's colour (the paper's
+    Table I); ``public``: per panel, a grey band (public baselines); ``colors``: a colour
+    per line (default: the colour cycle); ``dashed``: lines drawn dashed; ``planned``: per
+    panel, the lines it is meant to have (default: every line), so that only those are
+    noted as not stored yet. Returns ``None`` (and says so) when no panel has a stored run.
     """
     line_by = "variant" if panel_by == "task" else "task"
     titles = dict(titles or {})

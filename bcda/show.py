@@ -43,8 +43,8 @@ def badge(verdict: str) -> str:
 
 def verdict_table_html(lines, base: str) -> str:
     """The landing page's table of claims (:func:`bcda.scorecard.headline`): each claim
-    links to its page, its verdict names the broad critic behind it, ``base`` being the path from the page that shows it to the
-    notebooks' pages (e.g. ``../notebooks/``)."""
+    links to its page (``base``: the path from the page that shows the table to the
+    notebooks' pages, e.g. ``../notebooks/``), and each verdict names its broad critic."""
     body = "".join(
         f"<tr><td><a href=\"{base}{r['page']}.html\">{html.escape(r['source'])}</a>: "
         f"{html.escape(r['paper says'])}</td><td>{badge(r['verdict'])}<br>"

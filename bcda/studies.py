@@ -112,9 +112,10 @@ def capability_variants_table(path: Path | None = None) -> pd.DataFrame:
     d = pd.read_csv(path or DATA / "diagnostics" / "capability_variants.csv")
     base = d[d["variant"] == "v2"]
     gaps = base[~base["passes"].astype(bool)]
-    out = d.groupby("variant", sort=False).agg(nodes=("nodes", "first"),
-                                               passed=("passes", "sum"), run=("passes", "size"))
-    out.insert(1, "passes", [f"{int(n)} of {m}" for n, m in zip(out.pop("passed"), out.pop("run"))])
+    g = d.groupby("variant", sort=False)
+    out = pd.DataFrame({"nodes": g["nodes"].first(),
+                        "passes": g["passes"].sum().astype(int).astype(str) + " of "
+                        + g["passes"].size().astype(str)})
     for _, g in gaps.iterrows():
         limit = bounds(g["task"], g["target"])
         cos = bool(g["nmse"] <= limit["nmse"])  # missed on the cosine

@@ -76,8 +76,9 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s",
     Diverged runs stop early, so their time is left out (and counted in ``not_ok``).
     ``allocator`` lists the malloc settings the ok runs were timed under
     (:func:`bcda.utils.keep_freed_memory`): a broad-critic cell timed under "default"
-    carries the page-fault system time the other setting removes (``bench --allocator``). ``bcn_path`` lists the broad critic's rounding paths
-    (:func:`bcda.results.bcn_path`: "reference" or "fused", the faster).
+    carries the page-fault system time the other setting removes (``bench --allocator``).
+    ``bcn_path`` lists the broad critic's rounding paths (:func:`bcda.results.bcn_path`:
+    "reference" or "fused", the faster).
     Times are compared on one CPU model per task (:func:`bcda.results.timed_runs`): ``cpu``
     names it, ``ok`` counts the runs timed on it, and ``other_cpu`` the ok runs left out
     because they ran on another CPU (their returns still count in the curves).
@@ -183,27 +184,25 @@ def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: s
     seed-mean final return is at or above the lowest of them ("above" when over the highest)
     and none of its runs diverged; "(so far)" while either has fewer than ``seeds`` seeds,
     "not measured" while either has none."""
-    ok = curves[curves["status"] == "ok"] if len(curves) else curves
-    last = (ok.sort_values("step").groupby(["task", "variant", "seed"])["smoothed"].last()
-            if len(ok) else pd.Series(dtype=float))
     rows = []
     for t in tasks:
-        runs = curves[(curves["task"] == t)] if len(curves) else curves
-        n = {v: runs.loc[runs["variant"] == v, "seed"].nunique() for v in (broad, base)}
-        bad = runs.loc[(runs["variant"] == broad) & (runs["status"] != "ok"), "seed"].nunique()
-        lo_hi = last.get(t, pd.Series(dtype=float))
-        b = lo_hi.get(base, pd.Series(dtype=float))
-        m = lo_hi.get(broad, pd.Series(dtype=float))
-        mean = float(m.mean()) if len(m) else np.nan
-        if not min(n.values()) or (len(m) == 0 and not bad):
+        n, finals = {}, {}
+        for v in (broad, base):
+            runs = curves[(curves["task"] == t) & (curves["variant"] == v)]
+            ok = runs[runs["status"] == "ok"]
+            n[v] = runs["seed"].nunique()
+            finals[v] = seed_matrix(ok, "smoothed")[1][:, -1] if len(ok) else np.array([])
+        b, bad = finals[base], n[broad] - len(finals[broad])
+        mean = finals[broad].mean() if len(finals[broad]) else np.nan
+        if not len(b) or not n[broad]:
             answer = "not measured"
         else:
             answer = ("no" if bad or mean < b.min() else "above" if mean > b.max() else "yes"
                       ) + (" (so far)" if min(n.values()) < seeds else "")
         rows.append({"task": t, f"{base} seeds, lowest": b.min() if len(b) else np.nan,
                      f"{base} seeds, highest": b.max() if len(b) else np.nan,
-                     f"{broad} final": mean, f"{broad} runs": f"{n[broad]} of {seeds}"
-                     + (f", {bad} diverged" if bad else ""),
+                     f"{broad} final": mean,
+                     f"{broad} runs": f"{n[broad]} of {seeds}" + (f", {bad} diverged" if bad else ""),
                      "within the spread": answer})
     return pd.DataFrame(rows).set_index("task").round(2)
 

@@ -122,8 +122,8 @@ def keep_freed_memory() -> str:
     A broad-critic update allocates and frees several float64 blocks of 1-3 MB per step
     (the Gram matrix ``A^T A``, its copy, the Cholesky factor). Above glibc's mmap
     threshold each such block is a fresh ``mmap``, and every page of it faults on first
-    touch, which costs system time on every update (``bench --allocator``). Raising the mmap and trim thresholds to :data:`KEEP_FREED` serves the
-    blocks from the heap again. Only where memory comes from changes, never a number
+    touch, which costs system time on every update (``bench --allocator``). Raising the
+    mmap and trim thresholds to :data:`KEEP_FREED` serves the blocks from the heap again. Only where memory comes from changes, never a number
     (``tests/test_algos.py`` checks a run is bit-identical either way). Process-wide and
     irreversible; set ``BCDA_KEEP_FREED_MEMORY=0`` to leave malloc alone. Returns the
     setting in force, recorded in every run's ``timing["allocator"]``: "keep freed" or

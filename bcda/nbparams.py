@@ -298,15 +298,22 @@ SHOW_FILES = 10
 """Missing run files a notebook names one by one; beyond that it points to the dry run."""
 
 
+def missing_hours(sel: Selection) -> float:
+    """The CPU hours the runner's cost model gives the selection's missing runs."""
+    return sum(step_cost(r.config, sel.params.data) * r.config.steps for r in sel.missing) / 3600
+
+
 def missing_report(sel: Selection) -> str:
-    """A prominent, human-readable list of the selection's missing runs: per cell, the
-    seeds; the files themselves while there are few."""
+    """A human-readable list of the selection's missing runs, for the end of a page: per
+    cell, the seeds; the files themselves while there are few; one line when none is."""
     p, miss = sel.params, sel.missing
+    if not miss:
+        return f"Every one of the {len(sel.expected)} selected runs of {p.spec.name} is stored."
     cells: dict[tuple[str, str], list[int]] = {}
     for r in miss:
         cells.setdefault((ABBR.get(r.config.env_id, r.config.env_id), r.label), []).append(
             r.config.seed)
-    hours = sum(step_cost(r.config, p.data) * r.config.steps for r in miss) / 3600
+    hours = missing_hours(sel)
     bar = "=" * 78
     lines = [bar, f"MISSING: {len(miss)} of {len(sel.expected)} selected runs of {p.spec.name} "
                   f"are not in {shown(p.data)}",
@@ -327,8 +334,8 @@ def missing_report(sel: Selection) -> str:
 def load(p: Params, variants: list[str] | None = None, window: int = 10) -> Selection:
     """The selected runs; with ``p.run_missing``, the runner trains the missing ones first.
 
-    With ``p.allow_partial`` a missing run is listed (prominently) and the notebook goes on
-    with what is stored; otherwise :class:`~bcda.results.ResultsError` names every one.
+    With ``p.allow_partial`` the notebook goes on with what is stored, counting the missing
+    runs here and listing them where it prints :func:`missing_report`; otherwise :class:`~bcda.results.ResultsError` names every one.
     """
     window = integer("window", window, 1)
     chosen = tuple(variants) if variants is not None else tuple(v.label for v in p.spec.variants)
@@ -341,7 +348,8 @@ def load(p: Params, variants: list[str] | None = None, window: int = 10) -> Sele
     stored = len(sel.expected) - len(sel.missing)
     bad = sel.runs[sel.runs["status"] != "ok"] if len(sel.runs) else sel.runs
     print(f"{p.spec.name}: {stored} of {len(sel.expected)} selected runs stored in "
-          f"{shown(p.data)} ({p.steps} steps, {p.seeds} seeds; tasks {', '.join(p.tasks)}; "
+          f"{shown(p.data)} ({p.steps} steps, {p.seeds} seed{'s' * (p.seeds != 1)}; "
+          f"tasks {', '.join(p.tasks)}; "
           f"{len(chosen)} variants); {len(bad)} not ok")
     for _, r in bad.iterrows():
         print(f"  NOT OK: {r['task']} {r['variant']} seed {r['seed']}: {r['status']}"
@@ -353,5 +361,7 @@ def load(p: Params, variants: list[str] | None = None, window: int = 10) -> Sele
                 f"{p.spec.name}: {len(sel.missing)} of {len(sel.expected)} selected runs missing "
                 f"in {p.data} (allow_partial=False): {names}. Compute them with "
                 f"`{reproduce_command(p)}` or rerun with run_missing=True")
-        print(missing_report(sel))
+        print(f"  {len(sel.missing)} missing (about {missing_hours(sel):.1f} CPU h to compute): "
+              "listed, with the command that computes them, under 'Runs still missing' "
+              "at the end of the page")
     return sel

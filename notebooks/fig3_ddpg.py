@@ -120,3 +120,11 @@ spread = tables.spread_table(sel.curves, p.tasks, "BCDA-DDPG", "DDPG", p.seeds)
 plots.save_table(spread, p.out, "fig3_spread")
 glue("fig3_spread", spread, display=False)  # the status page's headline table
 spread
+
+# %% [markdown]
+# ## Runs still missing
+#
+# The runs of this page not yet stored, per cell, and the command that computes them.
+
+# %% tags=["hide-input"]
+print(nbparams.missing_report(sel))

@@ -114,3 +114,11 @@ spread = tables.spread_table(sel.curves, p.tasks, f"BCDA-{ALGO}", ALGO, p.seeds)
 plots.save_table(spread, p.out, f"{SPEC}_spread")
 glue(f"{SPEC}_spread", spread, display=False)  # the status page quotes it
 spread
+
+# %% [markdown]
+# ## Runs still missing
+#
+# The runs of this page not yet stored, per cell, and the command that computes them.
+
+# %% tags=["hide-input"]
+print(nbparams.missing_report(sel))

@@ -144,3 +144,11 @@ strength = lambda_strength_table("INP")
 glue("fig6_w_change_v1_2m20", float(strength.loc[("v1", "2**-20"), "relative change of W"]),
      display=False)
 strength
+
+# %% [markdown]
+# ## Runs still missing
+#
+# The runs of this page not yet stored, per cell, and the command that computes them.
+
+# %% tags=["hide-input"]
+print(nbparams.missing_report(sel))

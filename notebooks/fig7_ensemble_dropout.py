@@ -124,3 +124,11 @@ glue("fig7_runs_expected", len(sel.expected), display=False)
 # the final smoothed return beside the variance in the table above (InvertedPendulum's best
 # return is 1000); the {doc}`scorecard <scorecard>` calls a lower variance *hollow* where the
 # final return is lower over its whole 95 % interval.
+
+# %% [markdown]
+# ## Runs still missing
+#
+# The runs of this page not yet stored, per cell, and the command that computes them.
+
+# %% tags=["hide-input"]
+print(nbparams.missing_report(sel))

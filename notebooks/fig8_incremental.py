@@ -142,3 +142,11 @@ when
 # came before any update, so before IL. And IL ranks broad critics only where they learn:
 # set the schemes against MLP-DDPG on Reacher (the {doc}`Fig. 3 <fig3_ddpg>` page). On the
 # first broad critic (`v1`) none did (the {doc}`ablation page <v1_ablation>`).
+
+# %% [markdown]
+# ## Runs still missing
+#
+# The runs of this page not yet stored, per cell, and the command that computes them.
+
+# %% tags=["hide-input"]
+print(nbparams.missing_report(sel))

@@ -105,3 +105,11 @@ for t in p.spec.tasks:
 glue("table1_learning_starts", learning_starts, display=False)  # the first update
 glue("table1_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("table1_runs_expected", len(sel.expected), display=False)
+
+# %% [markdown]
+# ## Runs still missing
+#
+# The runs of this page not yet stored, per cell, and the command that computes them.
+
+# %% tags=["hide-input"]
+print(nbparams.missing_report(sel))

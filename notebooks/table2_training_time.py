@@ -135,3 +135,11 @@ for task in p.spec.tasks:
         glue(f"table2_{tag}_{task}", float(val), display=False)
 glue("table2_runs_stored", len(sel.expected) - len(sel.missing), display=False)
 glue("table2_runs_expected", len(sel.expected), display=False)
+
+# %% [markdown]
+# ## Runs still missing
+#
+# The runs of this page not yet stored, per cell, and the command that computes them.
+
+# %% tags=["hide-input"]
+print(nbparams.missing_report(sel))

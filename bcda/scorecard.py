@@ -471,13 +471,16 @@ def critic_versions(spec: str, steps: int = 100_000, seeds: int = 5) -> str:
 def headline(card: pd.DataFrame, data: Path = DATA, steps: int = 100_000,
              seeds: int = 5) -> pd.DataFrame:
     """One line per claim for the landing page: the paper's sentence, the verdict, the
-    number that decides it (:func:`deciding_row`) with its 95 % interval, the rows'
-    verdicts, and the broad critic behind it (:func:`critic_versions`)."""
+    number that decides it (:func:`deciding_row`) with its 95 % interval ("so far" while
+    the claim is not measured), the rows' verdicts, and the broad critic behind it
+    (:func:`critic_versions`)."""
     critic = {name: critic_versions(name, steps, seeds) for name in set(PAGE_SPEC.values())}
     out = []
     for c, (_, s) in zip(CLAIMS, summary(card).iterrows()):
         row = deciding_row(card[card["claim"] == c.id], s["verdict"])
         number = "—" if row is None else f"{row['setting']}: {show.interval(row)}"
+        if row is not None and s["verdict"] == "not measured":  # partial runs decide nothing
+            number = f"so far, {number}"
         out.append({"claim": c.id, "source": c.source, "paper says": c.text,
                     "verdict": s["verdict"], "deciding number": number,
                     "statistic": "" if row is None else row["statistic"], "rows": s["rows"],

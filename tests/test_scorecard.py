@@ -306,3 +306,20 @@ def test_the_across_task_numbers_wait_for_runs_instead_of_failing():
     fig = plots.performance_profile({"DDPG": [np.array([0.5, 1.5])], "BCDA-DDPG": []})
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert labels == ["DDPG", "BCDA-DDPG (no task stored)"]
+
+
+def test_the_headline_marks_a_partial_number_so_far_and_a_decided_one_not(tmp_path):
+    """A claim with a run still missing is 'not measured': its deciding number reads from
+    the rows stored so far and must say so; a decided claim's number must not."""
+    nan = float("nan")
+    card = pd.DataFrame({
+        "claim": ["speed-ddpg", "speed-ddpg", "sac"], "setting": ["INP", "REA", "HCH"],
+        "statistic": ["early return"] * 3, "verdict": ["yes", "missing", "no"],
+        "ours": [126.0, nan, -3.0], "ci_lo": [100.0, nan, -4.0], "ci_hi": [150.0, nan, -2.0],
+        "p": [0.01, nan, 0.02]})
+    lines = sc.headline(card, tmp_path).set_index("claim")
+    assert lines.loc["speed-ddpg", "verdict"] == "not measured"
+    assert lines.loc["speed-ddpg", "deciding number"] == "so far, INP: 126 [100, 150]"
+    assert lines.loc["sac", "verdict"] == "does not hold"
+    assert lines.loc["sac", "deciding number"].startswith("HCH: ")
+    assert lines.loc["lambda", "deciding number"] == "—"

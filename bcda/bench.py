@@ -253,7 +253,10 @@ def bcn_width() -> int:
     Gram matrix each fit adds to its statistics. It does not depend on the task's sizes
     (HalfCheetah's here)."""
     cfg = CONFIGS["ddpg"]().bcn
-    return BroadFeatures(17 + 6, cfg, torch.Generator().manual_seed(0), 6).width
+    env = make_env("HCH")
+    obs, act = env.observation_space.shape[0], env.action_space.shape[0]
+    env.close()
+    return BroadFeatures(obs + act, cfg, torch.Generator().manual_seed(0), act).width
 
 
 def critic_kind(cfg) -> str:

@@ -313,20 +313,20 @@ def missing_report(sel: Selection) -> str:
     for r in miss:
         cells.setdefault((ABBR.get(r.config.env_id, r.config.env_id), r.label), []).append(
             r.config.seed)
-    hours = missing_hours(sel)
-    bar = "=" * 78
+    hours, wide = missing_hours(sel), max(len(v) for _, v in cells)
+    bar = "=" * 72
     lines = [bar, f"MISSING: {len(miss)} of {len(sel.expected)} selected runs of {p.spec.name} "
                   f"are not in {shown(p.data)}",
-             f"  {'task':<5} {'variant':<45} missing seeds"]
-    lines += [f"  {t:<5} {v:<45} {', '.join(map(str, s))}" for (t, v), s in cells.items()]
+             f"  {'task':<5} {'variant':<{wide}} missing seeds"]
+    lines += [f"  {t:<5} {v:<{wide}} {', '.join(map(str, s))}" for (t, v), s in cells.items()]
     lines += [f"Computing them costs about {hours:.1f} CPU h (one thread per run):",
               f"  {reproduce_command(p)}",
               "or rerun this notebook with run_missing=True."]
     if len(miss) <= SHOW_FILES:
         lines += ["Missing run files:"] + [f"  {r.name}.json  [{r.label}]" for r in miss]
     else:  # a rerun under way: the cells above say what is missing, the dry run names files
-        lines.append(f"The dry run names the {len(miss)} missing files: "
-                     f"{reproduce_command(p)} --dry-run")
+        lines += [f"The dry run names the {len(miss)} missing files:",
+                  f"  {reproduce_command(p)} --dry-run"]
     lines.append(bar)
     return "\n".join(lines)
 
@@ -348,9 +348,9 @@ def load(p: Params, variants: list[str] | None = None, window: int = 10) -> Sele
     stored = len(sel.expected) - len(sel.missing)
     bad = sel.runs[sel.runs["status"] != "ok"] if len(sel.runs) else sel.runs
     print(f"{p.spec.name}: {stored} of {len(sel.expected)} selected runs stored in "
-          f"{shown(p.data)} ({p.steps} steps, {p.seeds} seed{'s' * (p.seeds != 1)}; "
-          f"tasks {', '.join(p.tasks)}; "
-          f"{len(chosen)} variants); {len(bad)} not ok")
+          f"{shown(p.data)}; {len(bad)} not ok\n"
+          f"  {p.steps} steps, {p.seeds} seed{'s' * (p.seeds != 1)}, {len(chosen)} variants; "
+          f"tasks {', '.join(p.tasks)}")
     for _, r in bad.iterrows():
         print(f"  NOT OK: {r['task']} {r['variant']} seed {r['seed']}: {r['status']}"
               + (f" at step {int(r['diverged_step'])}" if pd.notna(r["diverged_step"]) else ""))
@@ -361,7 +361,6 @@ def load(p: Params, variants: list[str] | None = None, window: int = 10) -> Sele
                 f"{p.spec.name}: {len(sel.missing)} of {len(sel.expected)} selected runs missing "
                 f"in {p.data} (allow_partial=False): {names}. Compute them with "
                 f"`{reproduce_command(p)}` or rerun with run_missing=True")
-        print(f"  {len(sel.missing)} missing (about {missing_hours(sel):.1f} CPU h to compute): "
-              "listed, with the command that computes them, under 'Runs still missing' "
-              "at the end of the page")
+        print(f"  {len(sel.missing)} missing (about {missing_hours(sel):.1f} CPU h): see "
+              "'Runs still missing' at the end")
     return sel

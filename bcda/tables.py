@@ -497,6 +497,23 @@ def construction_table(curves: dict[str, pd.DataFrame],
     return pd.DataFrame(rows).set_index(["figure", "task", "variant"]).round(2)
 
 
+def construction_sentence(table: pd.DataFrame, variants: dict[str, str],
+                          construction: str = "v2") -> str:
+    """Markdown: where each broad-critic variant (``variants``: figure -> label) of
+    :func:`construction_table` ends on ``construction``, task by task, with the MLP
+    baseline in brackets; only the cells stored so far are named."""
+    parts = []
+    for figure, variant in variants.items():
+        rows = [(task, row) for (fig, task, v), row in table.iterrows()
+                if (fig, v) == (figure, variant) and row[construction] == row[construction]]
+        cells = [f"**{show.number(row[construction])}** on {task} "
+                 f"({show.number(row['MLP baseline'])})" for task, row in rows]
+        if cells:
+            listed = ", ".join(cells[:-1]) + " and " + cells[-1] if len(cells) > 1 else cells[0]
+            parts.append(f"{variant} ends at {listed}")
+    return "; ".join(parts) + "." if parts else "no run is stored yet."
+
+
 def construction_numbers(table: pd.DataFrame, figure: str, variant: str,
                          constructions: Sequence[str] = ("v1", "v2")) -> dict[str, float]:
     """The numbers a page quotes from :func:`construction_table` for one variant of a

@@ -41,7 +41,7 @@ warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without
 
 import matplotlib.pyplot as plt
 import pandas as pd
-from IPython.display import display
+from IPython.display import Markdown, display
 from myst_nb import glue
 
 from bcda import nbparams, plots, results, scorecard, tables
@@ -74,10 +74,7 @@ with pd.option_context("display.max_colwidth", None):  # the paper's sentences i
 # {glue:text}`abl_fig5_HCH_mlp:.0f`).
 #
 # **The fixed critic so far** (the seed means of the runs stored, counted in the last
-# table): BCDA-DDPG ends at {glue:text}`abl_fig3_INP_v2:.0f` on InvertedPendulum,
-# {glue:text}`abl_fig3_REA_v2:.1f` on Reacher and {glue:text}`abl_fig3_HCH_v2:.0f` on
-# HalfCheetah; BCDA-TD3 at {glue:text}`abl_fig4_HCH_v2:.0f` and BCDA-SAC at
-# {glue:text}`abl_fig5_HCH_v2:.0f` on HalfCheetah.
+# table; the MLP baseline in brackets): {glue:md}`abl_fixed_so_far`
 #
 # **The rerun so far.** Broad-critic runs on the fixed critic stored, of those each spec
 # expects, and the `v1` runs kept ("all" counts a run two specs share once).
@@ -112,7 +109,10 @@ for spec, algo, number in (("fig3", "DDPG", 3), ("fig4", "TD3", 4), ("fig5", "SA
 # %% tags=["nbval-check-output", "hide-input"]
 table = tables.construction_table(curves)
 plots.save_table(table, out, "final_returns_v1_and_fixed")
-for spec, variant in (("fig3", "BCDA-DDPG"), ("fig4", "BCDA-TD3"), ("fig5", "BCDA-SAC")):
+variants = {"fig3": "BCDA-DDPG", "fig4": "BCDA-TD3", "fig5": "BCDA-SAC"}
+for spec, variant in variants.items():
     for name, value in tables.construction_numbers(table, spec, variant).items():
-        glue(name, value, display=False)  # quoted above and by the status page
+        glue(name, value, display=False)  # quoted above
+glue("abl_fixed_so_far", Markdown(tables.construction_sentence(table, variants)),
+     display=False)
 table

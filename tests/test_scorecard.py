@@ -323,3 +323,15 @@ def test_the_headline_marks_a_partial_number_so_far_and_a_decided_one_not(tmp_pa
     assert lines.loc["sac", "verdict"] == "does not hold"
     assert lines.loc["sac", "deciding number"].startswith("HCH: ")
     assert lines.loc["lambda", "deciding number"] == "—"
+
+
+def test_the_ablation_sentence_names_only_the_stored_fixed_critic_cells():
+    from bcda import tables
+    idx = pd.MultiIndex.from_tuples([("fig3", "INP", "BCDA-DDPG"), ("fig3", "DIN", "BCDA-DDPG"),
+                                     ("fig3", "REA", "BCDA-DDPG"), ("fig4", "HCH", "BCDA-TD3")],
+                                    names=["figure", "task", "variant"])
+    t = pd.DataFrame({"v1": [388.0, 156.0, -62.6, -503.0], "v2": [917.0, np.nan, -7.79, np.nan],
+                      "MLP baseline": [1000.0, 9122.0, -4.67, 3628.0]}, index=idx)
+    got = tables.construction_sentence(t, {"fig3": "BCDA-DDPG", "fig4": "BCDA-TD3"})
+    assert got == "BCDA-DDPG ends at **917** on INP (1,000) and **-7.79** on REA (-4.67)."
+    assert tables.construction_sentence(t, {"fig4": "BCDA-TD3"}) == "no run is stored yet."

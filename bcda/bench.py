@@ -248,14 +248,13 @@ def step_costs(tasks: Iterable[str] = ("INP", "DIN", "REA", "PUS", "ANT", "HCH",
     return pd.DataFrame(rows)
 
 
-def bcn_width() -> int:
+def bcn_width(costs: pd.DataFrame, task: str = "HCH") -> int:
     """Nodes L of one default BCN (the columns of A, intercept included): the side of the
-    Gram matrix each fit adds to its statistics. It does not depend on the task's sizes
-    (HalfCheetah's here)."""
+    Gram matrix each fit adds to its statistics, at the sizes of ``task`` as measured in a
+    :func:`step_costs` frame. It does not depend on the task's sizes."""
+    row = costs[costs["task"] == task].iloc[0]
+    obs, act = int(row["obs_dim"]), int(row["act_dim"])
     cfg = CONFIGS["ddpg"]().bcn
-    env = make_env("HCH")
-    obs, act = env.observation_space.shape[0], env.action_space.shape[0]
-    env.close()
     return BroadFeatures(obs + act, cfg, torch.Generator().manual_seed(0), act).width
 
 

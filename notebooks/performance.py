@@ -138,7 +138,7 @@ Markdown(
     "costs about an MLP critic's Adam step, and the actor's update (the same deep actor, "
     "back-propagated through the BCN instead of the MLP) costs the same. One BCN of the "
     f"default rule costs {one[0]:.2f}-{one[1]:.2f}: each fit adds a "
-    f"${bench.bcn_width()} \\times {bench.bcn_width()}$ float64 Gram matrix to its "
+    f"${bench.bcn_width(steps)} \\times {bench.bcn_width(steps)}$ float64 Gram matrix to its "
     "statistics. BCDA-DDPG's default critic, "
     f"a pair of such BCNs, costs {dft[0]:.2f}-{dft[1]:.2f}. The paper's ratios "
     f"({paper_ratio[0]:.2f}-{paper_ratio[1]:.2f}) would need the critic update to be nearly free "

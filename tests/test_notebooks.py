@@ -501,3 +501,15 @@ def test_the_missing_report_names_few_files_and_points_to_the_dry_run_for_many(t
     assert len(many.missing) > nbparams.SHOW_FILES
     assert not any(f"{r.name}.json" in text for r in many.missing)
     assert "--dry-run" in text and "HUM   BCDA-DDPG" in text  # the cells are all still named
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_a_page_shows_its_results_before_the_list_of_missing_runs(name):
+    """The loading cell counts the missing runs in a few lines; the list itself is the
+    page's last output (``nbparams.missing_report``), below every figure and table."""
+    nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    load = next(c for c in code if "nbparams.load(" in c.source)
+    printed = "".join(o.get("text", "") for o in load.outputs)
+    assert "MISSING" not in printed and len(printed.splitlines()) <= 6, printed
+    assert "nbparams.missing_report(sel)" in code[-1].source

@@ -93,9 +93,11 @@ def _cpu_factors(dirs: tuple[tuple[str, int], ...], here: str) -> dict[str, tupl
 
 def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | None = None,
                   rounding: bool = True, fused: bool | None = None,
-                  speedup: float = 1.0, cpu: str | None = None) -> list[float]:
+                  speedup: float = 1.0, cpu: str | None = None,
+                  features: str | None = None) -> list[float]:
     """CPU seconds per step of up to 10 stored runs matching ``pattern`` (and, given
-    ``shape``, a broad critic of that ``_shape(..., rounding)``); a broad critic's critic
+    ``shape``, a broad critic of that ``_shape(..., rounding)``; given ``features``, of that
+    construction, ``bcn.features``: a v1 run does not price a v2 one); a broad critic's critic
     phase is rescaled from its stored ensemble size ``k`` to ``K``. Given ``fused`` (the
     path of the run to price), the update phases (critic, actor) of a run stored on the
     other path are divided (priced fused) or multiplied by ``speedup``
@@ -114,6 +116,9 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
         try:
             d = json.loads(p.read_text())
             if shape is not None and _shape(d["config"]["bcn"], rounding) != shape:
+                continue
+            if features is not None and d["config"]["bcn"].get(
+                    "features", BCN_ADDED_LATER["features"]) != features:
                 continue
             t, steps = d["timing"], max(d["timing"]["steps_done"], 1)
             k = d["config"]["bcn"]["ensemble"] if bcn else 1
@@ -241,7 +246,7 @@ def step_cost(config: Config, data: Path, cpu: str | None = None) -> float:
     A broad critic is priced from stored runs of its :data:`COST_SHAPE` (same nodes, fit and
     incremental learning) where there are any, else from those of its shape on the other
     rounding path (their update phases rescaled by the benchmark's fused speed-up,
-    :func:`fused_speedup`), else from any broad-critic run of the task
+    :func:`fused_speedup`), else from any broad-critic run of the task on its construction
     (e.g. Fig. 8's IL schemes before one of them is stored). Its runs are rescaled to this
     config's ensemble size: the critic phase of a stored run with ``k`` BCNs per critic is
     multiplied by ``K / k`` (the ridge fits; the actor's pass through the BCNs is left as
@@ -263,7 +268,7 @@ def step_cost(config: Config, data: Path, cpu: str | None = None) -> float:
                  or _stored_costs(pattern, data, K, True, loose, False, config.bcn.fused,
                                   speedup, cpu)
                  or _stored_costs(pattern, data, K, True, None, True, config.bcn.fused,
-                                  speedup, cpu))
+                                  speedup, cpu, config.bcn.features))
     else:
         costs = _stored_costs(pattern, data, 1, False, cpu=cpu)
     if costs:

@@ -451,6 +451,26 @@ def test_step_cost_of_an_unrun_broad_critic_carries_its_algorithms_measured_rati
     assert costs.step_cost(il, tmp_path) == pytest.approx(0.015 * 3.3)
 
 
+def test_a_broad_critic_is_not_priced_from_runs_of_another_construction(tmp_path):
+    """The v1 runs stay in data/runs (archived under their own spec): an unrun v2 cell of a
+    task is priced as an unrun task, not from its cheaper v1 runs."""
+    from bcda.config import TD3Config, with_overrides
+
+    def store(config, cpu_s, name):
+        path = runs.Run("x", name, config).path(tmp_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"config": config.to_dict(), "timing": {
+            "cpu_s": cpu_s, "steps_done": 1000, "phases": {"critic": {"cpu_s": 1.0}}}}))
+
+    v2 = TD3Config(env_id="Humanoid-v5", critic="bcn")
+    assert v2.bcn.features == "v2"
+    store(with_overrides(v2, ["bcn.features=v1", "bcn.action_windows=0"]), 5.0, "hum-v1")
+    store(TD3Config(env_id="Humanoid-v5"), 15.0, "hum-mlp")
+    assert costs.step_cost(v2, tmp_path) == pytest.approx(0.015)  # the MLP cost, no ratio known
+    store(v2, 40.0, "hum-v2")
+    assert costs.step_cost(v2, tmp_path) == pytest.approx(0.040)
+
+
 def test_protocol_cost_uses_measured_time_where_a_run_is_stored(tmp_path):
     empty = costs.protocol_cost(tmp_path)
     assert len(empty) == empty["run"].nunique() == 150 and not empty["stored"].any()

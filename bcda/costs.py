@@ -212,32 +212,50 @@ def bench_ratio(config: Config, data: Path) -> float | None:
     return rows[label] / rows["DDPG"] if label in rows else None
 
 
-def measured_ratio(config: Config, data: Path, cpu: str | None = None) -> float | None:
-    """A broad critic's measured cost over its MLP algorithm's, carried over from the other
-    tasks where both are stored: per such task, the median BCN run (of this config's
-    :data:`COST_SHAPE`, rescaled to its ensemble size) over the median MLP run of the same
-    algorithm, times the benchmark's ratio here over its ratio there (:func:`bench_ratio`,
-    when it has both tasks); the median over those tasks. ``None`` where no other task has
-    both. E.g. BCDA-TD3 on Humanoid is priced from BCDA-TD3/TD3 measured on HalfCheetah
-    (2.0), not from the benchmark's DDPG pair (3.0): the benchmark measures DDPG only."""
+def _outside_update(pattern: str, data: Path, cpu: str | None = None) -> float | None:
+    """CPU seconds per step outside the critic and actor updates (the env, evaluation, the
+    target update, the loop) of the median stored run matching ``pattern``, preferring runs
+    timed on ``cpu`` (default: this machine's CPU model)."""
+    cpu = cpu or cpu_name()
+    here, other = [], []
+    for p in sorted((Path(data) / "runs").glob(pattern)):
+        try:
+            d = json.loads(p.read_text())
+            t, phases = d["timing"], d["timing"]["phases"]
+            update = sum(phases.get(k, {}).get("cpu_s", 0.0) for k in ("critic", "actor"))
+            cost = (t["cpu_s"] - update) / max(t["steps_done"], 1)
+        except (OSError, ValueError, KeyError):
+            continue
+        (here if run_cpu(d) == cpu else other).append(cost)
+    found = here or other
+    return _median(found) if found else None
+
+
+def measured_shift(config: Config, data: Path, cpu: str | None = None) -> float | None:
+    """A broad critic's CPU seconds per step on a task where none is stored, carried over
+    from the other tasks where both critics are: per such task, its median run (of this
+    config's :data:`COST_SHAPE`, rescaled to its ensemble size) plus what this task's MLP
+    runs spend outside the updates minus what that task's do (:func:`_outside_update`: the
+    env and evaluation, which a broad critic does not change, while its update costs about
+    the same on every task); the median over those tasks. ``None`` where no other task has
+    both, or this task no MLP run."""
     task = ABBR.get(config.env_id, config.env_id)
+    here = _outside_update(f"{task}-{config.algo}-mlp-*.json", data, cpu)
+    if here is None:
+        return None
     shape, loose = _shape(asdict(config.bcn)), _shape(asdict(config.bcn), False)
-    here = bench_ratio(config, data)
-    ratios = []
-    for other, env_id in TASKS.items():
+    prices = []
+    for other in TASKS:
         if other == task:
             continue
         pattern = f"{other}-{config.algo}-bcn-*.json"
         bcn = (_stored_costs(pattern, data, config.bcn.ensemble, True, shape, cpu=cpu)
                or _stored_costs(pattern, data, config.bcn.ensemble, True, loose, False,
                                 config.bcn.fused, _path_speedup(config, data, other), cpu))
-        mlp = _stored_costs(f"{other}-{config.algo}-mlp-*.json", data, 1, False, cpu=cpu)
-        if not (bcn and mlp):
-            continue
-        r = _median(bcn) / _median(mlp)
-        there = bench_ratio(replace(config, env_id=env_id), data)
-        ratios.append(r * here / there if here and there else r)
-    return _median(ratios) if ratios else None
+        there = _outside_update(f"{other}-{config.algo}-mlp-*.json", data, cpu)
+        if bcn and there is not None:
+            prices.append(_median(bcn) + here - there)
+    return _median(prices) if prices else None
 
 
 def step_cost(config: Config, data: Path, cpu: str | None = None) -> float:
@@ -251,9 +269,9 @@ def step_cost(config: Config, data: Path, cpu: str | None = None) -> float:
     config's ensemble size: the critic phase of a stored run with ``k`` BCNs per critic is
     multiplied by ``K / k`` (the ridge fits; the actor's pass through the BCNs is left as
     stored). With no stored broad-critic run of the
-    task, the MLP estimate of the same algorithm and task is multiplied by the BCN/MLP
-    ratio measured on other tasks (:func:`measured_ratio`), else by the benchmark's ratio
-    for the task (:func:`bench_ratio`). With no stored MLP run of the task,
+    task, it is carried over from the other tasks' (:func:`measured_shift`), else the MLP
+    estimate of the same algorithm and task is multiplied by the benchmark's ratio for the
+    task (:func:`bench_ratio`). With no stored MLP run of the task,
     the algorithm's default cost (:data:`DEFAULT_STEP_COST`, InvertedPendulum's scale) is
     scaled by the benchmark's task ratio."""
     bcn = config.critic == "bcn"
@@ -273,13 +291,16 @@ def step_cost(config: Config, data: Path, cpu: str | None = None) -> float:
         costs = _stored_costs(pattern, data, 1, False, cpu=cpu)
     if costs:
         return _median(costs)
+    shifted = measured_shift(config, data, cpu) if bcn else None
+    if shifted is not None:
+        return shifted
     mlp = _stored_costs(f"{stem}-mlp-*.json", data, 1, False, cpu=cpu)
     if mlp:
         base = _median(mlp)
     else:
         mlp_config = with_overrides(config, ["critic=mlp"]) if bcn else config
         base = DEFAULT_STEP_COST[config.algo] * (bench_ratio(mlp_config, data) or 1.0)
-    ratio = (measured_ratio(config, data, cpu) or bench_ratio(config, data)) if bcn else None
+    ratio = bench_ratio(config, data) if bcn else None
     return base * ratio if ratio else base
 
 

@@ -340,10 +340,11 @@ Markdown(
 # stored runs of the same algorithm, critic and task (`bcda.costs.protocol_cost`, the
 # dry run's estimate). Broad-critic runs are priced from the rules study's 50k runs where
 # no protocol run exists yet, their critic phase rescaled to the run's number of BCNs (the
-# default pair, Fig. 7's five). A task with no stored broad-critic run of the algorithm is
-# priced at its MLP cost times the BCN/MLP ratio the algorithm's stored runs show on other
-# tasks (`bcda.costs.measured_ratio`), else times the benchmark's BCN/MLP per-step
-# ratio for that task (the table above, `data/bench/steps_7tasks.csv`). Runs are priced
+# default pair, Fig. 7's five). A task with no stored broad-critic run of the algorithm
+# (and construction) is priced at the algorithm's broad-critic cost on the other tasks, plus
+# what this task's MLP runs spend outside their updates (env, evaluation) minus what the
+# other task's do (`bcda.costs.measured_shift`), else at its MLP cost times the benchmark's
+# BCN/MLP per-step ratio for that task (the table above, `data/bench/steps_7tasks.csv`). Runs are priced
 # for the CPU model that timed the most stored runs (`bcda.costs.reference_cpu`), so
 # the projection depends on `data/` and not on the machine that builds the book. The wall
 # time assumes 2 workers kept busy on a 2-core machine.

@@ -426,28 +426,34 @@ def test_step_cost_of_an_unrun_broad_critic_task_is_its_mlp_cost_times_the_bench
     assert costs.step_cost(hch, tmp_path) == pytest.approx(6 * costs.DEFAULT_STEP_COST["ddpg"])
 
 
-def test_step_cost_of_an_unrun_broad_critic_carries_its_algorithms_measured_ratio(tmp_path):
+def test_step_cost_of_an_unrun_broad_critic_carries_its_algorithms_update_over(tmp_path):
+    """A broad critic's update costs about the same on every task, the env and evaluation
+    differ: BCDA-TD3 on Humanoid is HalfCheetah's BCDA-TD3 cost plus what Humanoid's TD3
+    runs spend outside their updates minus what HalfCheetah's do, not a ratio to the MLP
+    cost (which scales the broad critic's update with Humanoid's env)."""
     from bcda.config import TD3Config
 
-    def store(config, cpu_s, name):
+    def store(config, cpu_s, name, critic_s=1.0, actor_s=0.0):
         path = runs.Run("x", name, config).path(tmp_path)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps({"config": config.to_dict(), "timing": {
-            "cpu_s": cpu_s, "steps_done": 1000, "phases": {"critic": {"cpu_s": 1.0}}}}))
+            "cpu_s": cpu_s, "steps_done": 1000,
+            "phases": {"critic": {"cpu_s": critic_s}, "actor": {"cpu_s": actor_s}}}}))
 
-    store(TD3Config(env_id="HalfCheetah-v5"), 10.0, "hch-mlp")
+    store(TD3Config(env_id="HalfCheetah-v5"), 10.0, "hch-mlp", critic_s=4.0, actor_s=2.0)
     store(TD3Config(env_id="HalfCheetah-v5", critic="bcn"), 20.0, "hch-bcn")
-    store(TD3Config(env_id="Humanoid-v5"), 15.0, "hum-mlp")
+    store(TD3Config(env_id="Humanoid-v5"), 15.0, "hum-mlp", critic_s=6.0, actor_s=3.0)
     hum = TD3Config(env_id="Humanoid-v5", critic="bcn")
-    assert costs.measured_ratio(hum, tmp_path) == pytest.approx(2.0)
-    assert costs.step_cost(hum, tmp_path) == pytest.approx(0.030)  # 15 ms x 2, no benchmark
-    bench = tmp_path / costs.BENCH_STEPS  # the benchmark's DDPG pair: 3x on HCH, 3.3x on HUM
+    # 20 ms + (15 - 9) - (10 - 6) ms: Humanoid's env and evaluation cost 2 ms more a step
+    assert costs.measured_shift(hum, tmp_path) == pytest.approx(0.022)
+    assert costs.step_cost(hum, tmp_path) == pytest.approx(0.022)
+    bench = tmp_path / costs.BENCH_STEPS  # the benchmark's DDPG pair does not override it
     bench.parent.mkdir(parents=True)
     bench.write_text("task,variant,step_ms\nHCH,DDPG,10\nHCH,BCDA-DDPG (default),30\n"
                      "HUM,DDPG,10\nHUM,BCDA-DDPG (default),33\n")
-    assert costs.step_cost(hum, tmp_path) == pytest.approx(0.015 * 2.0 * 3.3 / 3.0)
+    assert costs.step_cost(hum, tmp_path) == pytest.approx(0.022)
     il = TD3Config(env_id="Humanoid-v5", critic="bcn", bcn=replace(hum.bcn, il="fixed", il_enhancement_nodes=100))
-    assert costs.measured_ratio(il, tmp_path) is None  # no stored run of its shape elsewhere
+    assert costs.measured_shift(il, tmp_path) is None  # no stored run of its shape elsewhere
     assert costs.step_cost(il, tmp_path) == pytest.approx(0.015 * 3.3)
 
 

@@ -4,7 +4,8 @@ action gradient, when the targets carry noise, as TD targets do.
 On each task's random-policy sample (bcda.capability: 10,000 steps to fit, the next 2,000 to
 score), the bowl and -|a|^2 targets get Gaussian noise of 0, 1 and 3 times their own standard
 deviation. Each lambda's fit is scored against the clean target on held-out samples: NMSE and
-the cosine of dQ/da with the true gradient. Writes data/diagnostics/noisy_targets.csv.
+the cosine of dQ/da with the true gradient. Writes data/diagnostics/noisy_targets.csv: the
+rows of the tasks probed replace theirs, other tasks' rows are kept.
 
     python scripts/noisy_target_probe.py REA HCH     (about 3 CPU minutes)
 """
@@ -36,7 +37,11 @@ def main(tasks: list[str]) -> None:
                                  **got})
                 print(task, name, noise, [f"{r['cosine']:.2f}" for r in rows[-len(LAMS):]],
                       flush=True)
-    pd.DataFrame(rows).to_csv(OUT, index=False)
+    new = pd.DataFrame(rows)
+    if OUT.exists():
+        old = pd.read_csv(OUT)
+        new = pd.concat([old[~old["task"].isin(tasks)], new], ignore_index=True)
+    new.drop_duplicates(["task", "target", "noise_sd", "lam"], keep="last").to_csv(OUT, index=False)
     print(f"wrote {OUT}")
 
 

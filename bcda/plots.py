@@ -195,6 +195,32 @@ def capability_figure(table: pd.DataFrame) -> Figure:
     return fig
 
 
+def noisy_target_figure(probe: pd.DataFrame, target: str = "bowl") -> Figure:
+    """The noisy-target probe (:func:`bcda.studies.noisy_targets`): per noise level, the
+    cosine of one v2 BCN's dQ/da with the true gradient of ``target`` on held-out samples
+    against the ridge lambda (log2 axis), a line per task. The dashed line at 0.9 is the
+    capability test's bound under noise."""
+    d = probe[probe["target"] == target]
+    levels = sorted(d["noise_sd"].unique())
+    tasks = [t for t in TASKS if t in set(d["task"])]
+    fig, axes = plt.subplots(1, len(levels), figsize=(11, 3.6), sharey=True, squeeze=False)
+    colors = dict(zip(tasks, plt.cm.tab10.colors))
+    for ax, noise in zip(axes.flat, levels):
+        for task in tasks:
+            sub = d[(d["noise_sd"] == noise) & (d["task"] == task)].sort_values("lam")
+            ax.plot(np.log2(sub["lam"]), sub["cosine"], "o-", ms=4, color=colors[task],
+                    label=task)
+        ax.axhline(0.9, color="black", ls="--", lw=0.8)
+        ax.set_title("clean target" if noise == 0 else f"noise of {noise:g} sd")
+        ax.set_xlabel(r"ridge $\lambda$ ($\log_2$; default $-30$)")
+    axes.flat[0].set_ylabel(r"cosine of $\partial Q/\partial a$ with the truth")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(tasks), bbox_to_anchor=(0.5, -0.06),
+               frameon=False)
+    fig.tight_layout()
+    return fig
+
+
 def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     """The share of runs (all tasks) whose normalised score exceeds tau, per arm
     (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean. An arm

@@ -139,6 +139,14 @@ def lambda_strength_table(task: str = "INP", path: Path | None = None) -> pd.Dat
                                                 "relative change of W"]]
 
 
+def noisy_targets(path: Path | None = None) -> pd.DataFrame:
+    """The noisy-target probe (``scripts/noisy_target_probe.py``): per task, target, noise
+    level (in the target's standard deviations) and lambda, one v2 BCN's held-out NMSE
+    against the clean target and the cosine of its dQ/da with the true gradient."""
+    d = pd.read_csv(path or DATA / "diagnostics" / "noisy_targets.csv")
+    return d.drop_duplicates(["task", "target", "noise_sd", "lam"], keep="last")
+
+
 # ------------------------------------------------------------------ the diagnostics page
 DIAGNOSTICS = DATA / "diagnostics"
 MAKERS = {"inp_policy_evaluation.json": "python -m bcda diagnose (about an hour of CPU; "

@@ -175,6 +175,38 @@ plots.save_figure(fig, out, "rules_v2_curves")
 plt.show()
 
 # %% [markdown]
+# ## The ridge λ under noisy targets
+#
+# TD targets are noisy. Fitted to the bowl $-|a - c(s)|^2$ plus Gaussian noise, one `v2`
+# BCN's action gradient is scored against the clean bowl's on held-out random-policy samples
+# of each task (`scripts/noisy_target_probe.py`, `data/diagnostics/noisy_targets.csv`). At
+# the paper's $\lambda = 2^{-30}$ the fit follows the noise, and its gradient with it; a
+# λ in the hundreds brings the gradient back to or near its clean-target cosine on every task
+# but Humanoid, and costs little on the clean target.
+
+# %% tags=["hide-input"]
+from bcda.studies import noisy_targets
+
+fig = plots.noisy_target_figure(noisy_targets(data / "diagnostics" / "noisy_targets.csv"))
+plots.save_figure(fig, out, "noisy_targets",
+                  alt="Cosine of the broad critic's action gradient with the truth against "
+                      "the ridge lambda, per task, for a clean bowl target and noise of 1 and "
+                      "3 standard deviations")
+plt.show()
+
+# %% [markdown]
+# **Does a larger λ learn where the default does not?** The probe study
+# `bcda/specs/studies/lam_v2.toml` (`python -m bcda reproduce --only lam_v2 --steps 50000
+# --seeds 1`) trains the pair and one BCN at λ = 512 on InvertedPendulum and
+# InvertedDoublePendulum, which the default pair does not learn (its run is Fig. 3's, at
+# 100k steps). One seed: indicative, not a verdict.
+
+# %% tags=["nbval-check-output", "hide-input"]
+lam = rules_table(data, seeds=1, spec="lam_v2")
+plots.save_table(lam, out, "lam_v2_table")
+lam[["seeds", "max average return", "final return", "step to 90% of MLP final", "ms/step"]]
+
+# %% [markdown]
 # The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at
 # the default λ `v3`'s action gradient already survives noisy targets). Its first runs
 # came after `v2`'s; a row with fewer than 3 seeds is not complete.

@@ -138,3 +138,19 @@ def test_v3s_linear_windows_repeat_one_anothers_span_and_v2s_do_not(task):
         ranks[label] = int(torch.linalg.matrix_rank(z, rtol=1e-5))  # nodes are float32
     d = x.shape[1]
     assert ranks["v3"] <= d + train.act.shape[1] + 2 and ranks["v2"] > 3 * ranks["v3"], ranks
+
+
+def test_the_stored_noisy_target_probe_is_what_the_code_gives_now():
+    """The capability page's lambda figure rests on ``data/diagnostics/noisy_targets.csv``:
+    two of its REA cells are recomputed here, at the default lambda and at 256 (to 1 %: the
+    fit at 2**-30 is ill-conditioned, and its rounding differs between CPUs)."""
+    import dataclasses
+
+    from bcda.studies import noisy_targets
+    probe = noisy_targets().set_index(["task", "target", "noise_sd", "lam"])
+    train, test = _sample("REA")
+    for lam in (2**-30, 256.0):
+        got = score(bcn_regressor(dataclasses.replace(V2, lam=lam)), train, test, "bowl", noise=3.0)
+        want = probe.loc[("REA", "bowl", 3.0, lam)]
+        assert got["cosine"] == pytest.approx(want["cosine"], abs=0.01), lam
+        assert got["nmse"] == pytest.approx(want["nmse"], rel=0.01), lam

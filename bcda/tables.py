@@ -183,9 +183,14 @@ def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: s
     ``base``'s per-seed final smoothed returns (ok runs); ``broad`` ends within it when its
     seed-mean final return is at or above the lowest of them ("above" when over the highest)
     and none of its runs diverged; "(so far)" while either has fewer than ``seeds`` seeds,
-    "not measured" while either has none."""
+    "not measured" while either has none. The untrained actor's return is the mean of every
+    run's first evaluation: where it is above ``broad``'s final, a "yes" is hollow, and the
+    answer says so."""
     rows = []
     for t in tasks:
+        task = curves[(curves["task"] == t) & curves["variant"].isin([broad, base])]
+        first = task[task["step"] == task.groupby(["variant", "seed"])["step"].transform("min")]
+        untrained = first["return"].mean() if len(first) else np.nan
         n, finals = {}, {}
         for v in (broad, base):
             runs = curves[(curves["task"] == t) & (curves["variant"] == v)]
@@ -199,11 +204,13 @@ def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: s
         else:
             answer = ("no" if bad or mean < b.min() else "above" if mean > b.max() else "yes"
                       ) + (" (so far)" if min(n.values()) < seeds else "")
+            if not answer.startswith("no") and mean < untrained:
+                answer += ", below the untrained actor"
         rows.append({"task": t, f"{base} seeds, lowest": b.min() if len(b) else np.nan,
                      f"{base} seeds, highest": b.max() if len(b) else np.nan,
                      f"{broad} final": mean,
                      f"{broad} runs": f"{n[broad]} of {seeds}" + (f", {bad} diverged" if bad else ""),
-                     "within the spread": answer})
+                     "untrained actor": untrained, "within the spread": answer})
     return pd.DataFrame(rows).set_index("task").round(2)
 
 

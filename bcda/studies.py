@@ -24,8 +24,9 @@ MLP_LABEL = "DDPG (MLP)"
 def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
                 frac: float = 0.9, overrides: dict | None = None,
                 spec: str = "rules") -> pd.DataFrame:
-    """Per task and variant: ok seeds, diverged runs (and where), max average return, final return, the first step at
-    which the seed-mean curve reaches ``frac`` of MLP-DDPG's final return, and CPU cost.
+    """Per task and the variants its spec plans there: ok seeds, diverged runs (and where),
+    max average return, final return, the first step at which the seed-mean curve reaches
+    ``frac`` of MLP-DDPG's final return, and CPU cost.
 
     * max average return: max over evaluations of the seed-mean curve (Table I's statistic);
     * final return: seed mean of the last 10 evaluations (MLP's is the 90 % reference);
@@ -36,11 +37,10 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
     """
     res = SpecResults(spec, data, steps, seeds, overrides=overrides)
     curves, runs = res.curves(), res.runs()
-    variants = [v.label for v in res.spec.variants]
     rows = []
     for task in res.spec.tasks:
         mlp_final = np.nan
-        for variant in variants:
+        for variant in [v.label for v in res.spec.variants if not v.tasks or task in v.tasks]:
             row: dict = {"task": task, "variant": variant, "seeds": 0, "diverged": 0}
             r_all = runs[(runs["task"] == task) & (runs["variant"] == variant)] if len(runs) else runs
             c_all = curves[(curves["task"] == task) & (curves["variant"] == variant)] \

@@ -520,3 +520,12 @@ def test_a_page_shows_its_results_before_the_list_of_missing_runs(name):
     printed = "".join(o.get("text", "") for o in load.outputs)
     assert "MISSING" not in printed and len(printed.splitlines()) <= 6, printed
     assert "nbparams.missing_report(sel)" in code[-1].source
+
+
+def test_a_study_table_lists_only_the_variants_its_spec_plans_on_each_task():
+    """lam_v2 plans the default pair on INP only (DIN's is Fig. 3's run): no empty DIN row."""
+    from bcda.studies import rules_table
+    t = rules_table(seeds=1, spec="lam_v2")
+    pair = "BCDA-DDPG (pair, actor lr 1e-4)"
+    assert ("INP", pair) in t.index and ("DIN", pair) not in t.index
+    assert ("DIN", "BCDA-DDPG (pair, actor lr 1e-4, lam 512)") in t.index

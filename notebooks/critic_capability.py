@@ -197,9 +197,9 @@ plt.show()
 # %% [markdown]
 # **Does a larger λ learn where the default does not?** The probe study
 # `bcda/specs/studies/lam_v2.toml` (`python -m bcda reproduce --only lam_v2 --steps 50000
-# --seeds 1`) trains the pair and one BCN at λ = 512 on InvertedPendulum and
-# InvertedDoublePendulum, which the default pair does not learn (its run is Fig. 3's, at
-# 100k steps). One seed: indicative, not a verdict.
+# --seeds 1`) trains the pair and one BCN at λ = 512 on InvertedDoublePendulum, which the
+# default pair does not learn (its run is Fig. 3's, at 100k steps), and on InvertedPendulum
+# as a check. One seed: indicative, not a verdict.
 
 # %% tags=["nbval-check-output", "hide-input"]
 lam = rules_table(data, seeds=1, spec="lam_v2")

@@ -268,6 +268,11 @@ class Selection:
     def complete(self) -> bool:
         return not self.missing
 
+    @property
+    def learning_starts(self) -> int:
+        """The step of the selected runs' first update (the earliest, where they differ)."""
+        return min(r.config.learning_starts for r in self.expected)
+
 
 def _select(p: Params, variants: tuple[str, ...], window: int) -> Selection:
     res = SpecResults(p.spec.name, p.data, p.steps, p.seeds, list(p.tasks), p.overrides)

@@ -335,6 +335,13 @@ def peak_step(curves: pd.DataFrame) -> int:
     return int(steps[np.argmax(m.mean(0))])
 
 
+def untrained_return(curves: pd.DataFrame, learning_starts: int) -> float:
+    """The untrained actor's return: the mean of the evaluations at or before the first
+    update (``learning_starts``), over the runs in ``curves``; NaN where there are none."""
+    early = curves[curves["step"] <= learning_starts]["return"] if len(curves) else curves
+    return float(early.mean()) if len(early) else np.nan
+
+
 def seed_variance(m: np.ndarray) -> float:
     """Table III: mean over the second half of evaluations of the across-seed variance
     (undefined, NaN, for a single seed)."""

@@ -41,7 +41,7 @@ from .config import BCNConfig
 from .envs import ABBR
 from .paper import PAPER_TIME_RATIO, PAPER_VAR_RATIO
 from .results import (ARCHIVE, DATA, SpecResults, max_average_reward, moving_average, peak_step,
-                      seed_matrix, seed_variance, timed_runs)
+                      seed_matrix, seed_variance, timed_runs, untrained_return)
 from .runs import load_spec
 from .stats import ALPHA, improvement_interval, iqm_interval, permutation_p, welch_interval
 
@@ -239,10 +239,8 @@ class _Cells:
 
     def untrained(self, task: str, variant: str) -> float:
         """The seed-mean return of the cell's evaluations at or before its first update."""
-        sub = self._ok(self.curves, task, variant)
-        start = min(r.config.learning_starts for r in self.res.expected)
-        early = sub[sub["step"] <= start]["return"] if len(sub) else sub
-        return float(early.mean()) if len(early) else np.nan
+        return untrained_return(self._ok(self.curves, task, variant),
+                                min(r.config.learning_starts for r in self.res.expected))
 
     def stored(self, task: str, variant: str) -> tuple[int, int]:
         """Runs of a cell stored (ok or diverged), and expected."""

@@ -143,8 +143,7 @@ def noisy_targets(path: Path | None = None) -> pd.DataFrame:
     """The noisy-target probe (``scripts/noisy_target_probe.py``): per task, target, noise
     level (in the target's standard deviations) and lambda, one v2 BCN's held-out NMSE
     against the clean target and the cosine of its dQ/da with the true gradient."""
-    d = pd.read_csv(path or DATA / "diagnostics" / "noisy_targets.csv")
-    return d.drop_duplicates(["task", "target", "noise_sd", "lam"], keep="last")
+    return pd.read_csv(path or DATA / "diagnostics" / "noisy_targets.csv")
 
 
 # ------------------------------------------------------------------ the diagnostics page

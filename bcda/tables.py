@@ -19,7 +19,7 @@ import pandas as pd
 from . import show
 from .paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, PUBLIC_100K
 from .results import (bootstrap_ci, distinct, max_average_reward, peak_step, seed_matrix,
-                      seed_variance, timed_runs)
+                      seed_variance, timed_runs, untrained_return)
 
 
 # ------------------------------------------------------------------ per-cell statistics
@@ -178,19 +178,18 @@ def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[s
 
 
 def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: str,
-                 seeds: int) -> pd.DataFrame:
+                 seeds: int, learning_starts: int) -> pd.DataFrame:
     """Per task: does ``broad`` end within ``base``'s seed spread? The spread is the range of
     ``base``'s per-seed final smoothed returns (ok runs); ``broad`` ends within it when its
     seed-mean final return is at or above the lowest of them ("above" when over the highest)
     and none of its runs diverged; "(so far)" while either has fewer than ``seeds`` seeds,
-    "not measured" while either has none. The untrained actor's return is the mean of every
-    run's first evaluation: where it is above ``broad``'s final, a "yes" is hollow, and the
-    answer says so."""
+    "not measured" while either has none. The untrained actor's return
+    (:func:`bcda.results.untrained_return`, both arms' runs): where it is above ``broad``'s
+    final, a "yes" is hollow, and the answer says so."""
     rows = []
     for t in tasks:
-        task = curves[(curves["task"] == t) & curves["variant"].isin([broad, base])]
-        first = task[task["step"] == task.groupby(["variant", "seed"])["step"].transform("min")]
-        untrained = first["return"].mean() if len(first) else np.nan
+        untrained = untrained_return(
+            curves[(curves["task"] == t) & curves["variant"].isin([broad, base])], learning_starts)
         n, finals = {}, {}
         for v in (broad, base):
             runs = curves[(curves["task"] == t) & (curves["variant"] == v)]

@@ -114,12 +114,13 @@ for name, value in numbers.items():  # quoted by this page and the scorecard
 # returns, and BCDA-DDPG's seed-mean final return. *Yes* where that mean is at or above
 # DDPG's lowest seed and no BCDA-DDPG run diverged; *so far* until both have every
 # seed.
-# *Untrained actor* is the mean return of every run's first evaluation, before any
+# *Untrained actor* is the mean return of both arms' evaluations before their first
 # update. Where it is above BCDA-DDPG's final, the answer says so: a yes there
 # is hollow.
 
 # %% tags=["nbval-check-output", "hide-input"]
-spread = tables.spread_table(sel.curves, p.tasks, "BCDA-DDPG", "DDPG", p.seeds)
+spread = tables.spread_table(sel.curves, p.tasks, "BCDA-DDPG", "DDPG", p.seeds,
+                             sel.learning_starts)
 plots.save_table(spread, p.out, "fig3_spread")
 glue("fig3_spread", spread, display=False)  # the status page's headline table
 spread

@@ -108,12 +108,13 @@ for name, value in numbers.items():  # quoted by this page and the scorecard
 # returns, and BCDA-TD3's seed-mean final return. *Yes* where that mean is at or above
 # TD3's lowest seed and no BCDA-TD3 run diverged; *so far* until both have every
 # seed.
-# *Untrained actor* is the mean return of every run's first evaluation, before any
+# *Untrained actor* is the mean return of both arms' evaluations before their first
 # update. Where it is above BCDA-TD3's final, the answer says so: a yes there
 # is hollow.
 
 # %% tags=["nbval-check-output", "hide-input"]
-spread = tables.spread_table(sel.curves, p.tasks, f"BCDA-{ALGO}", ALGO, p.seeds)
+spread = tables.spread_table(sel.curves, p.tasks, f"BCDA-{ALGO}", ALGO, p.seeds,
+                             sel.learning_starts)
 plots.save_table(spread, p.out, f"{SPEC}_spread")
 glue(f"{SPEC}_spread", spread, display=False)  # the status page quotes it
 spread

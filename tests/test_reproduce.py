@@ -1,5 +1,6 @@
 """The runner: specs expand to keyed runs, shared runs are computed once, results resume."""
 
+import functools
 import json
 import os
 import signal
@@ -426,6 +427,15 @@ def test_step_cost_of_an_unrun_broad_critic_task_is_its_mlp_cost_times_the_bench
     assert costs.step_cost(hch, tmp_path) == pytest.approx(6 * costs.DEFAULT_STEP_COST["ddpg"])
 
 
+def _store_timing(data, config, cpu_s, name, critic_s=1.0, actor_s=0.0):
+    """A stored run of ``config`` with only its timing: 1000 steps, its CPU and phases."""
+    path = runs.Run("x", name, config).path(data)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"config": config.to_dict(), "timing": {
+        "cpu_s": cpu_s, "steps_done": 1000,
+        "phases": {"critic": {"cpu_s": critic_s}, "actor": {"cpu_s": actor_s}}}}))
+
+
 def test_step_cost_of_an_unrun_broad_critic_carries_its_algorithms_update_over(tmp_path):
     """A broad critic's update costs about the same on every task, the env and evaluation
     differ: BCDA-TD3 on Humanoid is HalfCheetah's BCDA-TD3 cost plus what Humanoid's TD3
@@ -433,13 +443,7 @@ def test_step_cost_of_an_unrun_broad_critic_carries_its_algorithms_update_over(t
     cost (which scales the broad critic's update with Humanoid's env)."""
     from bcda.config import TD3Config
 
-    def store(config, cpu_s, name, critic_s=1.0, actor_s=0.0):
-        path = runs.Run("x", name, config).path(tmp_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({"config": config.to_dict(), "timing": {
-            "cpu_s": cpu_s, "steps_done": 1000,
-            "phases": {"critic": {"cpu_s": critic_s}, "actor": {"cpu_s": actor_s}}}}))
-
+    store = functools.partial(_store_timing, tmp_path)
     store(TD3Config(env_id="HalfCheetah-v5"), 10.0, "hch-mlp", critic_s=4.0, actor_s=2.0)
     store(TD3Config(env_id="HalfCheetah-v5", critic="bcn"), 20.0, "hch-bcn")
     store(TD3Config(env_id="Humanoid-v5"), 15.0, "hum-mlp", critic_s=6.0, actor_s=3.0)
@@ -462,12 +466,7 @@ def test_a_broad_critic_is_not_priced_from_runs_of_another_construction(tmp_path
     task is priced as an unrun task, not from its cheaper v1 runs."""
     from bcda.config import TD3Config, with_overrides
 
-    def store(config, cpu_s, name):
-        path = runs.Run("x", name, config).path(tmp_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({"config": config.to_dict(), "timing": {
-            "cpu_s": cpu_s, "steps_done": 1000, "phases": {"critic": {"cpu_s": 1.0}}}}))
-
+    store = functools.partial(_store_timing, tmp_path)
     v2 = TD3Config(env_id="Humanoid-v5", critic="bcn")
     assert v2.bcn.features == "v2"
     store(with_overrides(v2, ["bcn.features=v1", "bcn.action_windows=0"]), 5.0, "hum-v1")

@@ -112,13 +112,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--replay: override the stored config, e.g. bcn.fused=true")
 
     d = sub.add_parser("diagnose", help="the broad-critic diagnostics study (book page)")
+    d.add_argument("--task", default="INP", type=str.upper, choices=list(TASKS),
+                   help="the task whose MLP-DDPG snapshot is evaluated (INP)")
     d.add_argument("--out", type=Path, default=None,
-                   help="JSON file (default: data/diagnostics/inp_policy_evaluation.json)")
+                   help="JSON file (default: data/diagnostics/<task>_policy_evaluation.json)")
     d.add_argument("--updates", default="12000", help="policy-evaluation updates per critic")
     d.add_argument("--snapshot-step", default="20000", help="MLP-DDPG steps before the snapshot")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
     d.add_argument("--ablation", action="store_true",
                    help="also fit the literal rule with one property changed at a time")
+    d.add_argument("--v1", action="store_true",
+                   help="also fit the default rule on the v1 construction (no biases)")
 
     b = sub.add_parser("bench", help="per-update thread CPU cost, MLP vs BCN, interleaved")
     b.add_argument("--task", default="HCH", choices=("INP", "HCH", "HUM"),
@@ -280,12 +284,12 @@ def _replay(data: Path, steps: int, pattern: str, overrides: list[str]) -> int:
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
     out = args.out or (Path(__file__).resolve().parent.parent / "data" / "diagnostics"
-                       / "inp_policy_evaluation.json")
+                       / f"{args.task.lower()}_policy_evaluation.json")
     updates = _posint("updates", args.updates)
     _check_writable(out.parent)
-    result = study(snapshot_step=_posint("snapshot-step", args.snapshot_step), updates=updates,
-                   every=max(updates // 4, 1), progress=not args.no_progress,
-                   ablation=args.ablation)
+    result = study(TASKS[args.task], snapshot_step=_posint("snapshot-step", args.snapshot_step),
+                   updates=updates, every=max(updates // 4, 1), progress=not args.no_progress,
+                   ablation=args.ablation, v1=args.v1)
     result["provenance"] = provenance()
     atomic_write(out, json.dumps(result, indent=1))
     print(f"wrote {out}")

@@ -169,7 +169,7 @@ ABLATION = {
 
 def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, updates: int = 12_000,
           every: int = 3_000, seed: int = 0, rules: tuple[str, ...] = ("paper-literal", "default"),
-          progress: bool = True, ablation: bool = False) -> dict:
+          progress: bool = True, ablation: bool = False, v1: bool = False) -> dict:
     """The broad-critic study behind the book's diagnostics page.
 
     1. Train MLP-DDPG to ``snapshot_step`` and keep its actor, critic and replay buffer.
@@ -201,6 +201,9 @@ def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, upda
     one = with_overrides(DDPGConfig(critic="bcn"), ["bcn.ensemble=1", "bcn.precision=float64"])
     for rule in rules:
         variants[f"bcn:{rule}"] = with_overrides(one, [f"bcn.rule={rule}"])
+    if v1:
+        variants["bcn:default, v1"] = with_overrides(one, ["bcn.features=v1",
+                                                          "bcn.action_windows=0"])
     for name, sets in (ABLATION.items() if ablation else ()):
         variants[f"bcn:{name}"] = with_overrides(one, sets)
     for name, vcfg in variants.items():

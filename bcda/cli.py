@@ -14,8 +14,8 @@ from tqdm.auto import tqdm
 
 from . import bench
 from .bench import bench_updates, ratios
-from .config import (CONFIGS, CRITICS, ConfigError, _split, config_class, config_from_dict,
-                     with_overrides)
+from .config import (CONFIGS, CRITICS, ConfigError, DDPGConfig, _split, config_class,
+                     config_from_dict, with_overrides)
 from .diagnostics import study
 from .envs import TASKS, check_env
 from .replay import replay
@@ -123,6 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also fit the literal rule with one property changed at a time")
     d.add_argument("--v1", action="store_true",
                    help="also fit the default rule on the v1 construction (no biases)")
+    d.add_argument("--variant", action="append", default=[], metavar="NAME:KEY=VALUE,...",
+                   help="also fit the default BCN with these overrides, e.g. "
+                        "'no action windows:bcn.action_windows=0' (repeatable)")
 
     b = sub.add_parser("bench", help="per-update thread CPU cost, MLP vs BCN, interleaved")
     b.add_argument("--task", default="HCH", choices=("INP", "HCH", "HUM"),
@@ -287,9 +290,17 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
                        / f"{args.task.lower()}_policy_evaluation.json")
     updates = _posint("updates", args.updates)
     _check_writable(out.parent)
+    variants = {}
+    for v in args.variant:
+        name, sep, sets = v.partition(":")
+        if not sep or not name.strip() or not sets.strip():
+            raise ConfigError(f"--variant: expected NAME:KEY=VALUE[,KEY=VALUE], got {v!r}")
+        variants[name.strip()] = [s.strip() for s in sets.split(",") if s.strip()]
+    for sets in variants.values():  # a bad key fails here, before the MLP trains
+        with_overrides(DDPGConfig(critic="bcn"), sets)
     result = study(TASKS[args.task], snapshot_step=_posint("snapshot-step", args.snapshot_step),
                    updates=updates, every=max(updates // 4, 1), progress=not args.no_progress,
-                   ablation=args.ablation, v1=args.v1)
+                   ablation=args.ablation, v1=args.v1, variants=variants)
     result["provenance"] = provenance()
     atomic_write(out, json.dumps(result, indent=1))
     print(f"wrote {out}")

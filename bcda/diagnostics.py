@@ -169,7 +169,8 @@ ABLATION = {
 
 def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, updates: int = 12_000,
           every: int = 3_000, seed: int = 0, rules: tuple[str, ...] = ("paper-literal", "default"),
-          progress: bool = True, ablation: bool = False, v1: bool = False) -> dict:
+          progress: bool = True, ablation: bool = False, v1: bool = False,
+          variants: dict[str, list[str]] | None = None) -> dict:
     """The broad-critic study behind the book's diagnostics page.
 
     1. Train MLP-DDPG to ``snapshot_step`` and keep its actor, critic and replay buffer.
@@ -195,18 +196,18 @@ def study(env_id: str = "InvertedPendulum-v5", snapshot_step: int = 20_000, upda
            "snapshot_return": run.returns[-1], "mc_mean_return": float(mc.ret.mean()),
            "reference": report(agent.critic, buffer, policy, cfg.gamma, mc), "critics": {}}
     obs_dim, act_dim = buffer.obs.shape[1], buffer.act.shape[1]
-    variants = {"mlp": DDPGConfig(critic="mlp")}
+    fitted = {"mlp": DDPGConfig(critic="mlp")}
     # one BCN per rule (the study is of the fit, not the ensemble); float64 nodes: the
     # finite-difference check then measures the model, not rounding
     one = with_overrides(DDPGConfig(critic="bcn"), ["bcn.ensemble=1", "bcn.precision=float64"])
     for rule in rules:
-        variants[f"bcn:{rule}"] = with_overrides(one, [f"bcn.rule={rule}"])
+        fitted[f"bcn:{rule}"] = with_overrides(one, [f"bcn.rule={rule}"])
     if v1:
-        variants["bcn:default, v1"] = with_overrides(one, ["bcn.features=v1",
+        fitted["bcn:default, v1"] = with_overrides(one, ["bcn.features=v1",
                                                           "bcn.action_windows=0"])
-    for name, sets in (ABLATION.items() if ablation else ()):
-        variants[f"bcn:{name}"] = with_overrides(one, sets)
-    for name, vcfg in variants.items():
+    for name, sets in [*(ABLATION.items() if ablation else ()), *(variants or {}).items()]:
+        fitted[f"bcn:{name}"] = with_overrides(one, sets)
+    for name, vcfg in fitted.items():
         torch.manual_seed(seed)
         critic = make_critic(vcfg, obs_dim, act_dim, 1)
         rows: list[dict] = []

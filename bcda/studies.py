@@ -150,6 +150,10 @@ def noisy_targets(path: Path | None = None) -> pd.DataFrame:
 DIAGNOSTICS = DATA / "diagnostics"
 MAKERS = {"inp_policy_evaluation.json": "python -m bcda diagnose (about an hour of CPU; "
                                         "`python -m bcda diagnose --help`)",
+          "din_policy_evaluation.json": "python -m bcda diagnose --task DIN --v1 --variant "
+                                        "'no action windows:bcn.action_windows=0' --variant "
+                                        "'one action window:bcn.action_windows=1' --variant "
+                                        "'lam 1:bcn.lam=1' (about 40 CPU minutes)",
           "inp_rule_trials.json": "the exploratory rule trials (stored with the repository)",
           "inp_q_scale.json": "scripts/q_scale_trials.py (run, then collect)",
           "inp_pe_probe.json": "a policy-evaluation probe (stored with the repository)",

@@ -103,6 +103,23 @@ def target(sample: Sample, name: str, reference: Sample) -> tuple[Tensor, Tensor
     raise ValueError(f"target: expected one of {', '.join(TARGETS)}, got {name!r}")
 
 
+def near_policy(sample: Sample, sigma: float = 0.1, seed: int = 0, policy: int = 5) -> Sample:
+    """``sample``'s states with the actions a learning actor takes: a random smooth policy
+    (drawn from ``policy``; within 80 % of the box's half-width of its centre) plus Gaussian
+    exploration noise of ``sigma`` half-widths (DDPG's 0.1; drawn from ``seed``), clipped to
+    the box. A critic's replay holds such actions once the actor has moved off the uniform
+    warm-up; another ``policy`` gives the actions an actor's step moves to."""
+    S = sample.obs
+    V = torch.randn(S.shape[1], sample.act.shape[1], dtype=DTYPE,
+                    generator=torch.Generator().manual_seed(policy)) / math.sqrt(S.shape[1])
+    half, mid = (sample.high - sample.low) / 2, (sample.high + sample.low) / 2
+    pi = mid + 0.8 * half * torch.tanh(((S - S.mean(0)) / S.std(0).clamp(min=1e-6)) @ V)
+    noise = sigma * half * torch.randn(sample.act.shape, generator=torch.Generator().manual_seed(
+        seed), dtype=DTYPE)
+    act = torch.minimum(torch.maximum(pi + noise, sample.low), sample.high)
+    return Sample(S, act, sample.rew, sample.low, sample.high)
+
+
 def calibrated_bcn(cfg: BCNConfig, train: Sample, seed: int = 0) -> BCN:
     """One BCN of ``cfg`` for ``train``'s inputs, its scales calibrated as in a run (v2: on
     the whole warm-up buffer, here the training sample; v1: by its first fit)."""
@@ -113,10 +130,11 @@ def calibrated_bcn(cfg: BCNConfig, train: Sample, seed: int = 0) -> BCN:
     return net
 
 
-def bcn_regressor(cfg: BCNConfig, seed: int = 0) -> Regressor:
-    """:func:`calibrated_bcn`, then one ridge fit of Eq. (9)."""
+def bcn_regressor(cfg: BCNConfig, seed: int = 0, warm: Sample | None = None) -> Regressor:
+    """:func:`calibrated_bcn`, then one ridge fit of Eq. (9). ``warm``: calibrate on these
+    samples instead (a run's uniform warm-up, when the fit is to later, near-policy data)."""
     def fit(train: Sample, y: Tensor) -> Callable[[Tensor], Tensor]:
-        net = calibrated_bcn(cfg, train, seed)
+        net = calibrated_bcn(cfg, warm or train, seed)
         net.fit(train.x, y)
         return lambda x: net(x).to(DTYPE)
     return fit

@@ -146,6 +146,21 @@ def noisy_targets(path: Path | None = None) -> pd.DataFrame:
     return pd.read_csv(path or DATA / "diagnostics" / "noisy_targets.csv")
 
 
+def policy_actions(path: Path | None = None) -> pd.DataFrame:
+    """The policy-action probe (``scripts/policy_action_probe.py``), as a table: per task and
+    regressor, the cosine of dQ/da with the bowl's true gradient on held-out states, at the
+    fitted policy's actions and at another policy's, for clean and noisy (1 standard
+    deviation) targets."""
+    raw = pd.read_csv(path or DATA / "diagnostics" / "policy_actions.csv")
+    lam = raw["lam"].map(lambda v: "" if pd.isna(v) else f", λ = 2^{np.log2(v):.0f}")
+    raw["critic"] = raw["regressor"] + lam.where(raw["regressor"] != "v2, no action windows", "")
+    raw["column"] = raw["scored_on"] + np.where(raw["noise_sd"] > 0, ", noisy", ", clean")
+    table = raw.pivot_table(index=["task", "critic"], columns="column", values="cosine",
+                            sort=False)
+    return table[["same policy, clean", "another policy, clean", "same policy, noisy",
+                  "another policy, noisy"]].round(2)
+
+
 # ------------------------------------------------------------------ the diagnostics page
 DIAGNOSTICS = DATA / "diagnostics"
 MAKERS = {"inp_policy_evaluation.json": "python -m bcda diagnose (about an hour of CPU; "

@@ -13,6 +13,7 @@ margin (strict xfail: were v1 to pass, the test could not tell the two apart).
 
 import functools
 
+import pandas as pd
 import pytest
 import torch
 
@@ -154,3 +155,48 @@ def test_the_stored_noisy_target_probe_is_what_the_code_gives_now():
         want = probe.loc[("REA", "bowl", 3.0, lam)]
         assert got["cosine"] == pytest.approx(want["cosine"], abs=0.01), lam
         assert got["nmse"] == pytest.approx(want["nmse"], rel=0.01), lam
+
+
+@functools.cache
+def _near_policy(task: str):
+    """The policy-action probe's data (scripts/policy_action_probe.py): the uniform warm-up
+    that calibrates, a smooth policy's noisy actions fitted, held-out states scored."""
+    from bcda.capability import near_policy
+
+    warm, rest = random_policy_sample(task, 12_000).split(2_000)
+    train, test = rest.split(8_000)
+    return warm, near_policy(train, seed=1), {
+        "same policy": near_policy(test, seed=2),
+        "another policy": near_policy(test, seed=2, policy=6)}
+
+
+@pytest.mark.parametrize("task,label", [
+    pytest.param(t, label, id=f"{t}-{label}", marks=(
+        (pytest.mark.xfail(strict=True, reason="v1 cannot represent it"),) if label == "v1"
+        else ())) for t in ("INP", "DIN", "REA", "HCH") for label in ("v2", "v1")])
+def test_the_action_gradient_holds_where_the_actor_moves(task, label):
+    """Fitted on a policy's actions plus DDPG's exploration noise (calibrated on the uniform
+    warm-up, as in a run), the default BCN's dQ/da on another policy's actions, where an
+    actor's update takes it, points along the bowl's true gradient: a cosine at least the
+    stored MLP's less 0.1 (data/diagnostics/policy_actions.csv). v1's is 0.39 or less."""
+    from bcda.studies import DATA
+
+    probe = pd.read_csv(DATA / "diagnostics" / "policy_actions.csv")
+    mlp = probe[(probe.task == task) & (probe.regressor == "MLP") & (probe.noise_sd == 0)
+                & (probe.scored_on == "another policy")]["cosine"].item()
+    warm, train, tests = _near_policy(task)
+    got = score(bcn_regressor({"v1": V1, "v2": V2}[label], warm=warm), train,
+                tests["another policy"], "bowl")
+    assert got["cosine"] >= min(0.9, mlp - 0.1), (got, mlp)
+
+
+def test_the_policy_action_probe_is_what_the_code_gives_now():
+    from bcda.studies import DATA
+
+    probe = pd.read_csv(DATA / "diagnostics" / "policy_actions.csv")
+    warm, train, tests = _near_policy("REA")
+    for where, sample in tests.items():
+        got = score(bcn_regressor(V2, warm=warm), train, sample, "bowl")
+        row = probe[(probe.task == "REA") & (probe.regressor == "v2") & (probe.noise_sd == 0)
+                    & (probe.lam == V2.lam) & (probe.scored_on == where)]
+        assert got["cosine"] == pytest.approx(row["cosine"].item(), abs=2e-3), where

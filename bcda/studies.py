@@ -157,8 +157,10 @@ def policy_actions(path: Path | None = None) -> pd.DataFrame:
     raw["column"] = raw["scored_on"] + np.where(raw["noise_sd"] > 0, ", noisy", ", clean")
     table = raw.pivot_table(index=["task", "critic"], columns="column", values="cosine",
                             sort=False)
-    return table[["same policy, clean", "another policy, clean", "same policy, noisy",
-                  "another policy, noisy"]].round(2)
+    table = table[["same policy, clean", "another policy, clean", "same policy, noisy",
+                   "another policy, noisy"]].round(2)
+    table.columns.name = None
+    return table
 
 
 # ------------------------------------------------------------------ the diagnostics page

@@ -207,6 +207,40 @@ plots.save_table(lam, out, "lam_v2_table")
 lam[["seeds", "max average return", "final return", "step to 90% of MLP final", "ms/step"]]
 
 # %% [markdown]
+# **Do the action windows keep one BCN from InvertedDoublePendulum?** They are ten windows
+# of tanh nodes of the action alone: on a one-action task, 100 nodes of one scalar. On
+# InvertedDoublePendulum's policy-evaluation study (`python -m bcda diagnose --task DIN`,
+# `data/diagnostics/din_policy_evaluation.json`) they make `v2`'s node matrix numerically
+# singular on a good policy's buffer. The probe study `bcda/specs/studies/aw_v2.toml`
+# (`python -m bcda reproduce --only aw_v2 --steps 50000 --seeds 1`) trains one BCN without
+# them; its controls, with them, are `rules_v2`'s run on InvertedPendulum and `lam_v2`'s on
+# InvertedDoublePendulum. One seed: indicative, not a verdict.
+
+# %% tags=["nbval-check-output", "hide-input"]
+aw = rules_table(data, seeds=1, spec="aw_v2")
+plots.save_table(aw, out, "aw_v2_table")
+aw[["seeds", "max average return", "final return", "ms/step"]]
+
+# %% [markdown]
+# **Where the actor moves.** The capability tests fit on uniform random actions; a learning
+# critic fits on its actor's actions plus exploration noise, and the actor's next step
+# reads $\partial Q / \partial a$ at actions a little off them. Fitted on a smooth policy's
+# noisy actions (calibrated on the uniform warm-up, as in a run), the cosine of each
+# critic's action gradient with the bowl's true gradient on held-out states, at the same
+# policy's actions and at another policy's (`scripts/policy_action_probe.py`,
+# `data/diagnostics/policy_actions.csv`). "Noisy": targets with noise of one standard
+# deviation; on the one-action tasks no critic recovers the gradient from them, the MLP
+# included. The capability test asks the clean fit at another policy's actions: `v2`
+# passes on all four tasks, `v1` on none.
+
+# %% tags=["nbval-check-output", "hide-input"]
+from bcda.studies import policy_actions
+
+pa = policy_actions(data / "diagnostics" / "policy_actions.csv")
+plots.save_table(pa, out, "policy_actions")
+pa
+
+# %% [markdown]
 # The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at
 # the default λ `v3`'s action gradient already survives noisy targets). Its first runs
 # came after `v2`'s; a row with fewer than 3 seeds is not complete.

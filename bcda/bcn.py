@@ -321,7 +321,10 @@ class BroadFeatures(nn.Module):
         """Freeze the input standardisation and enhancement scales on the data ``x``."""
         x = x.to(DTYPE)
         self.mean.copy_(x.mean(0))
-        self.std.copy_(torch.clamp(x.std(0), min=1e-6))
+        std = x.std(0)
+        if self.cfg.constant_inputs == "unit":  # a constant input keeps its raw scale
+            std = torch.where(std < 1e-6, torch.ones_like(std), std)
+        self.std.copy_(torch.clamp(std, min=1e-6))
         if self.act_dim:  # input scaling: the action varies action_scale times faster
             self.std[self.in_dim - self.act_dim:] /= self.cfg.action_scale
         self.calibrated = True

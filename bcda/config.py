@@ -189,6 +189,12 @@ class BCNConfig:
     action_windows: int = knob(10, before=0, cost=True)
     """Extra windows of ``feature_nodes`` fed by the action alone, so the nodes resolve how
     Q depends on a (the capability tests); 0 under 'v1' and Algorithm 1."""
+    constant_inputs: str = knob("clamp", before="clamp")
+    """How the input standardisation treats an input constant on the calibration data:
+    'clamp' (its standard deviation floored at 1e-6, as stored runs had: a value it takes
+    later, such as InvertedDoublePendulum's constraint force at the rail or Ant's contact
+    forces, enters the random layers about 1e6 times too large) or 'unit' (kept at its raw
+    scale, as the MLP critic sees it)."""
     feature_nodes: int = knob(10, cost=True)
     """Feature-mapping nodes per window (paper: 10)."""
     windows: int = knob(10, cost=True)
@@ -257,6 +263,8 @@ class BCNConfig:
         object.__setattr__(self, "action_scale",
                            parse_float("bcn.action_scale", self.action_scale, positive=True))
         _check(self.features in FEATURES, "bcn.features", "'v1', 'v2' or 'v3'", self.features)
+        _check(self.constant_inputs in ("clamp", "unit"), "bcn.constant_inputs",
+               "'clamp' or 'unit'", self.constant_inputs)
         for name in CONSTRUCTION_FIXED[self.features]:
             value = CONSTRUCTIONS[self.features][name]
             _check(getattr(self, name) == value, f"bcn.{name}",

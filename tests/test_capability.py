@@ -19,7 +19,8 @@ import torch
 
 from bcda.bcn import BCN
 from bcda.capability import (HELD_OUT, TARGETS, TRAIN, V1, V2, V3, bcn_regressor, bounds,
-                             even_fraction, passes, random_policy_sample, reference_rows, score)
+                             calibrated_bcn, even_fraction, passes, random_policy_sample,
+                             reference_rows, score)
 from bcda.envs import TASKS
 
 ROWS = reference_rows()
@@ -200,3 +201,28 @@ def test_the_policy_action_probe_is_what_the_code_gives_now():
         row = probe[(probe.task == "REA") & (probe.regressor == "v2") & (probe.noise_sd == 0)
                     & (probe.lam == V2.lam) & (probe.scored_on == where)]
         assert got["cosine"] == pytest.approx(row["cosine"].item(), abs=2e-3), where
+
+
+@pytest.mark.parametrize("mode", [
+    pytest.param("clamp", marks=pytest.mark.xfail(strict=True, reason="the floored scale "
+                 "saturates every mixed window at the rail")), "unit"])
+def test_the_critic_still_sees_the_state_where_a_warm_up_constant_input_moves(mode):
+    """InvertedDoublePendulum's last input, the cart's constraint force, is 0 on the whole
+    random-policy warm-up and about +-10 once the cart meets the end of its rail. Calibrated
+    on the warm-up, the BCN must still tell rail states apart by the poles' angles: its
+    mixed feature windows (which read every input) differ between two such states. With
+    the scale floored at 1e-6 the force enters 1e7 times too large and saturates them."""
+    import dataclasses
+
+    warm, _ = _sample("DIN")
+    assert float(warm.obs[:, -1].abs().max()) == 0.0  # the premise: constant on the warm-up
+    cfg = dataclasses.replace(V2, constant_inputs=mode)
+    net = calibrated_bcn(cfg, warm)
+    x = warm.x[:2].clone()
+    x[:, 8] = -10.0  # both states at the rail
+    x[1, 1] += 0.05  # the second pole a little further over
+    mixed = [i for i, w in enumerate(net.features.windows) if w.weight[:-1].abs().min() > 0]
+    with torch.no_grad():
+        zs = net.features._windows(x)
+    z = torch.cat([zs[i] for i in mixed], 1)
+    assert float((z[0] - z[1]).abs().max()) > 1e-3

@@ -222,6 +222,20 @@ plots.save_table(aw, out, "aw_v2_table")
 aw[["seeds", "max average return", "final return", "ms/step"]]
 
 # %% [markdown]
+# **Nor the scale of an input constant on the warm-up?** The critic standardises each input
+# on the warm-up buffer, flooring a standard deviation at $10^{-6}$. InvertedDoublePendulum's
+# last input, the cart's constraint force, is 0 there and about ±10 once the cart meets the
+# end of its rail: it then enters the random layers $10^{7}$ times its scale and saturates
+# every mixed window (a capability test). `bcda/specs/studies/inputs_v2.toml` keeps such
+# an input at its raw scale (`bcn.constant_inputs="unit"`); the control is `lam_v2`'s one
+# BCN.
+
+# %% tags=["nbval-check-output", "hide-input"]
+inputs = rules_table(data, seeds=1, spec="inputs_v2")
+plots.save_table(inputs, out, "inputs_v2_table")
+inputs[["seeds", "max average return", "final return", "ms/step"]]
+
+# %% [markdown]
 # **Where the actor moves.** The capability tests fit on uniform random actions; a learning
 # critic fits on its actor's actions plus exploration noise, and the actor's next step
 # reads $\partial Q / \partial a$ at actions a little off them. Fitted on a smooth policy's

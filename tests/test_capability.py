@@ -11,6 +11,7 @@ margin (strict xfail: were v1 to pass, the test could not tell the two apart).
 :func:`test_v1_fails_every_target_somewhere` checks that those cells cover every target.
 """
 
+import dataclasses
 import functools
 
 import pandas as pd
@@ -19,9 +20,10 @@ import torch
 
 from bcda.bcn import BCN
 from bcda.capability import (HELD_OUT, TARGETS, TRAIN, V1, V2, V3, bcn_regressor, bounds,
-                             calibrated_bcn, even_fraction, passes, random_policy_sample,
-                             reference_rows, score)
+                             calibrated_bcn, even_fraction, near_policy, passes,
+                             random_policy_sample, reference_rows, score)
 from bcda.envs import TASKS
+from bcda.results import DATA
 
 ROWS = reference_rows()
 V3_GAPS = {  # what v3 cannot do as well as the bound asks (measured)
@@ -146,7 +148,6 @@ def test_the_stored_noisy_target_probe_is_what_the_code_gives_now():
     """The capability page's lambda figure rests on ``data/diagnostics/noisy_targets.csv``:
     two of its REA cells are recomputed here, at the default lambda and at 256 (to 1 %: the
     fit at 2**-30 is ill-conditioned, and its rounding differs between CPUs)."""
-    import dataclasses
 
     from bcda.studies import noisy_targets
     probe = noisy_targets().set_index(["task", "target", "noise_sd", "lam"])
@@ -162,8 +163,6 @@ def test_the_stored_noisy_target_probe_is_what_the_code_gives_now():
 def _near_policy(task: str):
     """The policy-action probe's data (scripts/policy_action_probe.py): the uniform warm-up
     that calibrates, a smooth policy's noisy actions fitted, held-out states scored."""
-    from bcda.capability import near_policy
-
     warm, rest = random_policy_sample(task, 12_000).split(2_000)
     train, test = rest.split(8_000)
     return warm, near_policy(train, seed=1), {
@@ -179,9 +178,7 @@ def test_the_action_gradient_holds_where_the_actor_moves(task, label):
     """Fitted on a policy's actions plus DDPG's exploration noise (calibrated on the uniform
     warm-up, as in a run), the default BCN's dQ/da on another policy's actions, where an
     actor's update takes it, points along the bowl's true gradient: a cosine at least the
-    stored MLP's less 0.1 (data/diagnostics/policy_actions.csv). v1's is 0.39 or less."""
-    from bcda.studies import DATA
-
+    stored MLP's less 0.1 (data/diagnostics/policy_actions.csv). v1's is 0.42 or less."""
     probe = pd.read_csv(DATA / "diagnostics" / "policy_actions.csv")
     mlp = probe[(probe.task == task) & (probe.regressor == "MLP") & (probe.noise_sd == 0)
                 & (probe.scored_on == "another policy")]["cosine"].item()
@@ -192,8 +189,6 @@ def test_the_action_gradient_holds_where_the_actor_moves(task, label):
 
 
 def test_the_policy_action_probe_is_what_the_code_gives_now():
-    from bcda.studies import DATA
-
     probe = pd.read_csv(DATA / "diagnostics" / "policy_actions.csv")
     warm, train, tests = _near_policy("REA")
     for where, sample in tests.items():
@@ -212,8 +207,6 @@ def test_the_critic_still_sees_the_state_where_a_warm_up_constant_input_moves(mo
     on the warm-up, the BCN must still tell rail states apart by the poles' angles: its
     mixed feature windows (which read every input) differ between two such states. With
     the scale floored at 1e-6 the force enters 1e7 times too large and saturates them."""
-    import dataclasses
-
     warm, _ = _sample("DIN")
     assert float(warm.obs[:, -1].abs().max()) == 0.0  # the premise: constant on the warm-up
     cfg = dataclasses.replace(V2, constant_inputs=mode)

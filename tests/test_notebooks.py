@@ -174,12 +174,14 @@ def test_spread_table_answers_within_above_below_and_so_far():
              _curve("Y", "A", 5, 10),  # 15: above
              _curve("Z", "A", 0, 10), _curve("Z", "A", 1, 4, "diverged")]  # one diverged: no
     curves = pd.concat(base + broad)
-    got = tables.spread_table(curves, ["X", "Y", "Z", "W"], "A", "B", seeds=2, learning_starts=100)
+    got = tables.spread_table(curves, ["X", "Y", "Z", "W"], "A", "B", seeds=2,
+                              learning_starts=100)
     assert got["within the spread"].tolist() == ["yes", "above (so far)", "no", "not measured"]
     assert got.loc["X", "B seeds, lowest"] == 10 and got.loc["X", "B seeds, highest"] == 12
     assert got.loc["Z", "A runs"] == "2 of 2, 1 diverged"
     low = pd.concat(base + [_curve("X", "A", 0, 10).assign(smoothed=9.0)])
-    assert tables.spread_table(low, ["X"], "A", "B", seeds=1, learning_starts=100).loc["X", "within the spread"] == "no"
+    got = tables.spread_table(low, ["X"], "A", "B", seeds=1, learning_starts=100)
+    assert got.loc["X", "within the spread"] == "no"
     # an untrained actor that scores above both learners (Ant: standing still) makes a yes hollow
     still = pd.concat([c.assign(**{"return": np.where(c["step"] == 100, 50.0, c["return"])})
                        for c in base[:3] + broad[:2]])

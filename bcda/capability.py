@@ -103,17 +103,20 @@ def target(sample: Sample, name: str, reference: Sample) -> tuple[Tensor, Tensor
     raise ValueError(f"target: expected one of {', '.join(TARGETS)}, got {name!r}")
 
 
-def near_policy(sample: Sample, sigma: float = 0.1, seed: int = 0, policy: int = 5) -> Sample:
+def near_policy(sample: Sample, ref: Sample, sigma: float = 0.1, seed: int = 0,
+                policy: int = 5) -> Sample:
     """``sample``'s states with the actions a learning actor takes: a random smooth policy
     (drawn from ``policy``; within 80 % of the box's half-width of its centre) plus Gaussian
     exploration noise of ``sigma`` half-widths (DDPG's 0.1; drawn from ``seed``), clipped to
-    the box. A critic's replay holds such actions once the actor has moved off the uniform
-    warm-up; another ``policy`` gives the actions an actor's step moves to."""
-    S = sample.obs
+    the box. The policy reads the state standardised on ``ref``'s, so that it is one function
+    of the state on every sample. A critic's replay holds such actions once the actor has
+    moved off the uniform warm-up; another ``policy`` gives the actions an actor's step
+    moves to."""
+    S, R = sample.obs, ref.obs
     V = torch.randn(S.shape[1], sample.act.shape[1], dtype=DTYPE,
                     generator=torch.Generator().manual_seed(policy)) / math.sqrt(S.shape[1])
     half, mid = (sample.high - sample.low) / 2, (sample.high + sample.low) / 2
-    pi = mid + 0.8 * half * torch.tanh(((S - S.mean(0)) / S.std(0).clamp(min=1e-6)) @ V)
+    pi = mid + 0.8 * half * torch.tanh(((S - R.mean(0)) / R.std(0).clamp(min=1e-6)) @ V)
     noise = sigma * half * torch.randn(sample.act.shape, generator=torch.Generator().manual_seed(
         seed), dtype=DTYPE)
     act = torch.minimum(torch.maximum(pi + noise, sample.low), sample.high)

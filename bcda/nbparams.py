@@ -26,7 +26,7 @@ import pandas as pd
 from .config import BCNConfig, ConfigError, parse_bool, parse_lam
 from .envs import ABBR
 from .costs import step_cost
-from .results import DATA, ResultsError, SpecResults
+from .results import DATA, ResultsError, SpecResults, first_update
 from .runner import train_missing
 from .runs import Run, Spec, load_spec
 from .show import REPO, shown
@@ -271,7 +271,7 @@ class Selection:
     @property
     def learning_starts(self) -> int:
         """The step of the selected runs' first update (the earliest, where they differ)."""
-        return min(r.config.learning_starts for r in self.expected)
+        return first_update(self.expected)
 
 
 def _select(p: Params, variants: tuple[str, ...], window: int) -> Selection:

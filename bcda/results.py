@@ -153,6 +153,11 @@ def provenance_diff(stored: dict[str, Any], new: dict[str, Any]) -> list[str]:
     return out
 
 
+def first_update(runs: list[Run]) -> int:
+    """The step of the runs' first update (the earliest, where their configs differ)."""
+    return min(r.config.learning_starts for r in runs)
+
+
 class SpecResults:
     """The stored runs of one spec: curves, per-run facts and what is missing."""
 
@@ -194,6 +199,10 @@ class SpecResults:
     @property
     def complete(self) -> bool:
         return not self.missing
+
+    @property
+    def learning_starts(self) -> int:
+        return first_update(self.expected)
 
     def require_complete(self) -> None:
         """Raise, listing what is missing, unless every run of the spec is stored."""

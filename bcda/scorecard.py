@@ -214,11 +214,6 @@ class _Cells:
         self.runs = self.res.runs()
         self.retimes = self.res.retimes()
 
-    @property
-    def learning_starts(self) -> int:
-        """The step of the spec's first update (the earliest, where runs differ)."""
-        return min(r.config.learning_starts for r in self.res.expected)
-
     def _ok(self, df: pd.DataFrame, task: str, variant: str) -> pd.DataFrame:
         return df[(df["task"] == task) & (df["variant"] == variant) & (df["status"] == "ok")] \
             if len(df) else df
@@ -240,11 +235,11 @@ class _Cells:
         sub = self._ok(self.curves, task, variant)
         if not len(sub):
             return False
-        return peak_step(sub) <= self.learning_starts
+        return peak_step(sub) <= self.res.learning_starts
 
     def untrained(self, task: str, variant: str) -> float:
         """The seed-mean return of the cell's evaluations at or before its first update."""
-        return untrained_return(self._ok(self.curves, task, variant), self.learning_starts)
+        return untrained_return(self._ok(self.curves, task, variant), self.res.learning_starts)
 
     def stored(self, task: str, variant: str) -> tuple[int, int]:
         """Runs of a cell stored (ok or diverged), and expected."""

@@ -88,13 +88,13 @@ def book_tables() -> None:
 def claim_box_html(line) -> str:
     """The box a figure page opens with: the paper's claim, our verdict and the number that
     decides it (a line of :func:`bcda.scorecard.headline`)."""
+    note = "; ".join(filter(None, (line["statistic"], f"rows: {line['rows']}")))
     return (f'<div class="admonition bcda-claim"><p class="admonition-title">'
             f"{html.escape(line['source'])}: the claim and our verdict</p>"
             f"<p><b>The paper claims</b> {html.escape(line['paper says'])}.</p>"
             f"<p><b>Verdict</b> {badge(line['verdict'])} &nbsp; deciding number "
             f"[95 % interval]: {html.escape(line['deciding number'])} "
-            f"<small>({html.escape(line['statistic'])}; rows: "
-            f"{html.escape(line['rows'])})</small></p>"
+            f"<small>({html.escape(note)})</small></p>"
             f"<p><small>On the broad critic <code>{html.escape(line['critic'])}</code>"
             + (" (no effective biases or intercept: a verdict on that critic, not on the "
                "method)" if line["critic"] == "v1" else "") + ".</small></p></div>")

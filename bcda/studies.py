@@ -153,7 +153,8 @@ def policy_actions(path: Path | None = None) -> pd.DataFrame:
     deviation) targets."""
     raw = pd.read_csv(path or DATA / "diagnostics" / "policy_actions.csv")
     lam = raw["lam"].map(lambda v: "" if pd.isna(v) else f", λ = 2^{np.log2(v):.0f}")
-    raw["critic"] = raw["regressor"] + lam.where(raw["regressor"] != "v2, no action windows", "")
+    several = raw.groupby("regressor")["lam"].transform("nunique") > 1  # λ tells them apart
+    raw["critic"] = raw["regressor"] + lam.where(several, "")
     raw["column"] = raw["scored_on"] + np.where(raw["noise_sd"] > 0, ", noisy", ", clean")
     table = raw.pivot_table(index=["task", "critic"], columns="column", values="cosine",
                             sort=False)

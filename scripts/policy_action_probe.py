@@ -40,9 +40,9 @@ def main(tasks: list[str]) -> None:
     for task in tasks:
         warm, rest = random_policy_sample(task, 12_000).split(2_000)
         train, test = rest.split(8_000)
-        fitted = near_policy(train, seed=1)
-        scored = {"same policy": near_policy(test, seed=2),
-                  "another policy": near_policy(test, seed=2, policy=6)}
+        fitted = near_policy(train, warm, seed=1)
+        scored = {"same policy": near_policy(test, warm, seed=2),
+                  "another policy": near_policy(test, warm, seed=2, policy=6)}
         for noise in (0.0, 1.0):
             for label, lam, fit in regressors(warm):
                 for where, test_sample in scored.items():

@@ -165,9 +165,9 @@ def _near_policy(task: str):
     that calibrates, a smooth policy's noisy actions fitted, held-out states scored."""
     warm, rest = random_policy_sample(task, 12_000).split(2_000)
     train, test = rest.split(8_000)
-    return warm, near_policy(train, seed=1), {
-        "same policy": near_policy(test, seed=2),
-        "another policy": near_policy(test, seed=2, policy=6)}
+    return warm, near_policy(train, warm, seed=1), {
+        "same policy": near_policy(test, warm, seed=2),
+        "another policy": near_policy(test, warm, seed=2, policy=6)}
 
 
 @pytest.mark.parametrize("task,label", [

@@ -492,6 +492,16 @@ def test_book_tables_print_no_nan_and_one_number_format():
     assert ">—<" in html and ">yes<" in html and "2,000" in html
 
 
+def test_a_claim_box_without_a_statistic_prints_no_empty_clause():
+    from bcda import show
+
+    line = {"source": "Fig. 8", "paper says": "x", "verdict": "missing", "critic": "v2",
+            "deciding number": "—", "statistic": "", "rows": "missing 3"}
+    assert "(rows: missing 3)" in show.claim_box_html(line)
+    line["statistic"] = "early return"
+    assert "(early return; rows: missing 3)" in show.claim_box_html(line)
+
+
 @pytest.mark.parametrize("name", EVERY)
 def test_every_table_cell_is_checked_by_nbval(name):
     nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)

@@ -13,6 +13,7 @@ import functools
 import json
 from dataclasses import asdict, replace
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any
 
 import pandas as pd
@@ -63,6 +64,16 @@ def cpu_factors(data: Path, cpu: str | None = None) -> dict[str, tuple[float, in
     return _cpu_factors(tuple((str(d), d.stat().st_mtime_ns) for d in dirs), cpu or cpu_name())
 
 
+def _stored(paths) -> Iterator[tuple[Path, dict[str, Any]]]:
+    """Each readable result file of ``paths`` with its contents, in name order; an
+    unreadable or half-written one is skipped (a price, not a verdict, rests on it)."""
+    for p in sorted(paths):
+        try:
+            yield p, json.loads(p.read_text())
+        except (OSError, ValueError):
+            continue
+
+
 @functools.lru_cache(maxsize=8)
 def _cpu_factors(dirs: tuple[tuple[str, int], ...], here: str) -> dict[str, tuple[float, int]]:
     # A config is a run's key with its seed left out (what the run computes: fields added
@@ -70,15 +81,14 @@ def _cpu_factors(dirs: tuple[tuple[str, int], ...], here: str) -> dict[str, tupl
     # run key), plus a broad critic's rounding path, which the key leaves out but the time
     # depends on.
     per: dict[tuple[str, Any], dict[str, list[float]]] = {}  # config -> cpu -> s/step
-    for p in (p for d, _ in dirs for p in Path(d).glob("*.json")):
+    for _, d in _stored(p for d, _ in dirs for p in Path(d).glob("*.json")):
         try:
-            d = json.loads(p.read_text())
             config = config_from_dict(d["config"])
             cell = (config_key(replace(config, seed=0)),
                     config.bcn.fused if config.critic == "bcn" else None)
             cost = d["timing"]["cpu_s"] / max(d["timing"]["steps_done"], 1)
             cpu = run_cpu(d)
-        except (OSError, ValueError, KeyError, TypeError):  # ConfigError is a ValueError
+        except (KeyError, TypeError, ValueError):  # ConfigError is a ValueError
             continue
         if cpu and d.get("status") == "ok":
             per.setdefault(cell, {}).setdefault(cpu, []).append(cost)
@@ -112,9 +122,8 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
     cpu = cpu or cpu_name()
     factors = cpu_factors(data, cpu)
     files = [*(Path(data) / "runs").glob(pattern), *(Path(data) / RETIMES).glob(pattern)]
-    for p in sorted(files):  # retimes (NAME@CPU.json) are runs of their CPU too
+    for _, d in _stored(files):  # retimes (NAME@CPU.json) are runs of their CPU too
         try:
-            d = json.loads(p.read_text())
             if shape is not None and _shape(d["config"]["bcn"], rounding) != shape:
                 continue
             if features is not None and d["config"]["bcn"].get(
@@ -129,7 +138,7 @@ def _stored_costs(pattern: str, data: Path, K: int, bcn: bool, shape: tuple | No
                 scaled += update * ((1 / speedup if fused else speedup) - 1)
             cost = (t["cpu_s"] + scaled) / steps
             timed_on = run_cpu(d)
-        except (OSError, ValueError, KeyError):
+        except (KeyError, TypeError, ValueError):
             continue
         if timed_on == cpu:
             here.append((cost, k))
@@ -218,13 +227,12 @@ def _outside_update(pattern: str, data: Path, cpu: str | None = None) -> float |
     timed on ``cpu`` (default: this machine's CPU model)."""
     cpu = cpu or cpu_name()
     here, other = [], []
-    for p in sorted((Path(data) / "runs").glob(pattern)):
+    for _, d in _stored((Path(data) / "runs").glob(pattern)):
         try:
-            d = json.loads(p.read_text())
             t, phases = d["timing"], d["timing"]["phases"]
             update = sum(phases.get(k, {}).get("cpu_s", 0.0) for k in ("critic", "actor"))
             cost = (t["cpu_s"] - update) / max(t["steps_done"], 1)
-        except (OSError, ValueError, KeyError):
+        except (KeyError, TypeError, ValueError):
             continue
         (here if run_cpu(d) == cpu else other).append(cost)
     found = here or other
@@ -309,11 +317,8 @@ def reference_cpu(data: Path) -> str | None:
     """The CPU model that timed the most stored runs (ties: the name): a CPU to price for
     that depends on ``data`` only, not on the machine reading it (the book's projection)."""
     counts: dict[str, int] = {}
-    for p in (Path(data) / "runs").glob("*.json"):
-        try:
-            cpu = run_cpu(json.loads(p.read_text()))
-        except (OSError, ValueError):
-            continue
+    for _, d in _stored((Path(data) / "runs").glob("*.json")):
+        cpu = run_cpu(d)
         if cpu:
             counts[cpu] = counts.get(cpu, 0) + 1
     return min(counts, key=lambda c: (-counts[c], c)) if counts else None
@@ -373,11 +378,8 @@ def cpu_factor_table(data: Path) -> pd.DataFrame:
     """Each pair of CPU models that ran a config in common: the time per step of one over
     the other's (:func:`cpu_factors`) and the number of configs it is measured on."""
     models = set()
-    for p in (Path(data) / "runs").glob("*.json"):
-        try:
-            models.add(run_cpu(json.loads(p.read_text())) or "unknown")
-        except (OSError, ValueError):
-            continue
+    for _, d in _stored((Path(data) / "runs").glob("*.json")):
+        models.add(run_cpu(d) or "unknown")
     rows = [{"CPU model": a, "against": b, "time per step ratio": round(f, 2),
              "configs compared": n}
             for a in sorted(models)

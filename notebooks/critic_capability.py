@@ -228,7 +228,8 @@ aw[["seeds", "max average return", "final return", "ms/step"]]
 # end of its rail: it then enters the random layers $10^{7}$ times its scale and saturates
 # every mixed window (a capability test). `bcda/specs/studies/inputs_v2.toml` keeps such
 # an input at its raw scale (`bcn.constant_inputs="unit"`); the control is `lam_v2`'s one
-# BCN.
+# BCN. Ant's 24 such inputs (the external forces on its upper legs) stay exactly 0 in a
+# learning run's buffer too, so there the two scalings compute the same.
 
 # %% tags=["nbval-check-output", "hide-input"]
 inputs = rules_table(data, seeds=1, spec="inputs_v2")

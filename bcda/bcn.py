@@ -5,7 +5,8 @@
 * ``Z`` feature nodes (Eq. (3)-(4)): ``tanh([x, 0.1] W_f + beta_f)``, plain random windows
   (``W_f`` at unit pre-activation variance), fixed after initialisation so that the ridge fit
   and the actor's step see the same features; ``bcn.action_windows`` more windows read the
-  action alone.
+  action alone, and ``bcn.state_windows`` the state alone (with enhancement nodes of their
+  own, ``bcn.state_enhancement_nodes``).
 * ``H`` enhancement nodes (Eq. (5)-(6)): ``tanh(shrink * ([Z, 0.1] W_h - mu_h) / scale +
   beta_h)`` with orthogonalised random ``W_h``; ``scale`` is a per-node standard deviation
   (``enh_scale="std"``) or BLS's ``max |pre|``.
@@ -284,6 +285,12 @@ class BroadFeatures(nn.Module):
         for _ in range(cfg.action_windows if actions else 0):
             self._add_window(cfg.feature_nodes, gen, actions)
         self._add_enhancement(tuple(range(len(self.windows))), cfg.enhancement_nodes, gen)
+        if cfg.state_windows and act_dim:  # a block of A that is a function of s alone
+            first = len(self.windows)
+            for _ in range(cfg.state_windows):
+                self._add_window(cfg.feature_nodes, gen, slice(0, in_dim - act_dim))
+            self._add_enhancement(tuple(range(first, len(self.windows))),
+                                  cfg.state_enhancement_nodes, gen)
 
     # -- structure
     def _add_window(self, nodes: int, gen: torch.Generator, inputs: slice | None = None) -> None:

@@ -189,6 +189,13 @@ class BCNConfig:
     action_windows: int = knob(10, before=0, cost=True)
     """Extra windows of ``feature_nodes`` fed by the action alone, so the nodes resolve how
     Q depends on a (the capability tests); 0 under 'v1' and Algorithm 1."""
+    state_windows: int = knob(0, before=0, cost=True)
+    """Windows of ``feature_nodes`` fed by the state alone, with ``state_enhancement_nodes``
+    fed by them alone: a part of A that is a function of s, so that the fit of Q's state
+    dependence (its largest part once a policy learns) need not lean on nodes that move
+    with a, whose residual then bends dQ/da (the capability page's value-bowl probe)."""
+    state_enhancement_nodes: int = knob(0, before=0, cost=True)
+    """Enhancement nodes fed by the state windows alone (with ``state_windows``)."""
     constant_inputs: str = knob("clamp", before="clamp")
     """How the input standardisation treats an input constant on the calibration data:
     'clamp' (its standard deviation floored at 1e-6, as stored runs had: a value it takes
@@ -270,10 +277,14 @@ class BCNConfig:
             _check(getattr(self, name) == value, f"bcn.{name}",
                    f"{value!r} under bcn.features={self.features!r}", getattr(self, name))
         for name in ("feature_nodes", "windows", "action_windows", "enhancement_nodes",
+                     "state_windows", "state_enhancement_nodes",
                      "il_feature_nodes",
                      "il_enhancement_nodes", "il_step", "il_max_events"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 0, f"bcn.{name}", "an integer >= 0", v)
+        _check(self.state_windows > 0 or self.state_enhancement_nodes == 0,
+               "bcn.state_enhancement_nodes", "0 without bcn.state_windows",
+               self.state_enhancement_nodes)
         _check(self.feature_nodes >= 1 and self.windows >= 1, "bcn.feature_nodes/windows",
                "integers >= 1", (self.feature_nodes, self.windows))
         _check(_is_int(self.il_every) and self.il_every >= 1, "bcn.il_every", "an integer >= 1",

@@ -381,3 +381,22 @@ def test_the_fused_path_is_the_default_and_stays_out_of_the_run_key():
     del d["bcn"]["fused"]  # as the runs stored before the field were written: the reference path
     assert not config_from_dict(d).bcn.fused and config_key(config_from_dict(d)) == config_key(plain)
     assert config_key(plain) != config_key(with_overrides(plain, ["bcn.lam=2**-20"]))
+
+
+def test_state_windows_add_a_block_of_a_that_the_action_does_not_move():
+    """``bcn.state_windows``: windows of the state alone, with enhancement nodes of their own;
+    the rest of A still moves with a, and the block count is what the knobs say."""
+    cfg = BCNConfig(ensemble=1, state_windows=2, state_enhancement_nodes=30)
+    net = BCN(6, cfg, torch.Generator().manual_seed(0), act_dim=2)
+    x = torch.randn(500, 6, dtype=torch.float64)
+    net.features.calibrate(x)
+    moved = x.clone()
+    moved[:, -2:] = torch.randn(500, 2, dtype=torch.float64)
+    A, B = net.features(x), net.features(moved)
+    block = 2 * cfg.feature_nodes + 30
+    assert A.shape[1] == 1 + cfg.enhancement_nodes \
+        + (cfg.windows + cfg.action_windows) * cfg.feature_nodes + block
+    assert torch.equal(A[:, -block:], B[:, -block:])
+    assert not torch.allclose(A[:, 1:-block], B[:, 1:-block])
+    with pytest.raises(ValueError, match="state_enhancement_nodes"):
+        BCNConfig(state_enhancement_nodes=5)

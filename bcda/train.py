@@ -234,8 +234,10 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
     first, before = 1, {"cpu_s": 0.0, "wall_s": 0.0}  # a resumed run: its earlier segments
     if checkpoint is not None and Path(checkpoint).exists():
         state = ckpt.load(Path(checkpoint))
-        if ({**state["config"], "progress": config.progress} != result.config
-                or state["code_version"] != CODE_VERSION):
+        # a knob added since the checkpoint reads as its old value (config_from_dict), as in
+        # a stored result: adding one does not orphan a run in progress
+        saved = config_from_dict({**state["config"], "progress": config.progress}).to_dict()
+        if saved != result.config or state["code_version"] != CODE_VERSION:
             raise ValueError(f"{checkpoint}: a checkpoint of another config or code version")
         agent, buffer, obs = state["agent"], state["buffer"], state["obs"]
         ckpt.restore_env(env, state["env"])

@@ -87,6 +87,23 @@ def test_a_checkpoint_of_another_config_is_refused(tmp_path):
         train(config, checkpoint=path)
 
 
+def test_a_checkpoint_written_before_a_knob_was_added_still_resumes(tmp_path):
+    """A broad-critic field added since (its stored value ``before``) is absent from an
+    older checkpoint's config: it reads as that value, as in a stored result."""
+    from bcda.config import BCN_ADDED_LATER
+
+    config = with_overrides(DDPGConfig(critic="bcn"), QUICK)
+    whole = train(config)
+    path = tmp_path / "run.pt"
+    _stopped_at(500, config, path, checkpoint_every=300)
+    state = torch.load(path, weights_only=False)
+    for name, old in BCN_ADDED_LATER.items():
+        if state["config"]["bcn"][name] == old:  # the default is the old behaviour
+            del state["config"]["bcn"][name]
+    torch.save(state, path)
+    assert train(config, checkpoint=path).returns == whole.returns
+
+
 def test_checkpoint_every_0_saves_only_when_asked_to_stop_and_bad_values_are_refused(tmp_path):
     from bcda.config import ConfigError
 

@@ -103,6 +103,35 @@ def target(sample: Sample, name: str, reference: Sample) -> tuple[Tensor, Tensor
     raise ValueError(f"target: expected one of {', '.join(TARGETS)}, got {name!r}")
 
 
+def state_value(sample: Sample, reference: Sample, hidden: int = 32, seed: int = 7) -> Tensor:
+    """A fixed random smooth function of the state (a 32-unit tanh map of the state
+    standardised on ``reference``): the part of Q that a learning policy makes dominant,
+    added under the bowl by ``scripts/value_fit_probe.py`` and its capability test."""
+    g = torch.Generator().manual_seed(seed)
+    S = sample.obs
+    U = torch.randn(S.shape[1], hidden, generator=g, dtype=DTYPE) * 2 / math.sqrt(S.shape[1])
+    b, v = (torch.randn(hidden, generator=g, dtype=DTYPE) for _ in range(2))
+    mean, std = reference.obs.mean(0), reference.obs.std(0).clamp(min=1e-6)
+    return torch.tanh(((S - mean) / std) @ U + b) @ v
+
+
+def value_bowl_score(fit: Regressor, train: Sample, test: Sample, ratio: float
+                     ) -> dict[str, float]:
+    """:func:`score` of the bowl under :func:`state_value`, scaled to ``ratio`` times the
+    bowl's standard deviation: held-out ``nmse`` of the sum and the ``cosine`` of dQ/da with
+    the bowl's gradient (the value has none)."""
+    bowl, _ = target(train, "bowl", train)
+    bowl_test, grad = target(test, "bowl", train)
+    v = state_value(train, train)
+    k = ratio * bowl.std() / v.std()
+    y, y_test = bowl + k * v, bowl_test + k * state_value(test, train)
+    x = test.x.clone().requires_grad_(True)
+    q = fit(train, y)(x)
+    dq = torch.autograd.grad(q.sum(), x)[0][:, -test.act.shape[1]:]
+    return {"nmse": float(((q.detach() - y_test) ** 2).mean() / y_test.var()),
+            "cosine": float(torch.nn.functional.cosine_similarity(dq, grad, dim=1).mean())}
+
+
 def near_policy(sample: Sample, ref: Sample, sigma: float = 0.1, seed: int = 0,
                 policy: int = 5) -> Sample:
     """``sample``'s states with the actions a learning actor takes: a random smooth policy

@@ -221,6 +221,31 @@ def noisy_target_figure(probe: pd.DataFrame, target: str = "bowl") -> Figure:
     return fig
 
 
+def value_bowl_figure(bowl: pd.DataFrame) -> Figure:
+    """The bowl under a state value (:func:`bcda.studies.value_fit`): per task, the cosine of
+    each regressor's dQ/da with the bowl's gradient against the ratio of the value's
+    standard deviation to the bowl's."""
+    tasks = [t for t in TASKS if t in set(bowl["task"])]
+    names = list(dict.fromkeys(bowl["regressor"]))
+    fig, axes = plt.subplots(1, len(tasks), figsize=(11, 3.4), sharey=True, squeeze=False)
+    colors = dict(zip(names, plt.cm.tab10.colors))
+    for ax, task in zip(axes.flat, tasks):
+        for name in names:
+            sub = bowl[(bowl["task"] == task) & (bowl["regressor"] == name)].sort_values("ratio")
+            ax.plot(sub["ratio"], sub["cosine"], "o-", ms=4, color=colors[name], label=name)
+        ax.set_title(task)
+        ax.set_xscale("symlog", linthresh=3)
+        ax.set_xticks(sorted(bowl["ratio"].unique()))
+        ax.set_xticklabels([f"{r:g}" for r in sorted(bowl["ratio"].unique())])
+        ax.set_xlabel("value sd / bowl sd")
+    axes.flat[0].set_ylabel(r"cosine of $\partial Q/\partial a$ with the bowl's")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, bbox_to_anchor=(0.5, -0.14),
+               frameon=False)
+    fig.tight_layout()
+    return fig
+
+
 def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     """The share of runs (all tasks) whose normalised score exceeds tau, per arm
     (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean. An arm

@@ -164,6 +164,33 @@ def policy_actions(path: Path | None = None) -> pd.DataFrame:
     return table
 
 
+def value_fit(path: Path | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The value-fit probe (``scripts/value_fit_probe.py``): the bowl under a state value,
+    one row per task, regressor and ratio of the value's standard deviation to the bowl's
+    (held-out NMSE and the cosine of dQ/da with the bowl's gradient); and the fit of the
+    observed return-to-go on BCDA-DDPG's own InvertedDoublePendulum replay, per regressor."""
+    raw = pd.read_csv(path or DATA / "diagnostics" / "value_fit.csv")
+    bowl = raw[raw["probe"] == "value_bowl"].astype({"ratio": int})
+    replay = raw[raw["probe"] == "own_replay"].set_index("regressor")[["train_nmse", "nmse"]]
+    replay = replay.rename(columns={"train_nmse": "NMSE on the fitted steps",
+                                    "nmse": "NMSE on held-out steps"}).round(3)
+    replay.index.name = None
+    return bowl.reset_index(drop=True), replay
+
+
+def online_probe(path: Path | None = None, steps: tuple[int, ...] = (10_000, 20_000, 30_000)
+                 ) -> pd.DataFrame:
+    """The online probe (``scripts/online_probe.py``) at ``steps``: per critic, the return,
+    the TD fit's NMSE on recent replay and Q over its policy's Monte-Carlo return."""
+    raw = pd.read_csv(path or DATA / "diagnostics" / "online_probe.csv")
+    raw = raw[raw["step"].isin(steps)]
+    table = raw.pivot_table(index=["critic", "step"], values=["return", "fit_nmse", "q_over_mc"],
+                            sort=False)
+    return table[["return", "fit_nmse", "q_over_mc"]].rename(columns={
+        "fit_nmse": "TD fit NMSE", "q_over_mc": "Q / Monte-Carlo return"}).round(
+        {"return": 0, "TD fit NMSE": 3, "Q / Monte-Carlo return": 2})
+
+
 # ------------------------------------------------------------------ the diagnostics page
 DIAGNOSTICS = DATA / "diagnostics"
 MAKERS = {"inp_policy_evaluation.json": "python -m bcda diagnose (about an hour of CPU; "

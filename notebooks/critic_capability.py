@@ -256,6 +256,48 @@ plots.save_table(pa, out, "policy_actions")
 pa
 
 # %% [markdown]
+# **Under a state value: the gap that is left.** Once a policy learns, $Q$ varies far more
+# with the state than with the action. Here the target is the bowl plus a fixed smooth
+# function of the state, scaled to a multiple of the bowl's standard deviation
+# (`scripts/value_fit_probe.py`, `data/diagnostics/value_fit.csv`). The MLP keeps its
+# action gradient; `v2`'s bends as the value grows, because the part of the value its random
+# nodes cannot fit is left to nodes that also move with $a$. A block of nodes fed by the
+# state alone (`bcn.state_windows`, with enhancement nodes of its own) closes most of the gap
+# on the one-action tasks, not on Reacher or HalfCheetah.
+
+# %% tags=["hide-input"]
+from bcda.studies import online_probe, value_fit
+
+bowl, replay = value_fit(data / "diagnostics" / "value_fit.csv")
+fig = plots.value_bowl_figure(bowl)
+plots.save_figure(fig, out, "value_bowl",
+                  alt="Cosine of each regressor's action gradient with the bowl's against the "
+                      "ratio of a state value's spread to the bowl's, per task")
+plt.show()
+
+# %% [markdown]
+# **On InvertedDoublePendulum's own replay.** Fitted to the observed discounted return of
+# BCDA-DDPG's own trajectories (its 15,000-step replay, seed 0; calibrated on the warm-up as
+# in a run), the broad critic's error is about twice the MLP's, on the steps it fits as on
+# held-out ones. No node count or λ tried closes it.
+
+# %% tags=["nbval-check-output", "hide-input"]
+plots.save_table(replay, out, "own_replay")
+replay
+
+# %% [markdown]
+# During the run itself (`scripts/online_probe.py`, seed 0, the stored run's returns), the
+# pair's $Q$ tracks its policy's Monte-Carlo return, but it fits its TD targets worse than
+# the MLP (2-5 times its error at 10,000 steps), an error that grows as the MLP's falls, and
+# the state block does not change that. This is where the
+# InvertedDoublePendulum failure now points: the critic's fit of its own targets.
+
+# %% tags=["nbval-check-output", "hide-input"]
+online = online_probe(data / "diagnostics" / "online_probe.csv")
+plots.save_table(online, out, "online_probe")
+online
+
+# %% [markdown]
 # The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at
 # the default λ `v3`'s action gradient already survives noisy targets). Its first runs
 # came after `v2`'s; a row with fewer than 3 seeds is not complete.

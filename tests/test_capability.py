@@ -21,7 +21,8 @@ import torch
 from bcda.bcn import BCN
 from bcda.capability import (HELD_OUT, TARGETS, TRAIN, V1, V2, V3, bcn_regressor, bounds,
                              calibrated_bcn, even_fraction, near_policy, passes,
-                             random_policy_sample, reference_rows, score)
+                             random_policy_sample, reference_rows, score, value_bowl_score)
+from bcda.config import BCNConfig
 from bcda.envs import TASKS
 from bcda.results import DATA
 
@@ -219,3 +220,34 @@ def test_the_critic_still_sees_the_state_where_a_warm_up_constant_input_moves(mo
         zs = net.features._windows(x)
     z = torch.cat([zs[i] for i in mixed], 1)
     assert float((z[0] - z[1]).abs().max()) > 1e-3
+
+
+STATE_BLOCK = BCNConfig(ensemble=1, state_windows=5, state_enhancement_nodes=250,
+                        enhancement_nodes=250)
+VALUE_GAPS = {  # under a state value 10x the bowl's spread (data/diagnostics/value_fit.csv)
+    ("INP", "v2"): "cosine 0.77 against the MLP's 0.92",
+    ("DIN", "v2"): "cosine 0.78 against the MLP's 0.93",
+    ("REA", "v2"): "cosine 0.31 against the MLP's 0.84",
+    ("HCH", "v2"): "cosine 0.44 against the MLP's 0.82",
+    ("REA", "state block"): "cosine 0.47 against the MLP's 0.84",
+    ("HCH", "state block"): "cosine 0.59 against the MLP's 0.82",
+}
+
+
+@pytest.mark.parametrize("task,label", [
+    pytest.param(t, label, id=f"{t}-{label}", marks=(
+        (pytest.mark.xfail(strict=True, reason=VALUE_GAPS[t, label]),)
+        if (t, label) in VALUE_GAPS else ()))
+    for t in ("INP", "DIN", "REA", "HCH") for label in ("v2", "state block")])
+def test_the_action_gradient_survives_a_state_value(task, label):
+    """Under a state value 10 times the bowl's standard deviation (Q once a policy learns),
+    the BCN's dQ/da keeps the bowl's direction: a cosine at least the stored MLP's less 0.1.
+    The default v2 fails on every task (strict xfails); a block fed by the state alone
+    (``bcn.state_windows``) passes on the one-action tasks only."""
+    probe = pd.read_csv(DATA / "diagnostics" / "value_fit.csv")
+    mlp = probe[(probe.probe == "value_bowl") & (probe.task == task) & (probe.ratio == 10)
+                & (probe.regressor == "MLP")]["cosine"].item()
+    train, test = _sample(task)
+    got = value_bowl_score(bcn_regressor({"v2": V2, "state block": STATE_BLOCK}[label]),
+                           train, test, 10)
+    assert got["cosine"] >= min(0.9, mlp - 0.1), (got, mlp)

@@ -1,0 +1,113 @@
+"""Probe (issue 36): can the broad critic fit how Q depends on the state as well as an MLP,
+and keep dQ/da right underneath it?
+
+1. ``value_bowl``: on each task's random-policy samples (bcda.capability), the target is the
+   capability tests' bowl in the action plus a state value V(s) (a fixed random 32-unit tanh
+   map of the standardised state) scaled to ``ratio`` times the bowl's standard deviation.
+   Once a policy learns, Q's state dependence dwarfs its action dependence; a regressor whose
+   residual in V moves with a bends dQ/da. Scored: held-out NMSE, and the cosine of dQ/da
+   with the bowl's true gradient.
+2. ``own_replay``: BCDA-DDPG's own InvertedDoublePendulum replay (default config, seed 0,
+   15k steps), the observed discounted return-to-go of its trajectories as the target, fitted
+   on 80 % of the learned policy's steps (calibrated on the warm-up, as in a run), scored on
+   the rest.
+
+Writes data/diagnostics/value_fit.csv.
+    python scripts/value_fit_probe.py      (about 15 CPU minutes)
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from bcda.capability import (DTYPE, V1, V2, Sample, bcn_regressor, mlp_regressor,
+                             random_policy_sample, value_bowl_score)
+from bcda.config import BCNConfig, DDPGConfig
+from bcda.train import train
+
+OUT = Path(__file__).resolve().parent.parent / "data" / "diagnostics" / "value_fit.csv"
+STATE_BLOCK = BCNConfig(ensemble=1, state_windows=5, state_enhancement_nodes=250,
+                        enhancement_nodes=250)
+RATIOS = (0, 3, 10, 30)
+
+
+def regressors(warm=None):
+    yield "MLP", mlp_regressor()
+    yield "v1", bcn_regressor(V1, warm=warm)
+    yield "v2", bcn_regressor(V2, warm=warm)
+    yield "v2 + state block", bcn_regressor(STATE_BLOCK, warm=warm)
+    yield "v2, 3,000 enhancement nodes, λ = 1", bcn_regressor(
+        BCNConfig(ensemble=1, enhancement_nodes=3000, lam=1.0), warm=warm)
+
+
+def scores(predict, test, y, dy=None):
+    x = test.x.clone().requires_grad_(True)
+    q = predict(x)
+    out = {"nmse": float(((q.detach() - y) ** 2).mean() / y.var())}
+    if dy is not None:
+        dq = torch.autograd.grad(q.sum(), x)[0][:, -test.act.shape[1]:]
+        out["cosine"] = float(torch.nn.functional.cosine_similarity(dq, dy, dim=1).mean())
+    return out
+
+
+def value_bowl(task):
+    train_s, test = random_policy_sample(task, 12_000).split(10_000)
+    for ratio in RATIOS:
+        for name, fit in regressors():
+            yield {"probe": "value_bowl", "task": task, "regressor": name, "ratio": ratio,
+                   **value_bowl_score(fit, train_s, test, ratio)}
+
+
+def own_replay(steps=15_000):
+    kept = {}
+
+    def keep(p):
+        kept.update(agent=p.agent, buffer=p.buffer)
+        return p.step >= steps
+
+    cfg = DDPGConfig(env_id="InvertedDoublePendulum-v5", critic="bcn", seed=0, steps=steps,
+                     progress=False)
+    train(cfg, stop=keep)
+    b, agent = kept["buffer"], kept["agent"]
+    n = b.size
+    obs, act, rew, nxt, done = (np.asarray(a[:n]) for a in
+                                (b.obs, b.act, b.rew, b.next_obs, b.done))
+    end = done.reshape(n).astype(bool) | np.r_[np.any(nxt[:-1] != obs[1:], axis=1), True]
+    ret, g = np.zeros(n), 0.0
+    for i in range(n - 1, -1, -1):  # G_t = r_t + gamma G_{t+1} within each trajectory
+        g = rew.reshape(n)[i] + cfg.gamma * (0.0 if end[i] else g)
+        ret[i] = g
+    low, high = (torch.as_tensor(v, dtype=DTYPE) for v in (agent.low.cpu(), agent.high.cpu()))
+
+    def sample(i):
+        return Sample(torch.as_tensor(obs[i], dtype=DTYPE), torch.as_tensor(act[i], dtype=DTYPE),
+                      torch.as_tensor(ret[i], dtype=DTYPE), low, high)
+
+    learned = np.random.default_rng(0).permutation(np.arange(cfg.learning_starts, n))
+    cut = int(0.8 * len(learned))
+    fit_s, test = sample(learned[:cut]), sample(learned[cut:])
+    warm = sample(np.arange(cfg.learning_starts))
+    for name, fit in regressors(warm):
+        predict = fit(fit_s, fit_s.rew)
+        with torch.no_grad():
+            train_nmse = float(((predict(fit_s.x) - fit_s.rew) ** 2).mean() / fit_s.rew.var())
+        yield {"probe": "own_replay", "task": "DIN", "regressor": name, "ratio": np.nan,
+               **scores(predict, test, test.rew), "train_nmse": train_nmse}
+
+
+def main():
+    torch.set_num_threads(1)
+    rows = []
+    for task in ("INP", "DIN", "REA", "HCH"):
+        rows += list(value_bowl(task))
+        print(pd.DataFrame(rows).tail(len(RATIOS) * 5).round(3).to_string(), flush=True)
+    rows += list(own_replay())
+    pd.DataFrame(rows).to_csv(OUT, index=False)
+    print(pd.DataFrame(rows).tail(5).round(3).to_string())
+    print(f"wrote {OUT}")
+
+
+if __name__ == "__main__":
+    main()

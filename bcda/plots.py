@@ -227,7 +227,9 @@ def value_bowl_figure(bowl: pd.DataFrame) -> Figure:
     standard deviation to the bowl's."""
     tasks = [t for t in TASKS if t in set(bowl["task"])]
     names = list(dict.fromkeys(bowl["regressor"]))
-    fig, axes = plt.subplots(1, len(tasks), figsize=(11, 3.4), sharey=True, squeeze=False)
+    cols = min(2, len(tasks))
+    fig, axes = plt.subplots(-(-len(tasks) // cols), cols, figsize=(8, 6.4), sharex=True,
+                             sharey=True, squeeze=False)
     colors = dict(zip(names, plt.cm.tab10.colors))
     for ax, task in zip(axes.flat, tasks):
         for name in names:
@@ -237,10 +239,12 @@ def value_bowl_figure(bowl: pd.DataFrame) -> Figure:
         ax.set_xscale("symlog", linthresh=3)
         ax.set_xticks(sorted(bowl["ratio"].unique()))
         ax.set_xticklabels([f"{r:g}" for r in sorted(bowl["ratio"].unique())])
-        ax.set_xlabel("value sd / bowl sd")
-    axes.flat[0].set_ylabel(r"cosine of $\partial Q/\partial a$ with the bowl's")
+    for ax in axes[-1]:
+        ax.set_xlabel("state value's sd / bowl's sd")
+    for ax in axes[:, 0]:
+        ax.set_ylabel(r"cosine of $\partial Q/\partial a$ with the bowl's")
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=3, bbox_to_anchor=(0.5, -0.14),
+    fig.legend(handles, labels, loc="lower center", ncol=2, bbox_to_anchor=(0.5, -0.1),
                frameon=False)
     fig.tight_layout()
     return fig

@@ -26,7 +26,8 @@ def number(x: float) -> str:
     else three significant figures."""
     if x is None or x != x:
         return "—"
-    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+    text = f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+    return "0" if text in ("-0", "-0.0") else text  # a tiny negative rounds to 0, unsigned
 
 
 def interval(row) -> str:

@@ -279,7 +279,8 @@ plt.show()
 # **On InvertedDoublePendulum's own replay.** Fitted to the observed discounted return of
 # BCDA-DDPG's own trajectories (its 15,000-step replay, seed 0; calibrated on the warm-up as
 # in a run), the broad critic's error is about twice the MLP's, on the steps it fits as on
-# held-out ones. No node count or λ tried closes it.
+# held-out ones. `v1`, whose scales come from the data it fits, does better than `v2`, whose
+# scales come from the warm-up; no node count or λ tried closes the gap.
 
 # %% tags=["nbval-check-output", "hide-input"]
 plots.save_table(replay, out, "own_replay")

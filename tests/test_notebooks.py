@@ -490,6 +490,7 @@ def test_book_tables_print_no_nan_and_one_number_format():
     html = show.frame_html(df)
     assert "NaN" not in html and "None" not in html and "167,729" in html and "0.527" in html
     assert ">—<" in html and ">yes<" in html and "2,000" in html
+    assert show.number(-0.0) == "0" and show.number(-0.25) == "-0.25"  # a rounded -0.001
 
 
 def test_a_claim_box_without_a_statistic_prints_no_empty_clause():

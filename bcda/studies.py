@@ -180,15 +180,16 @@ def value_fit(path: Path | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 def online_probe(path: Path | None = None, steps: tuple[int, ...] = (10_000, 20_000, 30_000)
                  ) -> pd.DataFrame:
-    """The online probe (``scripts/online_probe.py``) at ``steps``: per critic, the return,
-    the TD fit's NMSE on recent replay and Q over its policy's Monte-Carlo return."""
+    """The online probe (``scripts/online_probe.py``) at ``steps``: per task and critic,
+    the return, the TD fit's NMSE on recent replay and Q over its policy's Monte-Carlo
+    return."""
     raw = pd.read_csv(path or DATA / "diagnostics" / "online_probe.csv")
     raw = raw[raw["step"].isin(steps)]
-    table = raw.pivot_table(index=["critic", "step"], values=["return", "fit_nmse", "q_over_mc"],
-                            sort=False)
+    table = raw.pivot_table(index=["task", "critic", "step"],
+                            values=["return", "fit_nmse", "q_over_mc"], sort=False)
     return table[["return", "fit_nmse", "q_over_mc"]].rename(columns={
         "fit_nmse": "TD fit NMSE", "q_over_mc": "Q / Monte-Carlo return"}).round(
-        {"return": 0, "TD fit NMSE": 3, "Q / Monte-Carlo return": 2})
+        {"return": 1, "TD fit NMSE": 3, "Q / Monte-Carlo return": 2})
 
 
 # ------------------------------------------------------------------ the diagnostics page

@@ -11,7 +11,8 @@ the stored run's (checked on Fig. 3's DIN seed 0). Updates data/diagnostics/onli
     python scripts/online_probe.py DIN mlp 30000 'DDPG (MLP)'
     python scripts/online_probe.py DIN bcn 30000 'BCDA-DDPG (v2 pair + state block)' \
         bcn.state_windows=5 bcn.state_enhancement_nodes=250 bcn.enhancement_nodes=250
-(about 15, 5 and 20 CPU minutes), and the first two with REA for DIN (about 15 and 5).
+(about 15, 5 and 20 CPU minutes); and with REA for DIN, the first two and one BCN
+(bcn.ensemble=1 bcn.actor_lr=none, label 'BCDA-DDPG (one v2 BCN)'; about 15, 5 and 8).
 """
 
 import sys

@@ -11,9 +11,9 @@ from __future__ import annotations
 import csv
 import functools
 import json
+from collections.abc import Iterator
 from dataclasses import asdict, replace
 from pathlib import Path
-from collections.abc import Iterator
 from typing import Any
 
 import pandas as pd

@@ -27,7 +27,7 @@ def number(x: float) -> str:
     if x is None or x != x:
         return "—"
     text = f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
-    return "0" if text in ("-0", "-0.0") else text  # a tiny negative rounds to 0, unsigned
+    return "0" if text == "-0" else text  # a small negative rounds to 0, printed unsigned
 
 
 def interval(row) -> str:

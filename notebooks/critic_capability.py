@@ -289,7 +289,7 @@ replay
 # %% [markdown]
 # During the run itself (`scripts/online_probe.py`, seed 0, the stored run's returns), the
 # pair's $Q$ tracks its policy's Monte-Carlo return, but it fits its TD targets worse than
-# the MLP (2-5 times its error at 10,000 steps), an error that grows as the MLP's falls, and
+# the MLP (3-5 times its error at 10,000 steps), an error that grows as the MLP's falls, and
 # the state block does not change that. On Reacher the pair also fits worse and its $Q$
 # drifts far below its policy's return, while one BCN's drifts above it. This is where the
 # InvertedDoublePendulum failure now points: the critic's fit of its own targets.

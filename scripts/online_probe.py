@@ -11,7 +11,7 @@ the stored run's (checked on Fig. 3's DIN seed 0). Updates data/diagnostics/onli
     python scripts/online_probe.py DIN mlp 30000 'DDPG (MLP)'
     python scripts/online_probe.py DIN bcn 30000 'BCDA-DDPG (v2 pair + state block)' \
         bcn.state_windows=5 bcn.state_enhancement_nodes=250 bcn.enhancement_nodes=250
-(about 15, 5 and 20 CPU minutes); and with REA for DIN, the first two and one BCN
+(about 15, 5 and 20 CPU minutes). On REA: the first two, and one BCN
 (bcn.ensemble=1 bcn.actor_lr=none, label 'BCDA-DDPG (one v2 BCN)'; about 15, 5 and 8).
 """
 
@@ -24,9 +24,10 @@ import torch
 
 from bcda.config import DDPGConfig, with_overrides
 from bcda.critics import BCNCritic
-from bcda.diagnostics import monte_carlo
+from bcda.diagnostics import action_gradient, monte_carlo, td_targets
 from bcda.envs import TASKS
 from bcda.train import train
+from bcda.utils import Batch
 
 OUT = Path(__file__).resolve().parent.parent / "data" / "diagnostics" / "online_probe.csv"
 EVERY = 2_500
@@ -51,17 +52,16 @@ def main(task, critic, steps, label, sets):
             return False
         agent, b = p.agent, p.buffer
         idx = np.random.default_rng(p.step).integers(max(0, b.size - 25_600), b.size, 2048)
-        obs, act, rew, nxt, done = (torch.from_numpy(np.asarray(a)[idx]) for a in
-                                    (b.obs, b.act, b.rew, b.next_obs, b.done))
+        batch = Batch(*(torch.from_numpy(np.asarray(a)[idx]) for a in
+                        (b.obs, b.act, b.rew, b.next_obs, b.done)))
+        obs, act = batch.obs, batch.act
+        y = td_targets(agent.critic, batch, agent.actor_target, cfg.gamma)  # DDPG's target
         with torch.no_grad():
-            y = rew + cfg.gamma * (1 - done) * agent.critic.q_target(
-                nxt, agent.actor_target(nxt)).min(0).values
             q_online = online_q(agent.critic, obs, act)
             q_actor = agent.critic.q(obs, act, 1)[0]
             pi = agent.actor(obs)
             q_pi = agent.critic.q(obs, pi, 1)[0]
-        a = pi.clone().requires_grad_(True)
-        grad = torch.autograd.grad(agent.critic.q(obs, a, 1)[0].sum(), a)[0]
+        grad = action_gradient(agent.critic, obs, pi)
         mc = monte_carlo(agent.actor, env_id, 5, cfg.gamma)
         with torch.no_grad():
             q_mc = agent.critic.q(mc.obs, mc.act, 1)[0]

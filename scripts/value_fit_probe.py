@@ -22,14 +22,12 @@ import numpy as np
 import pandas as pd
 import torch
 
-from bcda.capability import (DTYPE, V1, V2, Sample, bcn_regressor, mlp_regressor,
-                             random_policy_sample, value_bowl_score)
+from bcda.capability import (DTYPE, STATE_BLOCK, V1, V2, Sample, bcn_regressor,
+                             mlp_regressor, random_policy_sample, value_bowl_score)
 from bcda.config import BCNConfig, DDPGConfig
 from bcda.train import train
 
 OUT = Path(__file__).resolve().parent.parent / "data" / "diagnostics" / "value_fit.csv"
-STATE_BLOCK = BCNConfig(ensemble=1, state_windows=5, state_enhancement_nodes=250,
-                        enhancement_nodes=250)
 RATIOS = (0, 3, 10, 30)
 
 
@@ -42,14 +40,10 @@ def regressors(warm=None):
         BCNConfig(ensemble=1, enhancement_nodes=3000, lam=1.0), warm=warm)
 
 
-def scores(predict, test, y, dy=None):
-    x = test.x.clone().requires_grad_(True)
-    q = predict(x)
-    out = {"nmse": float(((q.detach() - y) ** 2).mean() / y.var())}
-    if dy is not None:
-        dq = torch.autograd.grad(q.sum(), x)[0][:, -test.act.shape[1]:]
-        out["cosine"] = float(torch.nn.functional.cosine_similarity(dq, dy, dim=1).mean())
-    return out
+def nmse(predict, sample):
+    """Squared error of ``predict`` against ``sample``'s targets, over their variance."""
+    with torch.no_grad():
+        return float(((predict(sample.x) - sample.rew) ** 2).mean() / sample.rew.var())
 
 
 def value_bowl(task):
@@ -91,10 +85,8 @@ def own_replay(steps=15_000):
     warm = sample(np.arange(cfg.learning_starts))
     for name, fit in regressors(warm):
         predict = fit(fit_s, fit_s.rew)
-        with torch.no_grad():
-            train_nmse = float(((predict(fit_s.x) - fit_s.rew) ** 2).mean() / fit_s.rew.var())
         yield {"probe": "own_replay", "task": "DIN", "regressor": name, "ratio": np.nan,
-               **scores(predict, test, test.rew), "train_nmse": train_nmse}
+               "nmse": nmse(predict, test), "train_nmse": nmse(predict, fit_s)}
 
 
 def main():

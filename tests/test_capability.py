@@ -19,10 +19,10 @@ import pytest
 import torch
 
 from bcda.bcn import BCN
-from bcda.capability import (HELD_OUT, TARGETS, TRAIN, V1, V2, V3, bcn_regressor, bounds,
-                             calibrated_bcn, even_fraction, near_policy, passes,
-                             random_policy_sample, reference_rows, score, value_bowl_score)
-from bcda.config import BCNConfig
+from bcda.capability import (HELD_OUT, STATE_BLOCK, TARGETS, TRAIN, V1, V2, V3,
+                             bcn_regressor, bounds, calibrated_bcn, even_fraction,
+                             near_policy, passes, random_policy_sample, reference_rows, score,
+                             value_bowl_score)
 from bcda.envs import TASKS
 from bcda.results import DATA
 
@@ -222,8 +222,6 @@ def test_the_critic_still_sees_the_state_where_a_warm_up_constant_input_moves(mo
     assert float((z[0] - z[1]).abs().max()) > 1e-3
 
 
-STATE_BLOCK = BCNConfig(ensemble=1, state_windows=5, state_enhancement_nodes=250,
-                        enhancement_nodes=250)
 VALUE_GAPS = {  # under a state value 10x the bowl's spread (data/diagnostics/value_fit.csv)
     ("INP", "v2"): "cosine 0.77 against the MLP's 0.92",
     ("DIN", "v2"): "cosine 0.78 against the MLP's 0.93",

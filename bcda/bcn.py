@@ -87,6 +87,19 @@ def ridge_lstsq(A: Tensor, Y: Tensor, lam: float) -> Tensor:
     return torch.linalg.lstsq(aug, rhs, driver="gelsd").solution
 
 
+def gram_solve(M: Tensor, rhs: Tensor, lower_only: bool = False) -> tuple[Tensor, bool]:
+    """``M^{-1} rhs`` for ``M = A^T A + lam I`` (Eq. (9)): by Cholesky, else, where M is
+    singular to rounding (lam below float64's resolution of A^T A), by SVD least squares,
+    whose minimum-norm solution then regularises in lam's place. Returns the solution and
+    whether Cholesky succeeded; ``lower_only``: only M's lower triangle is filled."""
+    chol, info = torch.linalg.cholesky_ex(M)  # reads the lower triangle only
+    if int(info) == 0:
+        return torch.cholesky_solve(rhs, chol), True
+    if lower_only:  # the fallback reads all of M: mirror the lower triangle
+        M = M.tril() + M.tril(-1).T
+    return torch.linalg.lstsq(M, rhs, driver="gelsd").solution, False
+
+
 def ridge_add_columns(state: RidgeState, H: Tensor) -> tuple[Tensor, RidgeState | None]:
     """Exact ridge weights for ``[A | H]`` from the factorisation of ``A`` (Eq. (11)-(13)).
 
@@ -457,12 +470,7 @@ class BCN(nn.Module):
             return self.weight  # bcn.solve_every: keep W until the next solve
         M = self.gram.clone()
         M.diagonal().add_(self.cfg.lam)
-        chol, info = torch.linalg.cholesky_ex(M)  # reads the lower triangle only
-        if int(info) == 0:
-            return torch.cholesky_solve(self.rhs, chol)
-        if self.cfg.fused:  # the fallback reads all of M: mirror the lower triangle
-            M = M.tril() + M.tril(-1).T
-        return torch.linalg.lstsq(M, self.rhs, driver="gelsd").solution
+        return gram_solve(M, self.rhs, lower_only=self.cfg.fused)[0]
 
     def soft_update(self, tau: float) -> None:
         """Eq. (14): ``W_t <- (1 - tau) W_t + tau W``; the features are shared, not averaged."""

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .bcn import BCN
+from .bcn import BCN, gram_solve
 from .config import BCNConfig
 from .critics import mlp
 from .envs import make_env
@@ -221,9 +221,10 @@ def lambda_strength(sample: Sample, cfg: BCNConfig, lams: tuple[float, ...],
                     seed: int = 0) -> list[dict[str, float]]:
     """How strongly each ridge parameter acts on one BCN's fit of the one-step reward:
     the Gram matrix A^T A's conditioning (0: singular), lambda over its smallest and its
-    largest eigenvalue, for the node outputs A of
-    ``sample``'s node outputs, and how far its output weights W (Eq. (9)) move from those
-    of the first lambda, relative to their norm. A lambda far below the smallest eigenvalue
+    largest eigenvalue, for ``sample``'s node outputs A; whether A^T A + lambda I factorises
+    (else a run's solve falls back to SVD, :func:`bcda.bcn.gram_solve`); and how far the
+    output weights W (Eq. (9)), solved as a run solves them, move from those of the first
+    lambda, relative to their norm. A lambda far below the smallest eigenvalue
     leaves W as it is: a comparison of such lambdas compares one algorithm with itself."""
     net = BCN(sample.x.shape[1], cfg, torch.Generator().manual_seed(seed),
               act_dim=sample.act.shape[1])
@@ -234,13 +235,15 @@ def lambda_strength(sample: Sample, cfg: BCNConfig, lams: tuple[float, ...],
     eig = torch.linalg.eigvalsh(gram)
     rhs = A.T @ sample.rew.reshape(-1, 1)
     eye = torch.eye(gram.shape[0], dtype=DTYPE)
-    weights = [torch.linalg.solve(gram + lam * eye, rhs) for lam in lams]
+    solves = [gram_solve(gram + lam * eye, rhs) for lam in lams]  # as a run solves
     smallest = max(float(eig[0]), 0.0)  # a singular Gram's is 0 up to rounding
+    w0 = solves[0][0]
     return [{"lam": lam, "smallest / largest eigenvalue": smallest / float(eig[-1]),
              "lam / smallest eigenvalue": lam / smallest if smallest > 0 else float("inf"),
              "lam / largest eigenvalue": lam / float(eig[-1]),
-             "relative change of W": float((w - weights[0]).norm() / weights[0].norm())}
-            for lam, w in zip(lams, weights)]
+             "Cholesky factorises": cholesky,
+             "relative change of W": float((w - w0).norm() / w0.norm())}
+            for lam, (w, cholesky) in zip(lams, solves)]
 
 
 TRAIN, HELD_OUT = 10_000, 2_000

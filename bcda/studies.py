@@ -128,15 +128,16 @@ def capability_variants_table(path: Path | None = None) -> pd.DataFrame:
 
 def lambda_strength_table(task: str = "INP", path: Path | None = None) -> pd.DataFrame:
     """How strongly each lambda acts on a BCN's ridge fit (``scripts/lambda_strength.py``,
-    :func:`bcda.capability.lambda_strength`), per construction, on one task: lambda over the
-    Gram matrix's smallest eigenvalue, and the change of W from lambda = 2**-30's."""
+    :func:`bcda.capability.lambda_strength`), per construction, on one task: the Gram
+    matrix's conditioning, lambda over its largest eigenvalue, whether the run's Cholesky
+    solve factorises, and the change of W from lambda = 2**-30's."""
     path = path or DATA / "diagnostics" / "lambda_strength.csv"
     d = pd.read_csv(path)
     d = d[d["task"] == task].copy()
     d["lambda"] = [f"2**{int(round(np.log2(v)))}" if v < 1 else f"{v:g}" for v in d["lam"]]
     return d.set_index(["features", "lambda"])[["smallest / largest eigenvalue",
                                                 "lam / largest eigenvalue",
-                                                "relative change of W"]]
+                                                "Cholesky factorises", "relative change of W"]]
 
 
 def noisy_targets(path: Path | None = None) -> pd.DataFrame:

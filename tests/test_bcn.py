@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from bcda.bcn import BCN, ridge, ridge_add_columns, ridge_lstsq
+from bcda.bcn import BCN, gram_solve, ridge, ridge_add_columns, ridge_lstsq
 from bcda.config import BCNConfig
 from bcda.critics import BCNCritic
 
@@ -79,6 +79,22 @@ def test_ridge_falls_back_to_svd_when_cholesky_fails():
     W, state = ridge(A, Y, 1e-300)
     torch.testing.assert_close(W, ridge_lstsq(A, Y, 1e-300))
     assert torch.isfinite(W).all()
+
+
+def test_a_gram_singular_to_rounding_is_solved_at_minimum_norm():
+    """Fig. 6's lambda = 2**-40 on A^T A: below float64's resolution, Cholesky fails and the
+    solve is the pseudo-inverse's (what the arm then computes); a resolved lambda factorises."""
+    g = torch.Generator().manual_seed(0)
+    A = 100 * torch.randn(200, 8, dtype=F64, generator=g)
+    A = torch.cat([A, A[:, :3]], 1)  # three duplicated columns: rank 8 of 11
+    y = torch.randn(200, 1, dtype=F64, generator=g)
+    M = A.T @ A
+    W, factorised = gram_solve(M + 2**-40 * torch.eye(11, dtype=F64), A.T @ y)
+    assert not factorised
+    torch.testing.assert_close(W, torch.linalg.pinv(A) @ y)
+    W, factorised = gram_solve(M + torch.eye(11, dtype=F64), A.T @ y)
+    assert factorised
+    torch.testing.assert_close(W, torch.linalg.solve(M + torch.eye(11, dtype=F64), A.T @ y))
 
 
 @pytest.mark.parametrize("n", [1000, 200])  # primal (L < n) and dual (L > n) forms

@@ -250,6 +250,34 @@ def value_bowl_figure(bowl: pd.DataFrame) -> Figure:
     return fig
 
 
+def td_fit_figure(table: pd.DataFrame) -> Figure:
+    """The TD fit's error split (:func:`bcda.studies.td_fit_capacity`): per task and run,
+    each solve's NMSE of the run's current TD targets against the environment step."""
+    panels = list(dict.fromkeys((t, c) for t, c, _ in table.index))
+    panels.sort(key=lambda tc: (list(TASKS).index(tc[0]) if tc[0] in TASKS else 99, tc[1]))
+    cols = min(2, len(panels))
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(8, 3.2 * rows), sharex=True, squeeze=False)
+    colors = dict(zip(table.columns, plt.cm.tab10.colors))
+    for ax, (task, critic) in zip(axes.flat, panels):
+        sub = table.loc[(task, critic)]
+        for name in table.columns:
+            ax.plot(sub.index / 1000, sub[name], "o-", ms=3, color=colors[name], label=name)
+        ax.set_yscale("log")
+        ax.set_title(f"{task}, run: {critic}", fontsize=10)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("environment step (thousands)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("NMSE of the TD targets")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, bbox_to_anchor=(0.5, -0.12),
+               frameon=False)
+    fig.tight_layout()
+    return fig
+
+
 def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     """The share of runs (all tasks) whose normalised score exceeds tau, per arm
     (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean. An arm

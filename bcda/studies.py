@@ -193,6 +193,46 @@ def online_probe(path: Path | None = None, steps: tuple[int, ...] = (10_000, 20_
         {"return": 1, "TD fit NMSE": 3, "Q / Monte-Carlo return": 2})
 
 
+TD_FIT_SOLVES = {"fit_nmse": "the run's critic (in-sample)",
+                 "fresh_nmse_in": "one fresh solve, same nodes (in-sample)",
+                 "fresh_nmse": "same nodes, held out",
+                 "recal_nmse": "nodes recalibrated on recent data, held out",
+                 "wide_nmse": "3,000 enhancement nodes, lambda 1, held out",
+                 "wide_recal_nmse": "3,000 nodes, lambda 1, recalibrated, held out",
+                 "mlp_nmse": "MLP regressor, held out"}
+"""The online probe's solves of a run's current TD targets (:func:`td_fit_capacity`)."""
+
+
+def td_fit_capacity(path: Path | None = None) -> pd.DataFrame:
+    """The online probe's split of the TD fit's error (``scripts/online_probe.py``): per
+    task, run and step, the NMSE on 2,048 recent transitions of the run's current TD
+    targets, of the run's critic and of fresh solves on the last 25,600 (the same broad
+    nodes, the nodes recalibrated, more nodes, the reference MLP regressor). In an MLP run
+    the broad solves use a fresh default pair calibrated on the warm-up. Rows from before
+    the split was measured are left out."""
+    raw = pd.read_csv(path or DATA / "diagnostics" / "online_probe.csv")
+    raw = raw.dropna(subset=["fresh_nmse"]) if "fresh_nmse" in raw else raw.iloc[:0]
+    table = raw.set_index(["task", "critic", "step"]).reindex(columns=list(TD_FIT_SOLVES))
+    return table.rename(columns=TD_FIT_SOLVES)
+
+
+def td_fit_summary(table: pd.DataFrame, first: int = 10_000) -> pd.DataFrame:
+    """:func:`td_fit_capacity` in three ratios per task and run, medians over the probe
+    steps from ``first``: the run's critic over a fresh solve on its nodes, both in-sample
+    (the accumulated fit's lag: 1 costs nothing; none for an MLP run, labelled "(MLP)");
+    the same nodes held out over the MLP regressor (the capacity gap); the best broad solve
+    held out over the MLP regressor."""
+    t = table[table.index.get_level_values("step") >= first]
+    broad = [c for c in t.columns if "held out" in c and not c.startswith("MLP")]
+    mlp_run = t.index.get_level_values("critic").str.contains("(MLP)", regex=False)
+    lag = t[TD_FIT_SOLVES["fit_nmse"]] / t[TD_FIT_SOLVES["fresh_nmse_in"]]
+    ratios = pd.DataFrame({
+        "online / fresh solve (lag)": lag.where(~mlp_run),  # an MLP run's critic has no nodes
+        "same nodes / MLP, held out": t[TD_FIT_SOLVES["fresh_nmse"]] / t[TD_FIT_SOLVES["mlp_nmse"]],
+        "best broad / MLP, held out": t[broad].min(axis=1) / t[TD_FIT_SOLVES["mlp_nmse"]]})
+    return ratios.groupby(level=["task", "critic"], sort=False).median().round(2)
+
+
 # ------------------------------------------------------------------ the diagnostics page
 DIAGNOSTICS = DATA / "diagnostics"
 MAKERS = {"inp_policy_evaluation.json": "python -m bcda diagnose (about an hour of CPU; "

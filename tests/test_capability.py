@@ -14,6 +14,7 @@ margin (strict xfail: were v1 to pass, the test could not tell the two apart).
 import dataclasses
 import functools
 
+import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -249,3 +250,29 @@ def test_the_action_gradient_survives_a_state_value(task, label):
     got = value_bowl_score(bcn_regressor({"v2": V2, "state block": STATE_BLOCK}[label]),
                            train, test, 10)
     assert got["cosine"] >= min(0.9, mlp - 0.1), (got, mlp)
+
+
+def test_td_fit_summary_reads_lag_and_capacity_and_gives_an_mlp_run_no_lag(tmp_path):
+    """The online probe's split: known NMSEs give the ratios, from 10,000 steps only, and
+    an MLP run (whose critic has no nodes) no lag."""
+    from bcda.studies import td_fit_capacity, td_fit_summary
+    rows = []
+    for critic, online in (("BCDA-DDPG (v2 pair)", 0.06), ("DDPG (MLP)", 0.01)):
+        for step in (7_500, 10_000):  # the median of two would show 7,500 steps
+            early = step < 10_000
+            rows.append({"task": "DIN", "critic": critic, "step": step, "return": 0.0,
+                         "fit_nmse": 9.0 if early else online, "fresh_nmse_in": 0.05,
+                         "fresh_nmse": 0.08, "recal_nmse": 0.06, "wide_nmse": 0.04,
+                         "wide_recal_nmse": 0.05, "mlp_nmse": 0.02})
+    rows.append({"task": "DIN", "critic": "old", "step": 10_000, "fit_nmse": 0.1})  # no split
+    path = tmp_path / "online_probe.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    table = td_fit_capacity(path)
+    assert "old" not in table.index.get_level_values("critic")
+    summary = td_fit_summary(table)
+    bcda_row = summary.loc[("DIN", "BCDA-DDPG (v2 pair)")]
+    mlp_row = summary.loc[("DIN", "DDPG (MLP)")]
+    assert bcda_row["online / fresh solve (lag)"] == 1.2  # 0.06 / 0.05; 7,500 steps left out
+    assert np.isnan(mlp_row["online / fresh solve (lag)"])
+    assert bcda_row["same nodes / MLP, held out"] == 4.0
+    assert mlp_row["best broad / MLP, held out"] == 2.0

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from .capability import bounds, passes, reference_rows
+from .envs import TASKS
 from .results import DATA, SpecResults, seed_matrix
 
 MLP_LABEL = "DDPG (MLP)"
@@ -197,8 +198,8 @@ TD_FIT_SOLVES = {"fit_nmse": "the run's critic (in-sample)",
                  "fresh_nmse_in": "one fresh solve, same nodes (in-sample)",
                  "fresh_nmse": "same nodes, held out",
                  "recal_nmse": "nodes recalibrated on recent data, held out",
-                 "wide_nmse": "3,000 enhancement nodes, lambda 1, held out",
-                 "wide_recal_nmse": "3,000 nodes, lambda 1, recalibrated, held out",
+                 "wide_nmse": "3,000 enhancement nodes, λ = 1, held out",
+                 "wide_recal_nmse": "3,000 nodes, λ = 1, recalibrated, held out",
                  "mlp_nmse": "MLP regressor, held out"}
 """The online probe's solves of a run's current TD targets (:func:`td_fit_capacity`)."""
 
@@ -212,6 +213,9 @@ def td_fit_capacity(path: Path | None = None) -> pd.DataFrame:
     the split was measured are left out."""
     raw = pd.read_csv(path or DATA / "diagnostics" / "online_probe.csv")
     raw = raw.dropna(subset=["fresh_nmse"]) if "fresh_nmse" in raw else raw.iloc[:0]
+    order = {t: i for i, t in enumerate(TASKS)}  # the paper's task order
+    raw = raw.sort_values(["task", "critic", "step"], key=lambda c: c.map(order).fillna(
+        len(order)) if c.name == "task" else c)
     table = raw.set_index(["task", "critic", "step"]).reindex(columns=list(TD_FIT_SOLVES))
     return table.rename(columns=TD_FIT_SOLVES)
 

@@ -300,6 +300,44 @@ plots.save_table(online, out, "online_probe")
 online
 
 # %% [markdown]
+# **Lag or capacity?** Every 2,500 steps the probe also fits the run's current TD targets
+# on its last 25,600 transitions afresh, by one ridge solve, and scores each fit on 2,048 of
+# them held out (`bcda.studies.td_fit_capacity`). The run's critic fits its targets about
+# as well as a fresh solve on its own nodes does (the median ratio "lag" is
+# {glue:text}`cap_td_lag_max:.2f` at most), so its memory of older targets costs little.
+# Held out, the same nodes' error is
+# {glue:text}`cap_td_gap_min:.1f`-{glue:text}`cap_td_gap_max:.1f` times the MLP
+# regressor's on the same targets, in BCDA's runs and in MLP-DDPG's, whose policy learns.
+# The best other broad solve (the nodes recalibrated on recent data, or 3,000 enhancement
+# nodes with λ = 1) brings that to
+# {glue:text}`cap_td_best_min:.1f`-{glue:text}`cap_td_best_max:.1f` times. So the
+# default critic's nodes, not its training rule, limit how well it fits this $Q$. Whether
+# more of them (a wider Gram matrix, refactorised at every step) or better-placed ones make
+# BCDA learn is the next test.
+
+# %% tags=["hide-input"]
+from bcda.studies import td_fit_capacity, td_fit_summary
+
+td_fit = td_fit_capacity(data / "diagnostics" / "online_probe.csv")
+fig = plots.td_fit_figure(td_fit)
+plots.save_figure(fig, out, "td_fit",
+                  alt="NMSE of each run's TD targets for the run's critic and fresh solves "
+                      "against the environment step, per task and run")
+plt.show()
+
+# %% tags=["nbval-check-output", "hide-input"]
+td_summary = td_fit_summary(td_fit)
+glue("cap_td_lag_max", float(td_summary["online / fresh solve (lag)"].max()), display=False)
+glue("cap_td_gap_min", float(td_summary["same nodes / MLP, held out"].min()), display=False)
+glue("cap_td_gap_max", float(td_summary["same nodes / MLP, held out"].max()), display=False)
+glue("cap_td_best_min", float(td_summary["best broad / MLP, held out"].min()),
+     display=False)
+glue("cap_td_best_max", float(td_summary["best broad / MLP, held out"].max()),
+     display=False)
+plots.save_table(td_fit, out, "td_fit")
+td_summary
+
+# %% [markdown]
 # The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at
 # the default λ `v3`'s action gradient already survives noisy targets). Its first runs
 # came after `v2`'s; a row with fewer than 3 seeds is not complete.

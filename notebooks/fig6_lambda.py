@@ -136,6 +136,14 @@ glue("fig6_runs_expected", len(sel.expected), display=False)
 # {glue:text}`fig6_w_change_v1_2m20:.1e` of its norm: the three arms are one algorithm.
 # On `v2`, whose action windows make the Gram matrix singular on this one-action task,
 # $W$ is not determined by the data at these λ, and its norm follows λ.
+#
+# `v2`'s Gram matrix is singular, so only λ makes $A^\top A + \lambda I$ definite. At
+# $2^{-40}$, λ is {glue:text}`fig6_lam_over_largest_2m40:.1e` of the largest eigenvalue,
+# below float64's resolution ({glue:text}`fig6_float64_eps:.1e`): the matrix does not
+# factorise ("Cholesky factorises" is False; `v1`'s, not singular, does), and every
+# solve of the run falls back to SVD least squares (`bcda.bcn.gram_solve`), whose
+# minimum-norm solution regularises in λ's place. So on the fixed critic the $2^{-40}$ arm tests that fallback,
+# not a weaker λ, and each of its solves is an SVD, several times a Cholesky solve's cost.
 
 # %% tags=["nbval-check-output", "hide-input"]
 from bcda.studies import lambda_strength_table
@@ -143,6 +151,9 @@ from bcda.studies import lambda_strength_table
 strength = lambda_strength_table("INP")
 glue("fig6_w_change_v1_2m20", float(strength.loc[("v1", "2**-20"), "relative change of W"]),
      display=False)
+glue("fig6_lam_over_largest_2m40",
+     float(strength.loc[("v2", "2**-40"), "lam / largest eigenvalue"]), display=False)
+glue("fig6_float64_eps", float(np.finfo(np.float64).eps), display=False)
 strength
 
 # %% [markdown]

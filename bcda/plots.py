@@ -253,8 +253,7 @@ def value_bowl_figure(bowl: pd.DataFrame) -> Figure:
 def td_fit_figure(table: pd.DataFrame) -> Figure:
     """The TD fit's error split (:func:`bcda.studies.td_fit_capacity`): per task and run,
     each solve's NMSE of the run's current TD targets against the environment step."""
-    panels = list(dict.fromkeys((t, c) for t, c, _ in table.index))
-    panels.sort(key=lambda tc: (list(TASKS).index(tc[0]) if tc[0] in TASKS else 99, tc[1]))
+    panels = list(dict.fromkeys((t, c) for t, c, _ in table.index))  # the table's order
     cols = min(2, len(panels))
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(8, 3.2 * rows), sharex=True, squeeze=False)

@@ -223,12 +223,13 @@ def td_fit_capacity(path: Path | None = None) -> pd.DataFrame:
 def td_fit_summary(table: pd.DataFrame, first: int = 10_000) -> pd.DataFrame:
     """:func:`td_fit_capacity` in three ratios per task and run, medians over the probe
     steps from ``first``: the run's critic over a fresh solve on its nodes, both in-sample
-    (the accumulated fit's lag: 1 costs nothing; none for an MLP run, labelled "(MLP)");
+    (the accumulated fit's lag: 1 costs nothing; none for the MLP run, ``MLP_LABEL``);
     the same nodes held out over the MLP regressor (the capacity gap); the best broad solve
     held out over the MLP regressor."""
     t = table[table.index.get_level_values("step") >= first]
-    broad = [c for c in t.columns if "held out" in c and not c.startswith("MLP")]
-    mlp_run = t.index.get_level_values("critic").str.contains("(MLP)", regex=False)
+    broad = [TD_FIT_SOLVES[k] for k in ("fresh_nmse", "recal_nmse", "wide_nmse",
+                                         "wide_recal_nmse")]
+    mlp_run = t.index.get_level_values("critic") == MLP_LABEL
     lag = t[TD_FIT_SOLVES["fit_nmse"]] / t[TD_FIT_SOLVES["fresh_nmse_in"]]
     ratios = pd.DataFrame({
         "online / fresh solve (lag)": lag.where(~mlp_run),  # an MLP run's critic has no nodes

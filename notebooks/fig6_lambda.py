@@ -142,8 +142,8 @@ glue("fig6_runs_expected", len(sel.expected), display=False)
 # below float64's resolution ({glue:text}`fig6_float64_eps:.1e`): the matrix does not
 # factorise ("Cholesky factorises" is False; `v1`'s, not singular, does), and every
 # solve of the run falls back to SVD least squares (`bcda.bcn.gram_solve`), whose
-# minimum-norm solution regularises in λ's place. So on the fixed critic the $2^{-40}$ arm tests that fallback,
-# not a weaker λ, and each of its solves is an SVD, several times a Cholesky solve's cost.
+# minimum-norm solution regularises in λ's place. So on the fixed critic the $2^{-40}$ arm
+# tests that fallback, not a weaker λ.
 
 # %% tags=["nbval-check-output", "hide-input"]
 from bcda.studies import lambda_strength_table

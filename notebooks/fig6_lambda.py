@@ -140,7 +140,7 @@ glue("fig6_runs_expected", len(sel.expected), display=False)
 # `v2`'s Gram matrix is singular, so only λ makes $A^\top A + \lambda I$ definite. At
 # $2^{-40}$, λ is {glue:text}`fig6_lam_over_largest_2m40:.1e` of the largest eigenvalue,
 # below float64's resolution ({glue:text}`fig6_float64_eps:.1e`): the matrix does not
-# factorise ("Cholesky factorises" is False; `v1`'s, not singular, does), and every
+# factorise ("Cholesky factorises" reads no; `v1`'s, not singular, does), and every
 # solve of the run falls back to SVD least squares (`bcda.bcn.gram_solve`), whose
 # minimum-norm solution regularises in λ's place. So on the fixed critic the $2^{-40}$ arm
 # tests that fallback, not a weaker λ.

@@ -350,6 +350,12 @@ class BroadFeatures(nn.Module):
         self.calibrated = True
         self._calibrate_new_blocks(x)
 
+    def recalibrate(self, x: Tensor) -> None:
+        """Measure every scale again on ``x``: the same random weights, placed where x is."""
+        for e in self.enhancements:
+            e.calibrated = False
+        self.calibrate(x)
+
     def _calibrate_new_blocks(self, x: Tensor) -> None:
         zs = self._windows(x.to(DTYPE))
         for e in self.enhancements:
@@ -471,6 +477,30 @@ class BCN(nn.Module):
         M = self.gram.clone()
         M.diagonal().add_(self.cfg.lam)
         return gram_solve(M, self.rhs, lower_only=self.cfg.fused)[0]
+
+    def recalibrate(self, x: Tensor) -> None:
+        """Re-place the nodes on ``x`` (``bcn.recalibrate_every``) and keep Q where it was:
+        the online and target weights are ridge-refitted (Eq. (9)) to their old Q on x, and
+        the accumulated statistics restart from the online refit, weighted as the
+        ``batch / (1 - forget)`` samples they held."""
+        x = x.detach().to(DTYPE)
+        with torch.no_grad():
+            A = self.features(x).to(DTYPE)
+            q, q_t = A @ self.weight, A @ self.target_weight
+            self.features.recalibrate(x)
+            A = self.features(x).to(DTYPE)
+            M = A.T @ A
+            rhs = A.T @ torch.cat([q, q_t], dim=1)
+            M.diagonal().add_(self.cfg.lam)
+            W = gram_solve(M, rhs)[0]
+            self.weight.copy_(W[:, :1])
+            self.target_weight.copy_(W[:, 1:])
+            if self.cfg.fit == "accumulate" and self.gram is not None:
+                M.diagonal().sub_(self.cfg.lam)
+                batch = self.state.A.shape[0] if self.state is not None else len(x)
+                mass = batch / (1 - self.cfg.forget) / len(x)
+                self.gram, self.rhs = M * mass, rhs[:, :1] * mass
+            self.state = None  # the last fit's factorisation is of the old nodes
 
     def soft_update(self, tau: float) -> None:
         """Eq. (14): ``W_t <- (1 - tau) W_t + tau W``; the features are shared, not averaged."""

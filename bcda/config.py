@@ -253,6 +253,13 @@ class BCNConfig:
     """Feature nodes added per IL event (Fig. 8 schemes: 5 or 10)."""
     il_enhancement_nodes: int = knob(0, cost=True)
     """Enhancement nodes added per IL event (Fig. 8 schemes: 100 or 300)."""
+    recalibrate_every: int = knob(0, before=0, cost=True)
+    """Env steps between recalibrations of the nodes (0: never, the stored runs): the input
+    and enhancement scales, frozen on the warm-up, are measured again on
+    ``recalibrate_window`` transitions of the buffer the fits sample (by then mostly the
+    policy's), and the output weights refitted to the Q they had there."""
+    recalibrate_window: int = knob(25_600, before=25_600)
+    """Transitions, drawn from the whole buffer, that a recalibration measures and refits on."""
     il_every: int = 1000
     """'validation' IL: fits between checks of the held-out loss."""
     il_max_events: int = 3
@@ -278,7 +285,7 @@ class BCNConfig:
                    f"{value!r} under bcn.features={self.features!r}", getattr(self, name))
         for name in ("feature_nodes", "windows", "action_windows", "enhancement_nodes",
                      "state_windows", "state_enhancement_nodes",
-                     "il_feature_nodes",
+                     "il_feature_nodes", "recalibrate_every",
                      "il_enhancement_nodes", "il_step", "il_max_events"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 0, f"bcn.{name}", "an integer >= 0", v)
@@ -287,6 +294,8 @@ class BCNConfig:
                self.state_enhancement_nodes)
         _check(self.feature_nodes >= 1 and self.windows >= 1, "bcn.feature_nodes/windows",
                "integers >= 1", (self.feature_nodes, self.windows))
+        _check(_is_int(self.recalibrate_window) and self.recalibrate_window >= 1,
+               "bcn.recalibrate_window", "an integer >= 1", self.recalibrate_window)
         _check(_is_int(self.il_every) and self.il_every >= 1, "bcn.il_every", "an integer >= 1",
                self.il_every)
         _check(_is_int(self.solve_every) and self.solve_every >= 1, "bcn.solve_every",

@@ -41,6 +41,10 @@ class Critic(Protocol):
         """Measure input statistics on the warm-up data before the first fit (or nothing)."""
         ...
 
+    def recalibrate(self, obs: Tensor, act: Tensor) -> None:
+        """Measure them again on recent data, keeping each Q (or nothing)."""
+        ...
+
 
 def mlp(sizes: list[int]) -> nn.Sequential:
     """Linear layers with ReLU between them (none after the last)."""
@@ -119,6 +123,9 @@ class MLPCritic:
 
     def calibrate(self, obs: Tensor, act: Tensor) -> None:
         pass  # an MLP standardises nothing
+
+    def recalibrate(self, obs: Tensor, act: Tensor) -> None:
+        pass
 
 
 def combine(qs: Tensor, how: str) -> Tensor:
@@ -212,6 +219,13 @@ class BCNCritic:
             for m in members:
                 if not m.features.calibrated:
                     m.features.calibrate(x)
+
+    def recalibrate(self, obs: Tensor, act: Tensor) -> None:
+        """``bcn.recalibrate_every``: every BCN's scales measured again on recent data."""
+        x = torch.cat([obs, act], dim=1)
+        for members in self.qf:
+            for m in members:
+                m.recalibrate(x)
 
     @property
     def nodes(self) -> int:

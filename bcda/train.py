@@ -266,6 +266,7 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
 
     wall0, cpu0 = time.perf_counter(), time.thread_time()
     calibrated = False
+    recal = config.bcn.recalibrate_every if config.critic == "bcn" else 0
     bar = tqdm(total=config.steps, initial=first - 1, disable=not config.progress,
                mininterval=1.0, desc=f"{config.algo}-{config.critic} {config.env_id} s{config.seed}")
     for step in range(first, config.steps + 1):
@@ -281,6 +282,10 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
             if not calibrated:  # the critic's input statistics, from the warm-up buffer
                 agent.critic.calibrate(*buffer.filled("obs", "act", device=agent.device))
                 calibrated = True
+            elif recal and step % recal == 0:  # bcn.recalibrate_every: the nodes re-placed
+                with timer("recalibrate"):
+                    agent.critic.recalibrate(*buffer.subsample(
+                        config.bcn.recalibrate_window, "obs", "act", device=agent.device))
             batch = buffer.sample(config.batch_size, agent.device)
             try:
                 info = agent.update(batch, step, timer)

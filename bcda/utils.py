@@ -71,6 +71,12 @@ class ReplayBuffer:
         """The stored rows of the named arrays, as tensors (on ``device``; no copy on the CPU)."""
         return tuple(torch.from_numpy(getattr(self, n)[:self.size]).to(device) for n in names)
 
+    def subsample(self, n: int, *names: str, device: torch.device | None = None
+                  ) -> tuple[Tensor, ...]:
+        """``n`` distinct stored rows (all, if fewer), drawn uniformly, of the named arrays."""
+        idx = np.sort(self.rng.choice(self.size, size=min(n, self.size), replace=False))
+        return tuple(torch.from_numpy(getattr(self, a)[idx]).to(device) for a in names)
+
     def sample(self, n: int, device: torch.device | None = None) -> Batch:
         """``n`` transitions drawn uniformly with replacement, as tensors on ``device``."""
         idx = self.rng.integers(0, self.size, size=n)

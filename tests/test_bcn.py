@@ -416,3 +416,57 @@ def test_state_windows_add_a_block_of_a_that_the_action_does_not_move():
     assert not torch.allclose(A[:, 1:-block], B[:, 1:-block])
     with pytest.raises(ValueError, match="state_enhancement_nodes"):
         BCNConfig(state_enhancement_nodes=5)
+
+
+def test_recalibration_keeps_q_and_fits_a_shifted_region_better():
+    """``bcn.recalibrate_every``: nodes placed on a wide calibration set, then recalibrated
+    on a narrow shifted region, keep the online and target Q there (a refit), their
+    restarted statistics solve to that refit, and they fit a function of the region better
+    than the nodes placed on the wide set do."""
+    cfg = cfg64(enhancement_nodes=200, lam=1e-6, fit="accumulate", solve_every=1,
+                policy_weights="target")
+    g = torch.Generator().manual_seed(4)
+    wide = torch.randn(4000, 4, generator=g, dtype=F64) * 3
+    narrow = 0.2 * torch.randn(3000, 4, generator=g, dtype=F64) + 1.0
+    f = lambda x: torch.sin(10 * x).sum(1)  # noqa: E731 - structure at the narrow scale
+    placed = {}
+    for recal in (False, True):
+        critic = BCNCritic(3, 1, 1, cfg)
+        critic.calibrate(wide[:, :3], wide[:, 3:])
+        for i in range(20):  # the statistics of a few fits on the wide set
+            rows = torch.randint(0, 4000, (256,), generator=g)
+            critic.fit(wide[rows, :3], wide[rows, 3:], f(wide[rows]), step=i)
+            critic.soft_update(0.1)
+        net = critic.qf[0][0]
+        if recal:
+            before = (critic.q(narrow[:, :3], narrow[:, 3:]),
+                      critic.q_target(narrow[:, :3], narrow[:, 3:]),
+                      net(narrow.float()).double())
+            critic.recalibrate(narrow[:, :3], narrow[:, 3:])
+            after = (critic.q(narrow[:, :3], narrow[:, 3:]),
+                     critic.q_target(narrow[:, :3], narrow[:, 3:]), net(narrow.float()).double())
+            for b, a in zip(before, after):  # each Q refitted to itself on the region
+                assert float(((a - b) ** 2).mean() / b.var()) < 0.05
+            M = net.gram.clone()  # lam acts on statistics of another mass: close, not equal
+            M.diagonal().add_(cfg.lam)
+            torch.testing.assert_close(torch.linalg.solve(M, net.rhs), net.weight,
+                                       rtol=1e-3, atol=1e-4)
+        A = net.features(narrow).double()
+        W = ridge(A[:2000], f(narrow[:2000]), cfg.lam)[0]
+        placed[recal] = float(((A[2000:] @ W).squeeze(1) - f(narrow[2000:])).pow(2).mean()
+                              / f(narrow[2000:]).var())
+    assert placed[True] < 0.5 * placed[False], placed
+
+
+def test_recalibration_is_off_by_default_and_stays_out_of_the_run_key():
+    from bcda.config import DDPGConfig, config_from_dict, with_overrides
+    from bcda.runs import config_key
+
+    plain = DDPGConfig(critic="bcn")
+    assert plain.bcn.recalibrate_every == 0
+    d = plain.to_dict()
+    del d["bcn"]["recalibrate_every"], d["bcn"]["recalibrate_window"]  # a run stored before
+    assert config_key(config_from_dict(d)) == config_key(plain)
+    assert config_key(plain) != config_key(with_overrides(plain, ["bcn.recalibrate_every=5000"]))
+    with pytest.raises(ValueError, match="recalibrate_every"):
+        with_overrides(plain, ["bcn.recalibrate_every=-1"])

@@ -18,7 +18,8 @@
 
 The input statistics and enhancement scales are measured once (:meth:`BroadFeatures.calibrate`:
 the warm-up buffer under v2, the first fit's data under v1) and shared by the online and the
-target output weights (Eq. (14)). :meth:`BCN.grow` adds nodes and updates ``W`` exactly
+target output weights (Eq. (14)); ``bcn.recalibrate_every`` measures them again during a run
+(:meth:`BCN.recalibrate`). :meth:`BCN.grow` adds nodes and updates ``W`` exactly
 (Eq. (10)-(13), corrected: a Cholesky extension by the Schur complement, or a Woodbury solve).
 The forward pass is a differentiable graph, so ``dQ/da`` reaches the actor. The training
 rules (``bcn.rule``) and the evidence behind them are on the book's method page.

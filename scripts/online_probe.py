@@ -71,8 +71,10 @@ def fresh_fits(critic, cfg, act_dim, x, y, held, warmup):
       learns;
     * ``recal_nmse_in`` / ``recal_nmse``: the same random weights with their scales measured
       on x instead of the warm-up;
+    * ``lam1_nmse``: the members' own nodes at lam = 1;
     * ``wide_nmse`` / ``wide_recal_nmse``: a fresh BCN of 3,000 enhancement nodes, lam = 1,
       calibrated on the warm-up inputs ``warmup`` as the members were / on x;
+      ``wide_lam_nmse``: the first at the members' lam (which of the two helps);
     * ``mlp_nmse``: the capability tests' reference MLP regressor (256-256, 3,000 Adam
       steps), fitted on x but ``held``, under its own random stream (the run's is kept).
     """
@@ -90,8 +92,8 @@ def fresh_fits(critic, cfg, act_dim, x, y, held, warmup):
     def nmse(q):
         return float(((q - y[held, 0]) ** 2).mean() / y[held, 0].var())
 
-    def members(nets, rows):
-        qs = torch.stack([solve(m, rows, m.cfg.lam) for m in nets])
+    def members(nets, rows, lam=None):
+        qs = torch.stack([solve(m, rows, m.cfg.lam if lam is None else lam) for m in nets])
         return nmse(combine(qs, cfg.ensemble_q))
 
     if isinstance(critic, BCNCritic):
@@ -112,7 +114,9 @@ def fresh_fits(critic, cfg, act_dim, x, y, held, warmup):
     return {"mlp_nmse": nmse(mlp),
             "fresh_nmse_in": members(own, every), "fresh_nmse": members(own, rest),
             "recal_nmse_in": members(recal, every), "recal_nmse": members(recal, rest),
+            "lam1_nmse": members(own, rest, 1.0),
             "wide_nmse": nmse(solve(wide, rest, 1.0)),
+            "wide_lam_nmse": nmse(solve(wide, rest, cfg.lam)),
             "wide_recal_nmse": nmse(solve(wide_recal, rest, 1.0))}
 
 

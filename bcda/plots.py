@@ -277,6 +277,27 @@ def td_fit_figure(table: pd.DataFrame) -> Figure:
     return fig
 
 
+def probe_curves_figure(curves: Mapping[str, pd.DataFrame]) -> Figure:
+    """:func:`bcda.studies.probe_curves` per task (a panel each): each probe arm's evaluation
+    return against the step, one colour per arm across the panels."""
+    from .studies import PROBE_ARMS
+    colors = dict(zip(PROBE_ARMS.values(), plt.cm.tab10.colors))
+    fig, axes = plt.subplots(1, len(curves), figsize=(5.2 * len(curves), 3.8), squeeze=False)
+    for ax, (task, table) in zip(axes[0], curves.items()):
+        for arm, sub in table.groupby("arm", sort=False):
+            ax.plot(sub["step"] / 1000, sub["return"], lw=1.3, color=colors[arm], label=arm)
+        if (table["return"] > 0).all():  # a value spread over decades (InvertedDoublePendulum)
+            ax.set_yscale("log")
+        ax.set(xlabel="environment step (thousands)", title=f"{task}, seed 0")
+    axes[0, 0].set_ylabel("evaluation return")
+    arms = [a for a in PROBE_ARMS.values() if any(a in set(t["arm"]) for t in curves.values())]
+    handles = [plt.Line2D([], [], color=colors[a], lw=1.3) for a in arms]
+    fig.legend(handles, arms, loc="lower center", ncol=2, bbox_to_anchor=(0.5, -0.16),
+               frameon=False)
+    fig.tight_layout()
+    return fig
+
+
 def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     """The share of runs (all tasks) whose normalised score exceeds tau, per arm
     (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean. An arm

@@ -198,7 +198,9 @@ TD_FIT_SOLVES = {"fit_nmse": "the run's critic (in-sample)",
                  "fresh_nmse_in": "one fresh solve, same nodes (in-sample)",
                  "fresh_nmse": "same nodes, held out",
                  "recal_nmse": "nodes recalibrated on recent data, held out",
+                 "lam1_nmse": "same nodes, λ = 1, held out",
                  "wide_nmse": "3,000 enhancement nodes, λ = 1, held out",
+                 "wide_lam_nmse": "3,000 enhancement nodes, the run's λ, held out",
                  "wide_recal_nmse": "3,000 nodes, λ = 1, recalibrated, held out",
                  "mlp_nmse": "MLP regressor, held out"}
 """The online probe's solves of a run's current TD targets (:func:`td_fit_capacity`)."""
@@ -227,14 +229,77 @@ def td_fit_summary(table: pd.DataFrame, first: int = 10_000) -> pd.DataFrame:
     the same nodes held out over the MLP regressor (the capacity gap); the best broad solve
     held out over the MLP regressor."""
     t = table[table.index.get_level_values("step") >= first]
-    broad = [TD_FIT_SOLVES[k] for k in ("fresh_nmse", "recal_nmse", "wide_nmse",
-                                         "wide_recal_nmse")]
+    broad = [TD_FIT_SOLVES[k] for k in ("fresh_nmse", "recal_nmse", "lam1_nmse", "wide_nmse",
+                                         "wide_lam_nmse", "wide_recal_nmse")]
     mlp_run = t.index.get_level_values("critic") == MLP_LABEL
     lag = t[TD_FIT_SOLVES["fit_nmse"]] / t[TD_FIT_SOLVES["fresh_nmse_in"]]
     ratios = pd.DataFrame({
         "online / fresh solve (lag)": lag.where(~mlp_run),  # an MLP run's critic has no nodes
         "same nodes / MLP, held out": t[TD_FIT_SOLVES["fresh_nmse"]] / t[TD_FIT_SOLVES["mlp_nmse"]],
         "best broad / MLP, held out": t[broad].min(axis=1) / t[TD_FIT_SOLVES["mlp_nmse"]]})
+    return ratios.groupby(level=["task", "critic"], sort=False).median().round(2)
+
+
+PROBE_ARMS = {"DDPG": "MLP-DDPG (Fig. 3)",
+              "BCDA-DDPG": "BCDA-DDPG, default pair (Fig. 3)",
+              "recal": "pair, nodes recalibrated every 5,000 steps",
+              "bcn-actor": "actor ascends the pair, targets from an MLP",
+              "mlp-actor": "actor ascends an MLP, targets from the pair"}
+"""The arms of :func:`probe_curves`: what each run changes, in the order drawn."""
+
+
+def probe_curves(task: str, data: Path = DATA, steps: int = 30_000) -> pd.DataFrame:
+    """Seed 0's evaluation return against the step, up to ``steps``, for the probes of why
+    BCDA-DDPG fails ``task``: Fig. 3's MLP-DDPG and default pair (their 100k-step runs, cut
+    at ``steps``), the pair with recalibrated nodes (the ``recal_v2`` study) and the split
+    probe's two arms (``scripts/split_probe.py``, ``data/diagnostics/split_probe.csv``), each
+    where stored. Columns: arm (:data:`PROBE_ARMS`' labels), step, return, grad_cosine (the
+    split probe's agreement of the pair's and the MLP's action gradients)."""
+    frames = []
+    fig3 = SpecResults("fig3", data, 100_000, 1, tasks=[task]).curves()
+    for variant in ("DDPG", "BCDA-DDPG"):
+        f = fig3[(fig3["variant"] == variant) & (fig3["step"] <= steps)]
+        frames.append(f.assign(arm=PROBE_ARMS[variant])[["arm", "step", "return"]])
+    recal = SpecResults("recal_v2", data, steps, 1, tasks=[task]).curves()
+    frames.append(recal.assign(arm=PROBE_ARMS["recal"])[["arm", "step", "return"]])
+    path = data / "diagnostics" / "split_probe.csv"
+    if path.exists():
+        split = pd.read_csv(path)
+        split = split[(split["task"] == task) & (split["step"] <= steps)]
+        frames.append(split.assign(arm=split["mode"].map(PROBE_ARMS))[
+            ["arm", "step", "return", "grad_cosine"]])
+    out = pd.concat([f for f in frames if len(f)], ignore_index=True)
+    return out.reindex(columns=["arm", "step", "return", "grad_cosine"])
+
+
+def probe_summary(curves: dict[str, pd.DataFrame], last: int = 10) -> pd.DataFrame:
+    """:func:`probe_curves` (per task) per task and arm: the mean of its last ``last``
+    evaluations, its best evaluation, and the split probe's mean gradient agreement."""
+    tables = {}
+    for task, c in curves.items():
+        g = c.groupby("arm", sort=False)
+        t = pd.DataFrame({"final return": g["return"].apply(lambda r: r.tail(last).mean()),
+                          "best return": g["return"].max(),
+                          "gradient agreement": g["grad_cosine"].mean()})
+        tables[task] = t.loc[[a for a in PROBE_ARMS.values() if a in t.index]]
+    return pd.concat(tables, names=["task", "arm"]).round(
+        {"final return": 1, "best return": 1, "gradient agreement": 2})
+
+
+NODES_OR_LAM = {"fresh_nmse": "500 enh. nodes, run's λ", "lam1_nmse": "500 enh. nodes, λ = 1",
+                "wide_lam_nmse": "3,000 enh. nodes, run's λ", "wide_nmse": "3,000 enh. nodes, λ = 1"}
+"""The four broad solves of :func:`nodes_or_lam`: enhancement nodes by λ."""
+
+
+def nodes_or_lam(table: pd.DataFrame, first: int = 10_000) -> pd.DataFrame:
+    """Which of node count and λ closes the capacity gap: per task and run where the probe
+    measured all four (:data:`NODES_OR_LAM`), each held-out NMSE over the MLP regressor's,
+    medians over the probe steps from ``first``."""
+    t = table[table.index.get_level_values("step") >= first]
+    cols = [TD_FIT_SOLVES[k] for k in NODES_OR_LAM]
+    t = t.dropna(subset=cols)
+    ratios = t[cols].div(t[TD_FIT_SOLVES["mlp_nmse"]], axis=0)
+    ratios.columns = list(NODES_OR_LAM.values())
     return ratios.groupby(level=["task", "critic"], sort=False).median().round(2)
 
 

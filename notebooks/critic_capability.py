@@ -338,6 +338,47 @@ plots.save_table(td_fit, out, "td_fit")
 td_summary
 
 # %% [markdown]
+# **More nodes, or a larger λ?** The solve that closed most of the gap on Reacher changed
+# two things at once: 3,000 enhancement nodes and λ = 1. Probed again with each change
+# alone (each held-out NMSE over the MLP regressor's, medians from 10,000 steps; runs probed
+# before these two solves were added are left out):
+
+# %% tags=["nbval-check-output", "hide-input"]
+from bcda.studies import nodes_or_lam
+
+nodes_lam = nodes_or_lam(td_fit)
+plots.save_table(nodes_lam, out, "nodes_or_lam")
+nodes_lam
+
+# %% [markdown]
+# **Does a closer fit make BCDA learn?** Two end-to-end probes, seed 0, 30,000 steps,
+# against Fig. 3's runs cut there. One re-places the pair's nodes every 5,000 steps
+# (`bcn.recalibrate_every`, `bcda/specs/studies/recal_v2.toml`): the input and enhancement
+# scales are measured again on 25,600 transitions of the buffer, and the output weights
+# refitted to the $Q$ they had there. The other, the split probe
+# (`scripts/split_probe.py`, `data/diagnostics/split_probe.csv`), fits an MLP critic beside
+# the pair to the same targets. In one arm the actor ascends the pair while the MLP's target
+# network gives the targets; in the other, the reverse. Its "gradient agreement" is the mean
+# cosine of the two critics' action gradients at the policy's actions, every 2,500 steps
+# (for one action, 2 P(same sign) − 1).
+
+# %% tags=["hide-input"]
+from bcda.studies import probe_curves, probe_summary
+
+probes = {task: probe_curves(task, data) for task in ("DIN", "REA")}
+fig = plots.probe_curves_figure(probes)
+plots.save_figure(fig, out, "probe_curves",
+                  alt="Evaluation return against the step for MLP-DDPG, the default pair, "
+                      "the pair with recalibrated nodes and the two arms of the split probe, "
+                      "on InvertedDoublePendulum and Reacher")
+plt.show()
+
+# %% tags=["nbval-check-output", "hide-input"]
+probe_table = probe_summary(probes)
+plots.save_table(probe_table, out, "probe_summary")
+probe_table
+
+# %% [markdown]
 # The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at
 # the default λ `v3`'s action gradient already survives noisy targets). Its first runs
 # came after `v2`'s; a row with fewer than 3 seeds is not complete.

@@ -276,3 +276,30 @@ def test_td_fit_summary_reads_lag_and_capacity_and_gives_an_mlp_run_no_lag(tmp_p
     assert np.isnan(mlp_row["online / fresh solve (lag)"])
     assert bcda_row["same nodes / MLP, held out"] == 4.0
     assert mlp_row["best broad / MLP, held out"] == 2.0
+
+
+def test_nodes_or_lam_reads_each_solve_over_the_mlp_where_all_four_were_measured(tmp_path):
+    from bcda.studies import nodes_or_lam, td_fit_capacity
+    rows = [{"task": "REA", "critic": "DDPG (MLP)", "step": s, "fresh_nmse": 0.08,
+             "lam1_nmse": 0.06, "wide_lam_nmse": 0.1, "wide_nmse": 0.04, "mlp_nmse": 0.02}
+            for s in (10_000, 12_500)]
+    rows.append({"task": "DIN", "critic": "DDPG (MLP)", "step": 10_000, "fresh_nmse": 0.08,
+                 "wide_nmse": 0.04, "mlp_nmse": 0.02})  # probed before lam1 and wide_lam
+    path = tmp_path / "online_probe.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    split = nodes_or_lam(td_fit_capacity(path))
+    assert list(split.index) == [("REA", "DDPG (MLP)")]
+    assert split.iloc[0].tolist() == [4.0, 3.0, 5.0, 2.0]
+
+
+def test_probe_summary_orders_the_arms_and_averages_the_last_evaluations():
+    from bcda.studies import PROBE_ARMS, probe_summary
+    arms = list(PROBE_ARMS.values())
+    curves = pd.DataFrame({"arm": [arms[3]] * 3 + [arms[0]] * 3, "step": [1, 2, 3] * 2,
+                           "return": [1.0, 5.0, 3.0, 10.0, 20.0, 30.0],
+                           "grad_cosine": [np.nan, 0.2, 0.4] + [np.nan] * 3})
+    table = probe_summary({"DIN": curves}, last=2).loc["DIN"]
+    assert list(table.index) == [arms[0], arms[3]]
+    assert table.loc[arms[3], "final return"] == 4.0 and table.loc[arms[3], "best return"] == 5.0
+    assert table.loc[arms[3], "gradient agreement"] == 0.3
+    assert np.isnan(table.loc[arms[0], "gradient agreement"])

@@ -9,6 +9,9 @@ pair, both fitted at every update to the same targets. Which critic does which j
   fails is bootstrapping on its own values.
 * ``mlp-actor``: the pair's target weights give the TD targets, the actor ascends the MLP.
   If this learns, the pair's values are good enough, and what fails is its gradient.
+* ``mlp-mlp``, the control: the MLP gives both, the pair is fitted beside it unused. It
+  is MLP-DDPG under BCDA-DDPG's slower actor, so it says whether the harness and that
+  actor learn at all.
 
 Every 2,500 steps it also records how often the two critics' action gradients at the
 policy's actions agree (the mean cosine; for one action, 2 P(same sign) - 1).
@@ -16,7 +19,8 @@ Updates data/diagnostics/split_probe.csv.
 
     python scripts/split_probe.py DIN bcn-actor 30000
     python scripts/split_probe.py DIN mlp-actor 30000
-(about 20 CPU minutes each).
+    python scripts/split_probe.py DIN mlp-mlp 30000
+(about 10 CPU minutes each).
 """
 
 import sys
@@ -35,7 +39,7 @@ from bcda.train import train
 
 OUT = Path(__file__).resolve().parent.parent / "data" / "diagnostics" / "split_probe.csv"
 EVERY = 2_500
-MODES = ("bcn-actor", "mlp-actor")
+MODES = ("bcn-actor", "mlp-actor", "mlp-mlp")
 
 
 class SplitCritic:
@@ -46,8 +50,9 @@ class SplitCritic:
         self.n = n
         self.bcn = BCNCritic(obs_dim, act_dim, n, cfg.bcn, device)
         self.mlp = MLPCritic(obs_dim, act_dim, n, cfg.hidden, cfg.critic_lr, device=device)
-        self.actor_critic, self.target_critic = (
-            (self.bcn, self.mlp) if mode == "bcn-actor" else (self.mlp, self.bcn))
+        self.actor_critic, self.target_critic = {
+            "bcn-actor": (self.bcn, self.mlp), "mlp-actor": (self.mlp, self.bcn),
+            "mlp-mlp": (self.mlp, self.mlp)}[mode]
 
     def q(self, obs, act, heads=None):
         return self.actor_critic.q(obs, act, heads)

@@ -244,7 +244,8 @@ PROBE_ARMS = {"DDPG": "MLP-DDPG (Fig. 3)",
               "BCDA-DDPG": "BCDA-DDPG, default pair (Fig. 3)",
               "recal": "pair, nodes recalibrated every 5,000 steps",
               "bcn-actor": "actor ascends the pair, targets from an MLP",
-              "mlp-actor": "actor ascends an MLP, targets from the pair"}
+              "mlp-actor": "actor ascends an MLP, targets from the pair",
+              "mlp-mlp": "MLP for both, BCDA's slower actor (control)"}
 """The arms of :func:`probe_curves`: what each run changes, in the order drawn."""
 
 
@@ -252,7 +253,7 @@ def probe_curves(task: str, data: Path = DATA, steps: int = 30_000) -> pd.DataFr
     """Seed 0's evaluation return against the step, up to ``steps``, for the probes of why
     BCDA-DDPG fails ``task``: Fig. 3's MLP-DDPG and default pair (their 100k-step runs, cut
     at ``steps``), the pair with recalibrated nodes (the ``recal_v2`` study) and the split
-    probe's two arms (``scripts/split_probe.py``, ``data/diagnostics/split_probe.csv``), each
+    probe's arms (``scripts/split_probe.py``, ``data/diagnostics/split_probe.csv``), each
     where stored. Columns: arm (:data:`PROBE_ARMS`' labels), step, return, grad_cosine (the
     split probe's agreement of the pair's and the MLP's action gradients)."""
     frames = []

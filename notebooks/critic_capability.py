@@ -358,12 +358,13 @@ nodes_lam
 # refitted to the $Q$ they had there. The other, the split probe
 # (`scripts/split_probe.py`, `data/diagnostics/split_probe.csv`), fits an MLP critic beside
 # the pair to the same targets. In one arm the actor ascends the pair while the MLP's target
-# network gives the targets; in the other, the reverse. Its "gradient agreement" is the mean
-# cosine of the two critics' action gradients at the policy's actions, every 2,500 steps
-# (for one action, 2 P(same sign) − 1).
+# network gives the targets; in the other, the reverse; the control takes both from the MLP,
+# under BCDA-DDPG's slower actor. Its "gradient agreement" is the mean cosine of the two
+# critics' action gradients at the policy's actions, every 2,500 steps (for one action,
+# 2 P(same sign) − 1).
 
 # %% tags=["hide-input"]
-from bcda.studies import probe_curves, probe_summary
+from bcda.studies import PROBE_ARMS, probe_curves, probe_summary
 
 probes = {task: probe_curves(task, data) for task in ("DIN", "REA")}
 fig = plots.probe_curves_figure(probes)
@@ -376,7 +377,26 @@ plt.show()
 # %% tags=["nbval-check-output", "hide-input"]
 probe_table = probe_summary(probes)
 plots.save_table(probe_table, out, "probe_summary")
+arm_key = {label: key.replace("-", "_") for key, label in PROBE_ARMS.items()}
+for (task, arm), row in probe_table.iterrows():  # the method and status pages' numbers
+    glue(f"probe_{task}_{arm_key[arm]}", float(row["final return"]), display=False)
+glue("probe_agreement_max", float(probe_table["gradient agreement"].max()), display=False)
 probe_table
+
+# %% [markdown]
+# **Neither probe makes the pair learn** (the mean of the last 10 evaluations to 30,000
+# steps). Re-placed nodes end InvertedDoublePendulum at {glue:text}`probe_DIN_recal:.0f`
+# (the default pair {glue:text}`probe_DIN_BCDA_DDPG:.0f`, MLP-DDPG
+# {glue:text}`probe_DIN_DDPG:.0f`) and Reacher at {glue:text}`probe_REA_recal:.1f`
+# ({glue:text}`probe_REA_BCDA_DDPG:.1f` and {glue:text}`probe_REA_DDPG:.1f`). The split
+# probe's control learns InvertedDoublePendulum ({glue:text}`probe_DIN_mlp_mlp:.0f`), so
+# neither the harness nor the slower actor is what fails. Both other arms fail: the actor
+# that ascends the pair ends at {glue:text}`probe_DIN_bcn_actor:.0f` on the MLP's targets,
+# and the actor that ascends the MLP ends at {glue:text}`probe_DIN_mlp_actor:.0f` on the
+# pair's. So on InvertedDoublePendulum the pair fails at both of a critic's jobs: its values
+# are poor targets to bootstrap on, and its action gradient is no direction to climb even
+# on good targets. Fitted to the same targets as the MLP, its gradient agrees with the
+# MLP's by a mean cosine of at most {glue:text}`probe_agreement_max:.2f`.
 
 # %% [markdown]
 # The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at

@@ -351,6 +351,12 @@ plots.save_table(nodes_lam, out, "nodes_or_lam")
 nodes_lam
 
 # %% [markdown]
+# On Reacher the node count does most of it, in BCDA's run and in MLP-DDPG's: 3,000
+# enhancement nodes at the run's λ close much of the gap, λ = 1 on the run's 500 nodes
+# hardly any, and λ = 1 on 3,000 nodes the most; more nodes want a larger ridge. But a
+# closer fit of the targets is not yet a critic that learns, as the next probes show.
+
+# %% [markdown]
 # **Does a closer fit make BCDA learn?** Two end-to-end probes, seed 0, 30,000 steps,
 # against Fig. 3's runs cut there. One re-places the pair's nodes every 5,000 steps
 # (`bcn.recalibrate_every`, `bcda/specs/studies/recal_v2.toml`): the input and enhancement

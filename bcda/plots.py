@@ -279,9 +279,10 @@ def td_fit_figure(table: pd.DataFrame) -> Figure:
 
 def probe_curves_figure(curves: Mapping[str, pd.DataFrame]) -> Figure:
     """:func:`bcda.studies.probe_curves` per task (a panel each): each probe arm's evaluation
-    return against the step, one colour per arm across the panels."""
-    from .studies import PROBE_ARMS
-    colors = dict(zip(PROBE_ARMS.values(), plt.cm.tab10.colors))
+    return against the step, one colour per arm across the panels, in the order the arms
+    first appear."""
+    arms = list(dict.fromkeys(a for t in curves.values() for a in t["arm"]))  # drawn order
+    colors = dict(zip(arms, plt.cm.tab10.colors))
     fig, axes = plt.subplots(1, len(curves), figsize=(5.2 * len(curves), 3.8), squeeze=False)
     for ax, (task, table) in zip(axes[0], curves.items()):
         for arm, sub in table.groupby("arm", sort=False):
@@ -290,7 +291,6 @@ def probe_curves_figure(curves: Mapping[str, pd.DataFrame]) -> Figure:
             ax.set_yscale("log")
         ax.set(xlabel="environment step (thousands)", title=f"{task}, seed 0")
     axes[0, 0].set_ylabel("evaluation return")
-    arms = [a for a in PROBE_ARMS.values() if any(a in set(t["arm"]) for t in curves.values())]
     handles = [plt.Line2D([], [], color=colors[a], lw=1.3) for a in arms]
     fig.legend(handles, arms, loc="lower center", ncol=2, bbox_to_anchor=(0.5, -0.16),
                frameon=False)

@@ -55,9 +55,7 @@ def recalibrated(m, x):
     """A copy of BCN ``m`` with its random weights and its input and enhancement scales
     measured afresh on ``x``."""
     m = copy.deepcopy(m)
-    for e in m.features.enhancements:
-        e.calibrated = False
-    m.features.calibrate(x)
+    m.features.recalibrate(x)
     return m
 
 

@@ -293,8 +293,10 @@ class BroadFeatures(nn.Module):
         self.enhancements = nn.ModuleList()
         # column blocks of A, in order of creation; "c" is the intercept column (v2)
         self.order: list[tuple[str, int]] = [("c", 0)] if self.biased else []
+        # v4: the nodes read the state alone; the action enters through the action terms
+        self.node_inputs = slice(0, in_dim - act_dim) if cfg.features == "v4" and act_dim else None
         for _ in range(cfg.windows):
-            self._add_window(cfg.feature_nodes, gen)
+            self._add_window(cfg.feature_nodes, gen, self.node_inputs)
         actions = slice(in_dim - act_dim, in_dim) if act_dim else None
         for _ in range(cfg.action_windows if actions else 0):
             self._add_window(cfg.feature_nodes, gen, actions)
@@ -305,6 +307,10 @@ class BroadFeatures(nn.Module):
                 self._add_window(cfg.feature_nodes, gen, slice(0, in_dim - act_dim))
             self._add_enhancement(tuple(range(first, len(self.windows))),
                                   cfg.state_enhancement_nodes, gen)
+        if cfg.action_terms and act_dim:  # Q to second order in a, with coefficients of s
+            self.action_state = _Window(in_dim, cfg.action_terms, "tanh", gen,
+                                        slice(0, in_dim - act_dim), self.biased)
+            self.order.append(("q", 0))
 
     # -- structure
     def _add_window(self, nodes: int, gen: torch.Generator, inputs: slice | None = None) -> None:
@@ -323,6 +329,9 @@ class BroadFeatures(nn.Module):
     def _block_width(self, kind: str, i: int) -> int:
         if kind == "c":
             return 1
+        if kind == "q":
+            k, m = self.cfg.action_terms, self.act_dim
+            return k + m * (k + 1) + m * (m + 1) // 2
         mod = self.windows[i] if kind == "z" else self.enhancements[i]
         return mod.weight.shape[1]
 
@@ -363,8 +372,23 @@ class BroadFeatures(nn.Module):
             if not e.calibrated:
                 e.calibrate(zs)
 
+    def _standardise(self, x: Tensor) -> Tensor:
+        return (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
+
+    def _action_terms(self, x: Tensor) -> Tensor:
+        """``[z_s | a (x) [1, z_s] | a_i a_j (i <= j)]`` on the standardised action ``a`` and
+        ``bcn.action_terms`` random nodes ``z_s`` of the state: with the output weights, any
+        ``Q = v(s) + g(s)^T a + a^T M a`` whose ``v, g`` the nodes span, so ``dQ/da = g(s) +
+        2 M a`` is fitted directly (a second-order expansion of Q in the action)."""
+        xs = self._standardise(x)
+        a = xs[:, self.in_dim - self.act_dim:]
+        z = self.action_state(xs)
+        phi = torch.cat([torch.ones_like(z[:, :1]), z], dim=1)
+        i, j = torch.triu_indices(self.act_dim, self.act_dim, device=x.device)
+        return torch.cat([z, (a[:, :, None] * phi[:, None, :]).flatten(1), a[:, i] * a[:, j]], 1)
+
     def _windows(self, x: Tensor) -> list[Tensor]:
-        xs = (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
+        xs = self._standardise(x)
         if not self.cfg.fused:
             return [w(xs) for w in self.windows]
         # bcn.fused: every window's Eq. (3) in one product, then split into the windows
@@ -393,8 +417,9 @@ class BroadFeatures(nn.Module):
         zs = self._windows(x)
         hs = [e(zs) for e in self.enhancements]
         ones = torch.ones(x.shape[0], 1, dtype=x.dtype, device=x.device) if self.biased else None
-        return torch.cat([ones if k == "c" else zs[i] if k == "z" else hs[i]
-                          for k, i in self.order], dim=1)
+        quad = self._action_terms(x) if hasattr(self, "action_state") else None
+        return torch.cat([ones if k == "c" else quad if k == "q" else zs[i] if k == "z"
+                          else hs[i] for k, i in self.order], dim=1)
 
     def grow(self, feature_nodes: int, enhancement_nodes: int, gen: torch.Generator,
              x: Tensor) -> list[tuple[str, int]]:
@@ -403,7 +428,7 @@ class BroadFeatures(nn.Module):
         Returns the new column blocks."""
         before = len(self.order)
         if feature_nodes > 0:
-            self._add_window(feature_nodes, gen)
+            self._add_window(feature_nodes, gen, self.node_inputs)
             sources: tuple[int, ...] = (len(self.windows) - 1,)
         else:
             sources = tuple(range(len(self.windows)))

@@ -136,24 +136,28 @@ feature nodes (no action windows), BLS's max-scaled enhancement nodes, the actor
 online weights of one BCN, at the algorithm's own actor learning rate. With
 ``features="v2"`` its nodes carry the random biases of Eq. (3) and (5)."""
 
-FEATURES = ("v1", "v2", "v3")
+FEATURES = ("v1", "v2", "v3", "v4")
 """Constructions of the broad critic's nodes (``bcn.features``): 'v1' as first stored (no
 node biases, no intercept, scales from the first minibatch); 'v2' (the default) with random
 biases, an intercept and warm-up scales, on tanh feature nodes; 'v3' 'v2' on BLS's linear
 feature nodes and max-scaled enhancement nodes: a closer fit on random-policy data, but its
-linear windows repeat one another's span, so its Gram matrix is singular (the method page)."""
+linear windows repeat one another's span, so its Gram matrix is singular (the method page);
+'v4' 'v2''s nodes on the state alone, with the action entering through ``action_terms``
+only: ``Q = v(s) + g(s)^T a + a^T M a``, so that the fit of Q's state dependence cannot
+bend dQ/da (the capability page's value-bowl probe)."""
 
 CONSTRUCTIONS: dict[str, dict[str, Any]] = {
     "v1": {"action_windows": 0, "feature_act": "tanh", "enh_scale": "std"},
     "v2": {"feature_act": "tanh", "enh_scale": "std"},
     "v3": {"feature_act": "linear", "enh_scale": "max"},
+    "v4": {"feature_act": "tanh", "enh_scale": "std", "action_windows": 0, "action_terms": 50},
 }
 """The node fields each construction implies: what ``--set bcn.features=NAME`` sets unless
 they are given too, or pinned by the rule (Algorithm 1's max scaling)."""
 
 CONSTRUCTION_FIXED: dict[str, tuple[str, ...]] = {
     "v1": ("action_windows", "feature_act"), "v2": ("feature_act",),
-    "v3": ("feature_act", "enh_scale")}
+    "v3": ("feature_act", "enh_scale"), "v4": ("feature_act", "action_windows")}
 """The fields of :data:`CONSTRUCTIONS` a construction requires (the others are defaults)."""
 
 BCN_RULES: dict[str, dict[str, Any]] = {
@@ -196,6 +200,10 @@ class BCNConfig:
     with a, whose residual then bends dQ/da (the capability page's value-bowl probe)."""
     state_enhancement_nodes: int = knob(0, before=0, cost=True)
     """Enhancement nodes fed by the state windows alone (with ``state_windows``)."""
+    action_terms: int = knob(0, before=0, cost=True)
+    """Random nodes of the state whose products with the action enter A, with the action's
+    own squares and cross products: Q to second order in a around each state, so that dQ/da
+    is fitted directly (0: none; the capability page's value-bowl probe)."""
     constant_inputs: str = knob("clamp", before="clamp")
     """How the input standardisation treats an input constant on the calibration data:
     'clamp' (its standard deviation floored at 1e-6, as stored runs had: a value it takes
@@ -276,7 +284,8 @@ class BCNConfig:
         object.__setattr__(self, "shrink", parse_float("bcn.shrink", self.shrink, positive=True))
         object.__setattr__(self, "action_scale",
                            parse_float("bcn.action_scale", self.action_scale, positive=True))
-        _check(self.features in FEATURES, "bcn.features", "'v1', 'v2' or 'v3'", self.features)
+        _check(self.features in FEATURES, "bcn.features", "'v1', 'v2', 'v3' or 'v4'",
+               self.features)
         _check(self.constant_inputs in ("clamp", "unit"), "bcn.constant_inputs",
                "'clamp' or 'unit'", self.constant_inputs)
         for name in CONSTRUCTION_FIXED[self.features]:
@@ -285,10 +294,13 @@ class BCNConfig:
                    f"{value!r} under bcn.features={self.features!r}", getattr(self, name))
         for name in ("feature_nodes", "windows", "action_windows", "enhancement_nodes",
                      "state_windows", "state_enhancement_nodes",
-                     "il_feature_nodes", "recalibrate_every",
+                     "action_terms", "il_feature_nodes", "recalibrate_every",
                      "il_enhancement_nodes", "il_step", "il_max_events"):
             v = getattr(self, name)
             _check(_is_int(v) and v >= 0, f"bcn.{name}", "an integer >= 0", v)
+        _check(self.features != "v4" or self.action_terms >= 1, "bcn.action_terms",
+               "an integer >= 1 under bcn.features='v4' (its only path from the action)",
+               self.action_terms)
         _check(self.state_windows > 0 or self.state_enhancement_nodes == 0,
                "bcn.state_enhancement_nodes", "0 without bcn.state_windows",
                self.state_enhancement_nodes)

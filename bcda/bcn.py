@@ -13,6 +13,10 @@
 * ``beta`` ~ U(-sqrt 3, sqrt 3) and ``mu_h`` give the nodes real offsets, so Q can be a
   constant or even in the action (``features="v2"``). ``features="v1"``, the stored runs'
   construction, has neither and no intercept column: its Q is nearly odd in ``x``.
+* ``bcn.action_terms`` adds a second-order block in the action ``a`` (standardised), with
+  coefficients of ``K`` random state nodes ``z_s``: ``[z_s | a (x) [1, z_s] | a_i a_j]``.
+  Under ``features="v4"`` the windows read the state alone, so this block is Q's only path
+  from the action: ``Q = v(s) + g(s)^T a + a^T M a``, and dQ/da is fitted directly.
 * ``W`` by ridge regression (Eq. (9), corrected), in float64, in the primal or the dual form
   (whichever is smaller) by Cholesky, with an SVD least-squares fallback.
 

@@ -254,6 +254,8 @@ V3 = BCNConfig(ensemble=1, features="v3", feature_act="linear", enh_scale="max")
 """v2 on BLS's linear feature nodes and max-scaled enhancement nodes."""
 V1 = BCNConfig(ensemble=1, features="v1", action_windows=0)
 """The first stored construction: no node biases, no intercept."""
+V4 = BCNConfig(ensemble=1, features="v4", action_windows=0, action_terms=50)
+"""v2's nodes on the state alone, the action to second order (``bcn.features="v4"``)."""
 STATE_BLOCK = BCNConfig(ensemble=1, state_windows=5, state_enhancement_nodes=250,
                         enhancement_nodes=250)
 """v2 with a block fed by the state alone, about as many nodes as v2 (751 against 701)."""

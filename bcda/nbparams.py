@@ -356,12 +356,12 @@ def load(p: Params, variants: list[str] | None = None, window: int = 10) -> Sele
           f"{shown(p.data)}; {len(bad)} not ok\n"
           f"  {p.steps} steps, {p.seeds} seed{'s' * (p.seeds != 1)}, {len(chosen)} variants; "
           f"tasks {', '.join(p.tasks)}")
-    for (task, variant), g in (bad.groupby(["task", "variant"], sort=False) if len(bad)
-                               else []):  # a line a cell
-        at = [str(int(s)) for s in g["diverged_step"] if pd.notna(s)]
-        print(f"  NOT OK: {task} {variant} seed{'s' * (len(g) > 1)} "
-              f"{', '.join(str(s) for s in g['seed'])}: {', '.join(g['status'].unique())}"
-              + (f" at step{'s' * (len(at) > 1)} {', '.join(at)}" if at else ""))
+    if len(bad):  # a line a cell
+        for (task, variant), g in bad.groupby(["task", "variant"], sort=False):
+            at = [str(int(s)) for s in g["diverged_step"] if pd.notna(s)]
+            print(f"  NOT OK: {task} {variant} seed{'s' * (len(g) > 1)} "
+                  f"{', '.join(str(s) for s in g['seed'])}: {', '.join(g['status'].unique())}"
+                  + (f" at step{'s' * (len(at) > 1)} {', '.join(at)}" if at else ""))
     if sel.missing:
         if not p.allow_partial:
             names = ", ".join(r.name for r in sel.missing)

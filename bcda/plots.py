@@ -161,22 +161,24 @@ def _draw_line(ax, sub: pd.DataFrame, line: str, color: str, ls: str = "-"
 # ------------------------------------------------------------------ other pages' figures
 def capability_figure(table: pd.DataFrame) -> Figure:
     """The capability tests (:func:`bcda.studies.capability_table`): per target, the held-out
-    error of the v1, v2 and v3 broad critics and the MLP reference on each task (log scale),
+    error of the v1 to v4 broad critics and the MLP reference on each task (log scale),
     one panel per target, with each task's bound as a black tick."""
     targets = list(dict.fromkeys(table.index.get_level_values("target")))
     tasks = list(dict.fromkeys(table.index.get_level_values("task")))
     regs = [("v1", "v1 (no biases)", "#d62728"), ("v2", "v2 (default: biases, tanh features)", "#1f77b4"),
-            ("v3", "v3 (linear features)", "#ff7f0e"), ("mlp", "MLP reference", "#7f7f7f")]
+            ("v3", "v3 (linear features)", "#ff7f0e"),
+            ("v4", "v4 (state nodes, action to 2nd order)", "#2ca02c"),
+            ("mlp", "MLP reference", "#7f7f7f")]
+    regs = [r for r in regs if f"{r[0]} NMSE" in table]
     ncols = 2 if len(targets) > 1 else 1
     nrows = -(-len(targets) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(11, 3.4 * nrows), sharey=True, squeeze=False)
-    x, width = np.arange(len(tasks)), 0.2
+    x, width = np.arange(len(tasks)), 0.8 / len(regs)
     for ax, target in zip(axes.flat, targets):
         sub = table.xs(target, level="target").reindex(tasks)
         for j, (reg, label, color) in enumerate(regs):
-            if f"{reg} NMSE" in sub:
-                vals = sub[f"{reg} NMSE"].clip(lower=1e-6)
-                ax.bar(x + (j - 1.5) * width, vals, width, color=color, label=label)
+            vals = sub[f"{reg} NMSE"].clip(lower=1e-6)
+            ax.bar(x + (j - (len(regs) - 1) / 2) * width, vals, width, color=color, label=label)
         ax.scatter(x, sub["NMSE bound"], marker="_", s=400, color="black", zorder=3,
                    label="bound")
         ax.set_yscale("log")
@@ -189,7 +191,7 @@ def capability_figure(table: pd.DataFrame) -> Figure:
     for ax in list(axes.flat)[len(targets):]:
         ax.set_visible(False)
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=5, bbox_to_anchor=(0.5, -0.04),
+    fig.legend(handles, labels, loc="lower center", ncol=3, bbox_to_anchor=(0.5, -0.07),
                frameon=False)
     fig.tight_layout()
     return fig

@@ -84,7 +84,7 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
 
 def capability_table(rows: list[dict] | None = None) -> pd.DataFrame:
     """Per task and target: the held-out NMSE (a constant: relative RMSE) and action-gradient
-    cosine of the v1, v2 and v3 broad critics and the MLP reference, with the test's bounds and
+    cosine of the v1 to v4 broad critics and the MLP reference, with the test's bounds and
     whether each critic passes (``bcda.capability``; scores from ``scripts/capability_scores.py``)."""
 
     rows = rows or reference_rows()
@@ -94,7 +94,7 @@ def capability_table(rows: list[dict] | None = None) -> pd.DataFrame:
         limit = bounds(task, target, rows)
         row = {"task": task, "target": target, "NMSE bound": limit["nmse"],
                "cosine bound": limit.get("cosine", np.nan)}
-        for reg in ("v1", "v2", "v3", "mlp"):
+        for reg in ("v1", "v2", "v3", "v4", "mlp"):
             r = by.get((task, target, reg))
             if r is None:
                 continue
@@ -245,17 +245,22 @@ PROBE_ARMS = {"DDPG": "MLP-DDPG (Fig. 3)",
               "recal": "pair, nodes recalibrated every 5,000 steps",
               "bcn-actor": "actor ascends the pair, targets from an MLP",
               "mlp-actor": "actor ascends an MLP, targets from the pair",
-              "mlp-mlp": "MLP for both, BCDA's slower actor (control)"}
+              "mlp-mlp": "MLP for both, BCDA's slower actor (control)",
+              "BCDA-DDPG (v4 pair)": "pair on v4: state nodes, the action to second order",
+              "BCDA-DDPG (v4 pair, lam = 1)": "pair on v4, λ = 1",
+              "v4 bcn-actor": "actor ascends the v4 pair, targets from an MLP",
+              "v4 mlp-actor": "actor ascends an MLP, targets from the v4 pair"}
 """The arms of :func:`probe_curves`: what each run changes, in the order drawn."""
 
 
 def probe_curves(task: str, data: Path = DATA, steps: int = 30_000) -> pd.DataFrame:
     """Seed 0's evaluation return against the step, up to ``steps``, for the probes of why
     BCDA-DDPG fails ``task``: Fig. 3's MLP-DDPG and default pair (their 100k-step runs, cut
-    at ``steps``), the pair with recalibrated nodes (the ``recal_v2`` study) and the split
-    probe's arms (``scripts/split_probe.py``, ``data/diagnostics/split_probe.csv``), each
-    where stored. Columns: arm (:data:`PROBE_ARMS`' labels), step, return, grad_cosine (the
-    split probe's agreement of the pair's and the MLP's action gradients)."""
+    at ``steps``), the pair with recalibrated nodes (the ``recal_v2`` study), the pair on
+    the v4 critic (the ``quadratic_v4`` study) and the split probe's arms
+    (``scripts/split_probe.py``, ``data/diagnostics/split_probe.csv``), each where stored.
+    Columns: arm (:data:`PROBE_ARMS`' labels), step, return, grad_cosine (the split probe's
+    agreement of the pair's and the MLP's action gradients)."""
     frames = []
     fig3 = SpecResults("fig3", data, 100_000, 1, tasks=[task]).curves()
     for variant in ("DDPG", "BCDA-DDPG"):
@@ -263,11 +268,15 @@ def probe_curves(task: str, data: Path = DATA, steps: int = 30_000) -> pd.DataFr
         frames.append(f.assign(arm=PROBE_ARMS[variant])[["arm", "step", "return"]])
     recal = SpecResults("recal_v2", data, steps, 1, tasks=[task]).curves()
     frames.append(recal.assign(arm=PROBE_ARMS["recal"])[["arm", "step", "return"]])
+    v4 = SpecResults("quadratic_v4", data, steps, 1, tasks=[task]).curves()
+    frames.append(v4.assign(arm=v4["variant"].map(PROBE_ARMS))[["arm", "step", "return"]])
     path = data / "diagnostics" / "split_probe.csv"
     if path.exists():
         split = pd.read_csv(path)
         split = split[(split["task"] == task) & (split["step"] <= steps)]
-        frames.append(split.assign(arm=split["mode"].map(PROBE_ARMS))[
+        built = split.get("construction", pd.Series("v2", index=split.index))  # v2 before
+        key = split["mode"].where(built == "v2", built + " " + split["mode"])
+        frames.append(split.assign(arm=key.map(PROBE_ARMS))[
             ["arm", "step", "return", "grad_cosine"]])
     out = pd.concat([f for f in frames if len(f)], ignore_index=True)
     return out.reindex(columns=["arm", "step", "return", "grad_cosine"])

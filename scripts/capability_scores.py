@@ -1,8 +1,8 @@
-"""Scores of the v1, v2 and v3 broad critics and the MLP reference on the capability tests.
+"""Scores of the v1, v2, v3 and v4 broad critics and the MLP reference on the capability tests.
 
 Writes data/diagnostics/capability.json (one row per task, target and regressor): the
 numbers behind bcda.capability.BOUNDS and the book's capability figure.
-Run: python scripts/capability_scores.py [--regressors v1,v2,v3,mlp] [--tasks INP,REA]
+Run: python scripts/capability_scores.py [--regressors v1,v2,v3,v4,mlp] [--tasks INP,REA]
 """
 import argparse
 import json
@@ -12,17 +12,17 @@ from pathlib import Path
 import torch
 
 from bcda.capability import (TARGETS, bcn_regressor, mlp_regressor, random_policy_sample,
-                             score, TRAIN, HELD_OUT, V1, V2, V3)
+                             score, TRAIN, HELD_OUT, V1, V2, V3, V4)
 from bcda.envs import TASKS
 
 p = argparse.ArgumentParser()
-p.add_argument("--regressors", default="v1,v2,v3,mlp")
+p.add_argument("--regressors", default="v1,v2,v3,v4,mlp")
 p.add_argument("--tasks", default=",".join(TASKS))
 p.add_argument("--out", default="data/diagnostics/capability.json")
 args = p.parse_args()
 torch.set_num_threads(1)
 regs = {"v1": bcn_regressor(V1), "v2": bcn_regressor(V2), "v3": bcn_regressor(V3),
-        "mlp": mlp_regressor()}
+        "v4": bcn_regressor(V4), "mlp": mlp_regressor()}
 out = Path(args.out)
 rows = json.loads(out.read_text())["rows"] if out.exists() else []
 for task in args.tasks.split(","):

@@ -15,15 +15,17 @@ pair, both fitted at every update to the same targets. Which critic does which j
 
 Every 2,500 steps it also records how often the two critics' action gradients at the
 policy's actions agree (the mean cosine; for one action, 2 P(same sign) - 1).
-Updates data/diagnostics/split_probe.csv.
+Updates data/diagnostics/split_probe.csv, one set of rows per task, mode and broad-critic
+construction (``--set bcn.features=v4``; other ``--set`` fields must keep the default rule).
 
     python scripts/split_probe.py DIN bcn-actor 30000
     python scripts/split_probe.py DIN mlp-actor 30000
     python scripts/split_probe.py DIN mlp-mlp 30000
+    python scripts/split_probe.py DIN bcn-actor 30000 --set bcn.features=v4
 (about 10 CPU minutes each).
 """
 
-import sys
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -76,12 +78,11 @@ class SplitCritic:
         self.bcn.recalibrate(obs, act)
 
 
-def main(task, mode, steps):
-    if mode not in MODES:
-        raise SystemExit(f"mode must be one of {MODES}, not {mode!r}")
+def main(task, mode, steps, overrides=()):
     torch.set_num_threads(1)
     cfg = with_overrides(DDPGConfig(env_id=TASKS[task], critic="bcn", seed=0, steps=steps,
-                                    progress=False), [])
+                                    progress=False), list(overrides))
+    construction = cfg.bcn.features
     bcda.td3.make_critic = lambda config, obs_dim, act_dim, n, device=None: SplitCritic(
         config, obs_dim, act_dim, n, device, mode)
     rows = []
@@ -95,25 +96,35 @@ def main(task, mode, steps):
                 pi = agent.actor(obs)
             g_bcn = action_gradient(agent.critic.bcn, obs, pi)
             g_mlp = action_gradient(agent.critic.mlp, obs, pi)
-            rows.append({"task": task, "mode": mode, "step": p.step, "return": p.mean_return,
+            rows.append({"task": task, "mode": mode, "construction": construction,
+                         "step": p.step, "return": p.mean_return,
                          "grad_cosine": cosine(g_bcn, g_mlp)})
             print(rows[-1], flush=True)
         return False
 
     result = train(cfg, stop=probe)
-    curve = pd.DataFrame({"task": task, "mode": mode, "step": result.steps,
-                          "return": result.returns})
+    curve = pd.DataFrame({"task": task, "mode": mode, "construction": construction,
+                          "step": result.steps, "return": result.returns})
     new = curve.merge(pd.DataFrame(rows)[["step", "grad_cosine"]] if rows else
                       pd.DataFrame(columns=["step", "grad_cosine"]), on="step", how="left")
     new["git_commit"] = result.provenance["git_commit"]
     new["git_dirty"] = result.provenance["git_dirty"]
     if OUT.exists():
         old = pd.read_csv(OUT)
-        new = pd.concat([old[(old.task != task) | (old["mode"] != mode)], new], ignore_index=True)
+        if "construction" not in old:  # rows written before the column: the v2 critic
+            old.insert(2, "construction", "v2")
+        same = (old.task == task) & (old["mode"] == mode) & (old["construction"] == construction)
+        new = pd.concat([old[~same], new], ignore_index=True)
     new.to_csv(OUT, index=False)
     print(f"wrote {OUT}")
 
 
 if __name__ == "__main__":
-    task, mode, steps = sys.argv[1:]
-    main(task, mode, int(steps))
+    p = argparse.ArgumentParser(description="the split probe (module docstring)")
+    p.add_argument("task", choices=list(TASKS))
+    p.add_argument("mode", choices=MODES)
+    p.add_argument("steps", type=int)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a config override, e.g. bcn.features=v4")
+    args = p.parse_args()
+    main(args.task, args.mode, args.steps, args.set)

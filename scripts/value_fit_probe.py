@@ -12,17 +12,20 @@ and keep dQ/da right underneath it?
    on 80 % of the learned policy's steps (calibrated on the warm-up, as in a run), scored on
    the rest.
 
-Writes data/diagnostics/value_fit.csv.
+Writes data/diagnostics/value_fit.csv; ``--only NAME,...`` recomputes those regressors' rows
+and keeps the others.
     python scripts/value_fit_probe.py      (about 15 CPU minutes)
+    python scripts/value_fit_probe.py --only v4
 """
 
+import argparse
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import torch
 
-from bcda.capability import (DTYPE, STATE_BLOCK, V1, V2, Sample, bcn_regressor,
+from bcda.capability import (DTYPE, STATE_BLOCK, V1, V2, V4, Sample, bcn_regressor,
                              mlp_regressor, random_policy_sample, value_bowl_score)
 from bcda.config import BCNConfig, DDPGConfig
 from bcda.train import train
@@ -38,6 +41,7 @@ def regressors(warm=None):
     yield "v2 + state block", bcn_regressor(STATE_BLOCK, warm=warm)
     yield "v2, 3,000 enhancement nodes, λ = 1", bcn_regressor(
         BCNConfig(ensemble=1, enhancement_nodes=3000, lam=1.0), warm=warm)
+    yield "v4", bcn_regressor(V4, warm=warm)
 
 
 def nmse(predict, sample):
@@ -46,15 +50,19 @@ def nmse(predict, sample):
         return float(((predict(sample.x) - sample.rew) ** 2).mean() / sample.rew.var())
 
 
-def value_bowl(task):
+def chosen(pairs, only):
+    return ((name, fit) for name, fit in pairs if only is None or name in only)
+
+
+def value_bowl(task, only=None):
     train_s, test = random_policy_sample(task, 12_000).split(10_000)
     for ratio in RATIOS:
-        for name, fit in regressors():
+        for name, fit in chosen(regressors(), only):
             yield {"probe": "value_bowl", "task": task, "regressor": name, "ratio": ratio,
                    **value_bowl_score(fit, train_s, test, ratio)}
 
 
-def own_replay(steps=15_000):
+def own_replay(steps=15_000, only=None):
     kept = {}
 
     def keep(p):
@@ -83,21 +91,33 @@ def own_replay(steps=15_000):
     cut = int(0.8 * len(learned))
     fit_s, test = sample(learned[:cut]), sample(learned[cut:])
     warm = sample(np.arange(cfg.learning_starts))
-    for name, fit in regressors(warm):
+    for name, fit in chosen(regressors(warm), only):
         predict = fit(fit_s, fit_s.rew)
         yield {"probe": "own_replay", "task": "DIN", "regressor": name, "ratio": np.nan,
                "nmse": nmse(predict, test), "train_nmse": nmse(predict, fit_s)}
 
 
 def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--only", help="comma-separated regressors to recompute (default: all)")
+    args = p.parse_args()
+    only = set(args.only.split(",")) if args.only else None
+    known = [name for name, _ in regressors()]
+    if only and only - set(known):
+        p.error(f"--only: unknown {', '.join(sorted(only - set(known)))}; known: "
+                f"{', '.join(known)}")
     torch.set_num_threads(1)
     rows = []
     for task in ("INP", "DIN", "REA", "HCH"):
-        rows += list(value_bowl(task))
+        rows += list(value_bowl(task, only))
         print(pd.DataFrame(rows).tail(len(RATIOS) * 5).round(3).to_string(), flush=True)
-    rows += list(own_replay())
-    pd.DataFrame(rows).to_csv(OUT, index=False)
-    print(pd.DataFrame(rows).tail(5).round(3).to_string())
+    rows += list(own_replay(only=only))
+    table = pd.DataFrame(rows)
+    if only and OUT.exists():  # keep the other regressors' stored rows
+        old = pd.read_csv(OUT)
+        table = pd.concat([old[~old["regressor"].isin(only)], table], ignore_index=True)
+    table.to_csv(OUT, index=False)
+    print(table.tail(5).round(3).to_string())
     print(f"wrote {OUT}")
 
 

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from bcda.bcn import BCN, gram_solve, ridge, ridge_add_columns, ridge_lstsq
-from bcda.config import BCNConfig
+from bcda.config import BCNConfig, ConfigError, DDPGConfig, with_overrides
 from bcda.critics import BCNCritic
 
 F64 = torch.float64
@@ -470,3 +470,42 @@ def test_recalibration_is_off_by_default_and_stays_out_of_the_run_key():
     assert config_key(plain) != config_key(with_overrides(plain, ["bcn.recalibrate_every=5000"]))
     with pytest.raises(ValueError, match="recalibrate_every"):
         with_overrides(plain, ["bcn.recalibrate_every=-1"])
+
+
+def test_v4s_action_gradient_comes_from_its_second_order_block_alone_and_fits_a_quadratic():
+    """Under features='v4' the windows and enhancement nodes read the state alone: dA/da is
+    zero outside the action-terms block, so the fit of Q's state part cannot bend dQ/da;
+    and a Q exactly of the block's form (a state value plus a bowl whose centre is linear
+    in the nodes' span) is fitted with dQ/da matching finite differences of the target."""
+    cfg = with_overrides(DDPGConfig(critic="bcn"), ["bcn.features=v4", "bcn.ensemble=1",
+                                                    "bcn.precision=float64"]).bcn
+    assert (cfg.action_windows, cfg.action_terms) == (0, 50)
+    s_dim, m = 5, 3
+    net = BCN(s_dim + m, cfg, torch.Generator().manual_seed(2), act_dim=m)
+    g = torch.Generator().manual_seed(3)
+    s = torch.randn(4000, s_dim, generator=g, dtype=F64)
+    a = 2 * torch.rand(4000, m, generator=g, dtype=F64) - 1
+    x = torch.cat([s, a], 1)
+    net.features.calibrate(x)
+    f = net.features
+    q_cols = torch.cat([torch.full((f._block_width(k, i),), k == "q") for k, i in f.order])
+    assert q_cols.sum() == 50 + m * 51 + m * (m + 1) // 2
+    xg = x[:64].clone().requires_grad_(True)
+    A = f(xg)
+    for j in torch.nonzero(~q_cols)[:40:3].flatten():  # a sample of the other columns
+        dA = torch.autograd.grad(A[:, j].sum(), xg, retain_graph=True)[0]
+        assert dA[:, s_dim:].abs().max() == 0
+    centre = 0.5 * torch.tanh(s[:, :m])
+    y = torch.sin(s).sum(1) * 10 - ((a - centre) ** 2).sum(1)
+    net.fit(x, y)
+    xt = x[-200:].clone().requires_grad_(True)
+    dq = torch.autograd.grad(net(xt).sum(), xt)[0][:, s_dim:]
+    cos = torch.nn.functional.cosine_similarity(dq.double(), -2 * (a[-200:] - centre[-200:]))
+    assert cos.mean() > 0.95, cos.mean()
+
+
+def test_v4_needs_its_action_terms():
+    with pytest.raises(ConfigError, match="action_terms"):
+        BCNConfig(features="v4", action_windows=0, action_terms=0)
+    with pytest.raises(ConfigError, match="action_windows"):
+        BCNConfig(features="v4", action_terms=50)

@@ -6,7 +6,8 @@ the MLP reference meets (``bcda.capability.bounds``; scores in
 The default is the v2 construction; the cells where it misses its bound are strict xfails,
 listed with their reason in :data:`V2_GAPS`: what the critic still cannot do. The same test
 runs on v3 (linear feature nodes, max scaling: the closer fit, not the default), whose misses
-are in :data:`V3_GAPS`, and on v1 wherever v1's stored score misses the bound by a clear
+are in :data:`V3_GAPS`, on v4 (the nodes on the state alone, the action to second order),
+whose misses are in :data:`V4_GAPS`, and on v1 wherever v1's stored score misses the bound by a clear
 margin (strict xfail: were v1 to pass, the test could not tell the two apart).
 :func:`test_v1_fails_every_target_somewhere` checks that those cells cover every target.
 """
@@ -20,7 +21,7 @@ import pytest
 import torch
 
 from bcda.bcn import BCN
-from bcda.capability import (HELD_OUT, STATE_BLOCK, TARGETS, TRAIN, V1, V2, V3,
+from bcda.capability import (HELD_OUT, STATE_BLOCK, TARGETS, TRAIN, V1, V2, V3, V4,
                              bcn_regressor, bounds, calibrated_bcn, even_fraction,
                              near_policy, passes, random_policy_sample, reference_rows, score,
                              value_bowl_score)
@@ -37,6 +38,11 @@ V2_GAPS = {  # what the default critic cannot do as well as the bound asks: v3 f
     ("HCH", "bowl"): "the bowl around a state-dependent centre: NMSE 1.8x its bound",
     ("HCH", "reward"): "HalfCheetah's one-step reward: NMSE 1.7x its bound",
     ("HUM", "bowl"): "Humanoid's bowl: gradient cosine 0.80 against 0.82",
+}
+
+
+V4_GAPS = {  # v4 (state nodes, the action to second order) passes every other cell
+    ("INP", "reward"): "InvertedPendulum's reward at the paper's lambda: NMSE 0.44 (λ = 1: 0.16)",
 }
 
 
@@ -58,7 +64,8 @@ def _sample(task: str):
 def _cases():
     for task in TASKS:
         for name in TARGETS:
-            for label, cfg, gaps in (("v2", V2, V2_GAPS), ("v3", V3, V3_GAPS)):
+            for label, cfg, gaps in (("v2", V2, V2_GAPS), ("v3", V3, V3_GAPS),
+                                     ("v4", V4, V4_GAPS)):
                 gap = gaps.get((task, name))
                 marks = (pytest.mark.xfail(strict=True, reason=gap),) if gap else ()
                 yield pytest.param(task, name, cfg, id=f"{task}-{name}-{label}", marks=marks)
@@ -237,18 +244,19 @@ VALUE_GAPS = {  # under a state value 10x the bowl's spread (data/diagnostics/va
     pytest.param(t, label, id=f"{t}-{label}", marks=(
         (pytest.mark.xfail(strict=True, reason=VALUE_GAPS[t, label]),)
         if (t, label) in VALUE_GAPS else ()))
-    for t in ("INP", "DIN", "REA", "HCH") for label in ("v2", "state block")])
+    for t in ("INP", "DIN", "REA", "HCH") for label in ("v2", "state block", "v4")])
 def test_the_action_gradient_survives_a_state_value(task, label):
     """Under a state value 10 times the bowl's standard deviation (Q once a policy learns),
     the BCN's dQ/da keeps the bowl's direction: a cosine at least the stored MLP's less 0.1.
     The default v2 fails on every task (strict xfails); a block fed by the state alone
-    (``bcn.state_windows``) passes on the one-action tasks only."""
+    (``bcn.state_windows``) passes on the one-action tasks only; v4, whose nodes read the
+    state alone and whose action enters to second order, passes on all four."""
     probe = pd.read_csv(DATA / "diagnostics" / "value_fit.csv")
     mlp = probe[(probe.probe == "value_bowl") & (probe.task == task) & (probe.ratio == 10)
                 & (probe.regressor == "MLP")]["cosine"].item()
     train, test = _sample(task)
-    got = value_bowl_score(bcn_regressor({"v2": V2, "state block": STATE_BLOCK}[label]),
-                           train, test, 10)
+    cfg = {"v2": V2, "state block": STATE_BLOCK, "v4": V4}[label]
+    got = value_bowl_score(bcn_regressor(cfg), train, test, 10)
     assert got["cosine"] >= min(0.9, mlp - 0.1), (got, mlp)
 
 
@@ -303,3 +311,22 @@ def test_probe_summary_orders_the_arms_and_averages_the_last_evaluations():
     assert table.loc[arms[3], "final return"] == 4.0 and table.loc[arms[3], "best return"] == 5.0
     assert table.loc[arms[3], "gradient agreement"] == 0.3
     assert np.isnan(table.loc[arms[0], "gradient agreement"])
+
+
+@pytest.mark.parametrize("with_column", [True, False])
+def test_probe_curves_name_the_split_arms_by_mode_and_construction(tmp_path, with_column):
+    """The split probe's rows name their arm by mode and the broad critic's construction;
+    rows written before the construction column are the v2 critic's."""
+    from bcda.studies import PROBE_ARMS, probe_curves
+    (tmp_path / "diagnostics").mkdir()
+    rows = pd.DataFrame({"task": ["DIN", "DIN", "REA"], "mode": ["bcn-actor"] * 3,
+                         "construction": ["v2", "v4", "v4"], "step": [500] * 3,
+                         "return": [1.0, 2.0, 3.0], "grad_cosine": [0.1, 0.9, 0.5]})
+    if not with_column:
+        rows = rows[rows["construction"] == "v2"].drop(columns="construction")
+    rows.to_csv(tmp_path / "diagnostics" / "split_probe.csv", index=False)
+    got = probe_curves("DIN", tmp_path)
+    want = {PROBE_ARMS["bcn-actor"]: 1.0}
+    if with_column:
+        want[PROBE_ARMS["v4 bcn-actor"]] = 2.0
+    assert dict(zip(got["arm"], got["return"])) == want

@@ -246,36 +246,42 @@ PROBE_ARMS = {"DDPG": "MLP-DDPG (Fig. 3)",
               "bcn-actor": "actor ascends the pair, targets from an MLP",
               "mlp-actor": "actor ascends an MLP, targets from the pair",
               "mlp-mlp": "MLP for both, BCDA's slower actor (control)",
-              "BCDA-DDPG (v4 pair)": "pair on v4: state nodes, the action to second order",
-              "BCDA-DDPG (v4 pair, lam = 1)": "pair on v4, λ = 1",
-              "v4 bcn-actor": "actor ascends the v4 pair, targets from an MLP",
-              "v4 mlp-actor": "actor ascends an MLP, targets from the v4 pair"}
+              "v4": "pair on v4: state nodes, the action to second order",
+              "v4-lam1": "pair on v4, λ = 1",
+              "v4-centred": "pair on v4, the action from the target policy's",
+              "v4-bcn-actor": "actor ascends the v4 pair, targets from an MLP"}
 """The arms of :func:`probe_curves`: what each run changes, in the order drawn."""
+
+PROBE_STUDIES = {
+    "recal_v2": {"BCDA-DDPG (pair, recalibrated every 5k)": "recal"},
+    "quadratic_v4": {"BCDA-DDPG (v4 pair)": "v4", "BCDA-DDPG (v4 pair, lam = 1)": "v4-lam1"},
+    "centred_v4": {"BCDA-DDPG (v4 pair, centred on the target policy)": "v4-centred"}}
+"""The end-to-end probe studies of :func:`probe_curves`: each variant's arm."""
 
 
 def probe_curves(task: str, data: Path = DATA, steps: int = 30_000) -> pd.DataFrame:
     """Seed 0's evaluation return against the step, up to ``steps``, for the probes of why
     BCDA-DDPG fails ``task``: Fig. 3's MLP-DDPG and default pair (their 100k-step runs, cut
-    at ``steps``), the pair with recalibrated nodes (the ``recal_v2`` study), the pair on
-    the v4 critic (the ``quadratic_v4`` study) and the split probe's arms
-    (``scripts/split_probe.py``, ``data/diagnostics/split_probe.csv``), each where stored.
-    Columns: arm (:data:`PROBE_ARMS`' labels), step, return, grad_cosine (the split probe's
-    agreement of the pair's and the MLP's action gradients)."""
+    at ``steps``), the probe studies' runs (:data:`PROBE_STUDIES`) and the split probe's
+    arms (``scripts/split_probe.py``, ``data/diagnostics/split_probe.csv``, keyed by mode
+    and construction), each where stored. Columns: arm (:data:`PROBE_ARMS`' labels), step,
+    return, grad_cosine (the split probe's agreement of the pair's and the MLP's action
+    gradients)."""
     frames = []
     fig3 = SpecResults("fig3", data, 100_000, 1, tasks=[task]).curves()
     for variant in ("DDPG", "BCDA-DDPG"):
         f = fig3[(fig3["variant"] == variant) & (fig3["step"] <= steps)]
         frames.append(f.assign(arm=PROBE_ARMS[variant])[["arm", "step", "return"]])
-    recal = SpecResults("recal_v2", data, steps, 1, tasks=[task]).curves()
-    frames.append(recal.assign(arm=PROBE_ARMS["recal"])[["arm", "step", "return"]])
-    v4 = SpecResults("quadratic_v4", data, steps, 1, tasks=[task]).curves()
-    frames.append(v4.assign(arm=v4["variant"].map(PROBE_ARMS))[["arm", "step", "return"]])
+    for study, arms in PROBE_STUDIES.items():
+        c = SpecResults(study, data, steps, 1, tasks=[task]).curves()
+        frames.append(c.assign(arm=c["variant"].map(arms).map(PROBE_ARMS))[
+            ["arm", "step", "return"]])
     path = data / "diagnostics" / "split_probe.csv"
     if path.exists():
         split = pd.read_csv(path)
         split = split[(split["task"] == task) & (split["step"] <= steps)]
         built = split.get("construction", pd.Series("v2", index=split.index))  # v2 before
-        key = split["mode"].where(built == "v2", built + " " + split["mode"])
+        key = split["mode"].where(built == "v2", built + "-" + split["mode"])
         frames.append(split.assign(arm=key.map(PROBE_ARMS))[
             ["arm", "step", "return", "grad_cosine"]])
     out = pd.concat([f for f in frames if len(f)], ignore_index=True)

@@ -328,5 +328,5 @@ def test_probe_curves_name_the_split_arms_by_mode_and_construction(tmp_path, wit
     got = probe_curves("DIN", tmp_path)
     want = {PROBE_ARMS["bcn-actor"]: 1.0}
     if with_column:
-        want[PROBE_ARMS["v4 bcn-actor"]] = 2.0
+        want[PROBE_ARMS["v4-bcn-actor"]] = 2.0
     assert dict(zip(got["arm"], got["return"])) == want

@@ -379,13 +379,17 @@ class BroadFeatures(nn.Module):
     def _standardise(self, x: Tensor) -> Tensor:
         return (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
 
-    def _action_terms(self, x: Tensor) -> Tensor:
+    def _action_terms(self, x: Tensor, centre: Tensor | None = None) -> Tensor:
         """``[z_s | a (x) [1, z_s] | a_i a_j (i <= j)]`` on the standardised action ``a`` and
         ``bcn.action_terms`` random nodes ``z_s`` of the state: with the output weights, any
         ``Q = v(s) + g(s)^T a + a^T M a`` whose ``v, g`` the nodes span, so ``dQ/da = g(s) +
-        2 M a`` is fitted directly (a second-order expansion of Q in the action)."""
+        2 M a`` is fitted directly (a second-order expansion of Q in the action). ``centre``
+        (``bcn.action_centre``): ``a`` is measured from these actions instead."""
         xs = self._standardise(x)
         a = xs[:, self.in_dim - self.act_dim:]
+        if centre is not None:  # the standardised distance from the centre
+            acts = slice(self.in_dim - self.act_dim, self.in_dim)
+            a = (x[:, acts] - centre.to(x.dtype)) / self.std[acts].to(x.dtype)
         z = self.action_state(xs)
         phi = torch.cat([torch.ones_like(z[:, :1]), z], dim=1)
         i, j = torch.triu_indices(self.act_dim, self.act_dim, device=x.device)
@@ -414,14 +418,14 @@ class BroadFeatures(nn.Module):
                           [w.weight.shape[1] for w in self.windows])
         return cache[key]
 
-    def forward(self, x: Tensor) -> Tensor:
+    def forward(self, x: Tensor, centre: Tensor | None = None) -> Tensor:
         """A = [1 | Z | H] (v2; [Z | H] for v1) for inputs x (N, d), in ``bcn.precision``,
-        differentiable in x."""
+        differentiable in x; ``centre``: the actions the action terms are measured from."""
         x = x.to(self.dtype)
         zs = self._windows(x)
         hs = [e(zs) for e in self.enhancements]
         ones = torch.ones(x.shape[0], 1, dtype=x.dtype, device=x.device) if self.biased else None
-        quad = self._action_terms(x) if hasattr(self, "action_state") else None
+        quad = self._action_terms(x, centre) if hasattr(self, "action_state") else None
         return torch.cat([ones if k == "c" else quad if k == "q" else zs[i] if k == "z"
                           else hs[i] for k, i in self.order], dim=1)
 
@@ -462,13 +466,13 @@ class BCN(nn.Module):
         self.rhs: Tensor | None = None
         self.fits = 0
 
-    def forward(self, x: Tensor, target: bool = False) -> Tensor:
+    def forward(self, x: Tensor, target: bool = False, centre: Tensor | None = None) -> Tensor:
         """Q for inputs ``x = [s, a]`` (N, d) as float32 (N,); Eq. (7)."""
-        A = self.features(x)
+        A = self.features(x, centre)
         W = self.target_weight if target else self.weight
         return (A @ W.to(A.dtype)).squeeze(-1).to(torch.float32)
 
-    def fit(self, x: Tensor, y: Tensor) -> float:
+    def fit(self, x: Tensor, y: Tensor, centre: Tensor | None = None) -> float:
         """Ridge-fit ``W`` to targets ``y`` on inputs ``x`` (Eq. (9)); return the normalised
         squared error of the *previous* W on this fresh batch (a held-out loss)."""
         x = x.detach().to(DTYPE)
@@ -476,7 +480,7 @@ class BCN(nn.Module):
         if not self.features.calibrated:
             self.features.calibrate(x)
         with torch.no_grad():
-            A = self.features(x).to(DTYPE)  # nodes in bcn.precision, the ridge in float64
+            A = self.features(x, centre).to(DTYPE)  # nodes in bcn.precision, ridge in float64
             held_out = float(((A @ self.weight - y) ** 2).mean() / (y.var() + 1e-12))
             p = self.cfg.dropout
             if p > 0:  # inverted dropout on enhancement nodes, during the fit only

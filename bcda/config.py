@@ -204,6 +204,11 @@ class BCNConfig:
     """Random nodes of the state whose products with the action enter A, with the action's
     own squares and cross products: Q to second order in a around each state, so that dQ/da
     is fitted directly (0: none; the capability page's value-bowl probe)."""
+    action_centre: str = knob("none", before="none")
+    """What the action terms' action is measured from: 'none' (the action itself) or
+    'target_policy' (``a - pi_t(s)``, the target actor's action: the terms then vary with
+    the exploration around the policy, not with the state through the policy's action, so
+    that the fit of the state part cannot leak into them; TD3 and DDPG only)."""
     constant_inputs: str = knob("clamp", before="clamp")
     """How the input standardisation treats an input constant on the calibration data:
     'clamp' (its standard deviation floored at 1e-6, as stored runs had: a value it takes
@@ -301,6 +306,12 @@ class BCNConfig:
         _check(self.features != "v4" or self.action_terms >= 1, "bcn.action_terms",
                "an integer >= 1 under bcn.features='v4' (its only path from the action)",
                self.action_terms)
+        _check(self.action_centre in ("none", "target_policy"), "bcn.action_centre",
+               "'none' or 'target_policy'", self.action_centre)
+        _check(self.action_centre == "none" or (self.action_terms >= 1 and self.il == "none"
+                                                 and self.recalibrate_every == 0),
+               "bcn.action_centre", "'none' without bcn.action_terms, or with incremental "
+               "learning or recalibration", self.action_centre)
         _check(self.state_windows > 0 or self.state_enhancement_nodes == 0,
                "bcn.state_enhancement_nodes", "0 without bcn.state_windows",
                self.state_enhancement_nodes)

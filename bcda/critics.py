@@ -156,16 +156,28 @@ class BCNCritic:
         self.qf = nn.ModuleList(  # drawn on the CPU, then moved: the same layers on any device
             nn.ModuleList(BCN(obs_dim + act_dim, cfg, gen, act_dim) for _ in range(cfg.ensemble))
             for _ in range(n)).to(device)
+        self.centre: nn.Module | None = None  # bcn.action_centre: the policy, set by TD3
         self.il_events = 0
         self._fits = 0
         self._held_out: list[float] = []
         self._best = float("inf")
 
+    def _centre(self, obs: Tensor) -> Tensor | None:
+        """The actions the action terms are measured from (``bcn.action_centre``), or None."""
+        if self.cfg.action_centre == "none":
+            return None
+        if self.centre is None:
+            raise RuntimeError("bcn.action_centre: the agent has not set the critic's centre")
+        with torch.no_grad():
+            return self.centre(obs)
+
     def _q(self, obs: Tensor, act: Tensor, heads: int, target: bool) -> Tensor:
         x = torch.cat([obs, act], dim=1)
+        c = self._centre(obs)
         out = []
         for members in self.qf[:heads]:
-            out.append(combine(torch.stack([m(x, target) for m in members]), self.cfg.ensemble_q))
+            out.append(combine(torch.stack([m(x, target, c) for m in members]),
+                               self.cfg.ensemble_q))
         return torch.stack(out)
 
     def q(self, obs: Tensor, act: Tensor, heads: int | None = None) -> Tensor:
@@ -178,7 +190,8 @@ class BCNCritic:
 
     def fit(self, obs: Tensor, act: Tensor, target: Tensor, step: int) -> dict[str, float]:
         x = torch.cat([obs, act], dim=1)
-        held_out = [m.fit(x, target) for members in self.qf for m in members]
+        c = self._centre(obs)
+        held_out = [m.fit(x, target, c) for members in self.qf for m in members]
         self._fits += 1
         self._maybe_grow(step, sum(held_out) / len(held_out))
         return {"critic_loss": held_out[0]}

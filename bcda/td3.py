@@ -49,6 +49,8 @@ class TD3:
         self.actor_target.requires_grad_(False)
         self.actor_optimizer = adam(self.actor.parameters(), cfg.policy_lr, cfg.fused_adam)
         self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics, self.device)
+        if cfg.critic == "bcn":  # bcn.action_centre: the action terms' origin
+            self.critic.centre = self.actor_target
         self.low = torch.as_tensor(low, dtype=torch.float32, device=self.device)
         self.high = torch.as_tensor(high, dtype=torch.float32, device=self.device)
         self.rng = np.random.default_rng(cfg.seed + 2)

@@ -1,0 +1,67 @@
+"""Probe (issue 36): the bowl under a state value, on the actions a learning actor takes.
+
+``value_fit_probe.py`` scores the bowl under a state value on uniform random actions,
+independent of the state. Near a policy the action is mostly a function of the state
+(``a = pi(s)`` plus noise of 0.1 half-widths, :func:`bcda.capability.near_policy`), so a
+regressor can explain the state value through its action dependence. Here the same target
+is fitted on such actions (the nodes calibrated on the uniform warm-up, as in a run) and
+dQ/da scored against the bowl's gradient on later episodes, for v2, v4, v4 with the action
+measured from the policy's (``bcn.action_centre``) and the MLP reference, at ratios of the
+value's standard deviation to the bowl's up to 100.
+
+Writes data/diagnostics/near_policy_value.csv.
+    python scripts/near_policy_value_probe.py      (about 8 CPU minutes)
+"""
+
+from pathlib import Path
+
+import pandas as pd
+import torch
+
+from bcda.capability import (DTYPE, HELD_OUT, TRAIN, V2, V4, Sample, bcn_regressor,
+                             calibrated_bcn, mlp_regressor, near_policy, random_policy_sample,
+                             value_bowl_score)
+from bcda.config import BCNConfig
+
+OUT = Path(__file__).resolve().parent.parent / "data" / "diagnostics" / "near_policy_value.csv"
+RATIOS = (0, 10, 30, 100)
+V4_CENTRED = BCNConfig(ensemble=1, features="v4", action_windows=0, action_terms=50,
+                       action_centre="target_policy")
+
+
+def centred_regressor(cfg, warm):
+    """A BCN whose action terms measure the action from the policy's, ``near_policy``'s
+    noise-free action (what the target actor gives a run)."""
+    def policy(obs, like):
+        blank = Sample(obs, torch.zeros(len(obs), like.act.shape[1], dtype=DTYPE), like.rew,
+                       like.low, like.high)
+        return near_policy(blank, warm, sigma=0.0).act
+
+    def fit(train, y):
+        net = calibrated_bcn(cfg, warm)
+        s_dim = train.obs.shape[1]
+        net.fit(train.x, y, centre=policy(train.obs, train))
+        return lambda x: net(x, centre=policy(x[:, :s_dim].detach(), train)).to(DTYPE)
+    return fit
+
+
+def main():
+    torch.set_num_threads(1)
+    rows = []
+    for task in ("DIN", "REA", "HCH"):
+        warm, later = random_policy_sample(task, TRAIN + HELD_OUT).split(TRAIN)
+        train, test = near_policy(warm, warm, seed=0), near_policy(later, warm, seed=1)
+        regs = {"v2": bcn_regressor(V2, warm=warm), "v4": bcn_regressor(V4, warm=warm),
+                "v4, action from the policy's": centred_regressor(V4_CENTRED, warm),
+                "MLP": mlp_regressor()}
+        for ratio in RATIOS:
+            for name, fit in regs.items():
+                rows.append({"task": task, "regressor": name, "ratio": ratio,
+                             **value_bowl_score(fit, train, test, ratio)})
+                print(rows[-1], flush=True)
+    pd.DataFrame(rows).to_csv(OUT, index=False)
+    print(f"wrote {OUT}")
+
+
+if __name__ == "__main__":
+    main()

@@ -162,13 +162,30 @@ def calibrated_bcn(cfg: BCNConfig, train: Sample, seed: int = 0) -> BCN:
     return net
 
 
-def bcn_regressor(cfg: BCNConfig, seed: int = 0, warm: Sample | None = None) -> Regressor:
+def policy_action(ref: Sample) -> Callable[[Tensor], Tensor]:
+    """The noise-free action of :func:`near_policy`'s policy for states (what a run's target
+    actor gives), as a map of states to actions."""
+    def pi(obs: Tensor) -> Tensor:
+        blank = Sample(obs, torch.zeros(len(obs), ref.act.shape[1], dtype=DTYPE), ref.rew,
+                       ref.low, ref.high)
+        return near_policy(blank, ref, sigma=0.0).act
+    return pi
+
+
+def bcn_regressor(cfg: BCNConfig, seed: int = 0, warm: Sample | None = None,
+                  centre: Callable[[Tensor], Tensor] | None = None) -> Regressor:
     """:func:`calibrated_bcn`, then one ridge fit of Eq. (9). ``warm``: calibrate on these
-    samples instead (a run's uniform warm-up, when the fit is to later, near-policy data)."""
+    samples instead (a run's uniform warm-up, when the fit is to later, near-policy data).
+    ``centre`` (with ``bcn.action_centre``): a map of states to the actions the action terms
+    are measured from, such as :func:`policy_action`."""
     def fit(train: Sample, y: Tensor) -> Callable[[Tensor], Tensor]:
         net = calibrated_bcn(cfg, warm or train, seed)
-        net.fit(train.x, y)
-        return lambda x: net(x).to(DTYPE)
+        s_dim = train.obs.shape[1]
+
+        def at(x: Tensor) -> Tensor | None:
+            return centre(x[:, :s_dim].detach()) if centre else None
+        net.fit(train.x, y, centre=at(train.x))
+        return lambda x: net(x, centre=at(x)).to(DTYPE)
     return fit
 
 
@@ -256,6 +273,9 @@ V1 = BCNConfig(ensemble=1, features="v1", action_windows=0)
 """The first stored construction: no node biases, no intercept."""
 V4 = BCNConfig(ensemble=1, features="v4", action_windows=0, action_terms=50)
 """v2's nodes on the state alone, the action to second order (``bcn.features="v4"``)."""
+V4_CENTRED = BCNConfig(ensemble=1, features="v4", action_windows=0, action_terms=50,
+                       action_centre="target_policy")
+"""v4 with the action terms' action measured from the policy's (``bcn.action_centre``)."""
 STATE_BLOCK = BCNConfig(ensemble=1, state_windows=5, state_enhancement_nodes=250,
                         enhancement_nodes=250)
 """v2 with a block fed by the state alone, about as many nodes as v2 (751 against 701)."""

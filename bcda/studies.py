@@ -180,6 +180,18 @@ def value_fit(path: Path | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     return bowl.reset_index(drop=True), replay
 
 
+def near_policy_value(path: Path | None = None) -> pd.DataFrame:
+    """The near-policy value-bowl probe (``scripts/near_policy_value_probe.py``): per task
+    and ratio of the state value's spread to the bowl's, each regressor's cosine of dQ/da
+    with the bowl's gradient, on the actions a learning actor takes."""
+    raw = pd.read_csv(path or DATA / "diagnostics" / "near_policy_value.csv")
+    table = raw.pivot_table(index=["task", "ratio"], columns="regressor", values="cosine",
+                            sort=False)
+    table = table[list(dict.fromkeys(raw["regressor"]))].round(2)
+    table.columns.name = None
+    return table
+
+
 def online_probe(path: Path | None = None, steps: tuple[int, ...] = (10_000, 20_000, 30_000)
                  ) -> pd.DataFrame:
     """The online probe (``scripts/online_probe.py``) at ``steps``: per task and critic,

@@ -18,31 +18,12 @@ from pathlib import Path
 import pandas as pd
 import torch
 
-from bcda.capability import (DTYPE, HELD_OUT, TRAIN, V2, V4, Sample, bcn_regressor,
-                             calibrated_bcn, mlp_regressor, near_policy, random_policy_sample,
+from bcda.capability import (HELD_OUT, TRAIN, V2, V4, V4_CENTRED, bcn_regressor,
+                             mlp_regressor, near_policy, policy_action, random_policy_sample,
                              value_bowl_score)
-from bcda.config import BCNConfig
 
 OUT = Path(__file__).resolve().parent.parent / "data" / "diagnostics" / "near_policy_value.csv"
 RATIOS = (0, 10, 30, 100)
-V4_CENTRED = BCNConfig(ensemble=1, features="v4", action_windows=0, action_terms=50,
-                       action_centre="target_policy")
-
-
-def centred_regressor(cfg, warm):
-    """A BCN whose action terms measure the action from the policy's, ``near_policy``'s
-    noise-free action (what the target actor gives a run)."""
-    def policy(obs, like):
-        blank = Sample(obs, torch.zeros(len(obs), like.act.shape[1], dtype=DTYPE), like.rew,
-                       like.low, like.high)
-        return near_policy(blank, warm, sigma=0.0).act
-
-    def fit(train, y):
-        net = calibrated_bcn(cfg, warm)
-        s_dim = train.obs.shape[1]
-        net.fit(train.x, y, centre=policy(train.obs, train))
-        return lambda x: net(x, centre=policy(x[:, :s_dim].detach(), train)).to(DTYPE)
-    return fit
 
 
 def main():
@@ -52,7 +33,8 @@ def main():
         warm, later = random_policy_sample(task, TRAIN + HELD_OUT).split(TRAIN)
         train, test = near_policy(warm, warm, seed=0), near_policy(later, warm, seed=1)
         regs = {"v2": bcn_regressor(V2, warm=warm), "v4": bcn_regressor(V4, warm=warm),
-                "v4, action from the policy's": centred_regressor(V4_CENTRED, warm),
+                "v4, action from the policy's": bcn_regressor(V4_CENTRED, warm=warm,
+                                                              centre=policy_action(warm)),
                 "MLP": mlp_regressor()}
         for ratio in RATIOS:
             for name, fit in regs.items():

@@ -330,3 +330,21 @@ def test_probe_curves_name_the_split_arms_by_mode_and_construction(tmp_path, wit
     if with_column:
         want[PROBE_ARMS["v4-bcn-actor"]] = 2.0
     assert dict(zip(got["arm"], got["return"])) == want
+
+
+def test_measuring_the_action_from_the_policy_keeps_reachers_gradient_near_a_policy():
+    """On near-policy actions (a = pi(s) plus DDPG's noise) under a state value ten times the
+    bowl's spread, v4 with its action terms measured from the policy's action keeps the
+    bowl's gradient (cosine above 0.6) where plain v4 does not (below 0.55): the terms then
+    vary with the exploration alone. Also checks the stored probe's rows of the BCNs."""
+    from bcda.capability import V4_CENTRED, near_policy, policy_action
+    warm, later = _sample("REA")
+    train, test = near_policy(warm, warm, seed=0), near_policy(later, warm, seed=1)
+    got = {"v4": value_bowl_score(bcn_regressor(V4, warm=warm), train, test, 10),
+           "v4, action from the policy's": value_bowl_score(
+               bcn_regressor(V4_CENTRED, warm=warm, centre=policy_action(warm)), train, test, 10)}
+    assert got["v4, action from the policy's"]["cosine"] > 0.6 > 0.55 > got["v4"]["cosine"], got
+    stored = pd.read_csv(DATA / "diagnostics" / "near_policy_value.csv")
+    for name, scores in got.items():
+        row = stored[(stored.task == "REA") & (stored.ratio == 10) & (stored.regressor == name)]
+        assert row["cosine"].item() == pytest.approx(scores["cosine"], abs=1e-3), name

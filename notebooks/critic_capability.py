@@ -14,15 +14,16 @@
 # ---
 
 # %% [markdown]
-# # Can the broad critic represent Q? Three constructions
+# # Can the broad critic represent Q? Four constructions
 #
 # **Why this page comes first.** A critic that cannot represent the value of a task
 # cannot train an actor on it, whatever the training rule. Every broad-critic run stored
 # before issue 36 used the `v1` construction. Its nodes had no effective bias and its
 # readout no intercept, so its $Q$ was nearly an odd function of the standardised input
 # ({doc}`method <../book/method>`). This page tests the `v1` critic, the fixed `v2` critic
-# (the default) and `v3`, `v2` on BLS's linear feature nodes and max-scaled enhancement
-# nodes, on the functions a $Q$ must be able to take.
+# (the default), `v3`, `v2` on BLS's linear feature nodes and max-scaled enhancement
+# nodes, and `v4`, whose nodes read the state alone and whose action enters to second
+# order, on the functions a $Q$ must be able to take.
 #
 # **The tests** (`bcda.capability`, run in `make test` by `tests/test_capability.py`). On
 # each task, 12,000 steps of the random policy give real $(s, a)$ samples. One BCN is
@@ -74,13 +75,14 @@ plt.show()
 
 # %% tags=["nbval-check-output", "hide-input"]
 n = len(table)
-passed = {reg: int(table[f"{reg} passes"].sum()) for reg in ("v1", "v2", "v3", "mlp")}
+passed = {reg: int(table[f"{reg} passes"].sum()) for reg in ("v1", "v2", "v3", "v4", "mlp")}
 for reg, k in passed.items():
     glue(f"cap_{reg}_passes", k, display=False)
 glue("cap_tests", n, display=False)
 v1_left = table.index[table["v1 passes"].astype(bool)]
 v2_gaps = table.index[~table["v2 passes"].astype(bool)]
 v3_gaps = table.index[~table["v3 passes"].astype(bool)]
+v4_gaps = table.index[~table["v4 passes"].astype(bool)]
 
 
 def cells(index):
@@ -96,7 +98,8 @@ Markdown(
     "need interactions of state and action that 500 random enhancement nodes resolve less "
     f"well than the MLP. v3 passes {passed['v3']}, missing {cells(v3_gaps)}, by less; it is "
     "not the default because its linear windows repeat one another's span (see the method "
-    "page). Bars below $10^{-6}$ are drawn at $10^{-6}$.")
+    f"page). v4 passes {passed['v4']}, missing {cells(v4_gaps)} at the paper's λ (see "
+    "below). Bars below $10^{-6}$ are drawn at $10^{-6}$.")
 
 
 # %% [markdown]
@@ -107,7 +110,7 @@ Markdown(
 # the target's action gradient. The CSV holds both.
 
 # %% tags=["nbval-check-output", "hide-input"]
-regs = ("v1", "v2", "v3", "mlp")
+regs = ("v1", "v2", "v3", "v4", "mlp")
 plots.save_table(table[["NMSE bound", *(f"{r} NMSE" for r in regs), "cosine bound",
                         *(f"{r} cosine" for r in regs)]], out, "capability")
 nmse = table[["NMSE bound", *(f"{r} NMSE" for r in regs)]]
@@ -263,7 +266,9 @@ pa
 # action gradient; `v2`'s bends as the value grows, because the part of the value its random
 # nodes cannot fit is left to nodes that also move with $a$. A block of nodes fed by the
 # state alone (`bcn.state_windows`, with enhancement nodes of its own) closes most of the gap
-# on the one-action tasks, not on Reacher or HalfCheetah.
+# on the one-action tasks, not on Reacher or HalfCheetah. `v4` closes it on all four: its
+# nodes read the state alone and the action enters only through a second-order block, so
+# the part of the value its nodes miss cannot bend $\partial Q/\partial a$.
 
 # %% tags=["hide-input"]
 from bcda.studies import online_probe, value_fit
@@ -376,8 +381,8 @@ probes = {task: probe_curves(task, data) for task in ("DIN", "REA")}
 fig = plots.probe_curves_figure(probes)
 plots.save_figure(fig, out, "probe_curves",
                   alt="Evaluation return against the step for MLP-DDPG, the default pair, "
-                      "the pair with recalibrated nodes and the two arms of the split probe, "
-                      "on InvertedDoublePendulum and Reacher")
+                      "the pair with recalibrated nodes, the pair on the v4 critic and the "
+                      "arms of the split probe, on InvertedDoublePendulum and Reacher")
 plt.show()
 
 # %% tags=["nbval-check-output", "hide-input"]
@@ -386,7 +391,11 @@ plots.save_table(probe_table, out, "probe_summary")
 arm_key = {label: key.replace("-", "_") for key, label in PROBE_ARMS.items()}
 for (task, arm), row in probe_table.iterrows():  # the method and status pages' numbers
     glue(f"probe_{task}_{arm_key[arm]}", float(row["final return"]), display=False)
-glue("probe_agreement_max", float(probe_table["gradient agreement"].max()), display=False)
+v2_split = [PROBE_ARMS[k] for k in ("bcn-actor", "mlp-actor", "mlp-mlp")]
+glue("probe_agreement_max", float(probe_table.loc["DIN"].loc[v2_split, "gradient agreement"]
+                                  .max()), display=False)
+glue("probe_agreement_v4", float(probe_table.loc[("DIN", PROBE_ARMS["v4-bcn-actor"]),
+                                                 "gradient agreement"]), display=False)
 probe_table
 
 # %% [markdown]
@@ -403,6 +412,50 @@ probe_table
 # are poor targets to bootstrap on, and its action gradient is no direction to climb even
 # on good targets. Fitted to the same targets as the MLP, its gradient agrees with the
 # MLP's by a mean cosine of at most {glue:text}`probe_agreement_max:.2f`.
+
+# %% [markdown]
+# ## A critic whose action gradient is fitted directly: `v4`
+#
+# **The construction.** `bcn.features="v4"` keeps `v2`'s nodes (ten windows, 500
+# enhancement nodes, random biases, the intercept) but feeds them the state alone. The
+# action enters through one block built on `bcn.action_terms` = 50 random nodes $z_s$ of the
+# state: the columns $[z_s \mid a \otimes [1, z_s] \mid a_i a_j]$. With the output weights
+# this is $Q = v(s) + g(s)^\top a + a^\top M a$, a second-order expansion in the action
+# around each state, like NAF's quadratic advantage (Gu et al., 2016) but fitted by ridge
+# regression. $\partial Q/\partial a = g(s) + 2 M a$ comes from that block alone.
+#
+# **What it can represent.** It passes {glue:text}`cap_v4_passes` of the
+# {glue:text}`cap_tests` capability tests; the miss is InvertedPendulum's reward at the
+# paper's λ. Under a state value its action gradient holds on all four tasks of the
+# value-bowl figure above, above the MLP's.
+#
+# **It still does not learn InvertedDoublePendulum** (the figure and table above, seed 0,
+# 30,000 steps). The pair on `v4` ends at {glue:text}`probe_DIN_v4:.0f` (at λ = 1,
+# {glue:text}`probe_DIN_v4_lam1:.0f`), against the `v2` pair's
+# {glue:text}`probe_DIN_BCDA_DDPG:.0f`. On Reacher it ends at
+# {glue:text}`probe_REA_v4:.1f` ({glue:text}`probe_REA_v4_lam1:.1f`), a little above
+# `v2`'s {glue:text}`probe_REA_BCDA_DDPG:.1f` and below MLP-DDPG's
+# {glue:text}`probe_REA_DDPG:.1f`. In the split probe an actor that ascends the `v4` pair
+# on the MLP's targets ends at {glue:text}`probe_DIN_v4_bcn_actor:.0f`, and the two critics'
+# gradients agree by a mean cosine of {glue:text}`probe_agreement_v4:.2f`: chance, as with
+# `v2`.
+#
+# **Why the tests did not see it.** They fit on uniform random actions, which are
+# independent of the state. Near a policy the action is mostly a function of the state,
+# $a \approx \pi(s)$ plus noise of 0.1 half-widths. The probe below fits the bowl under a
+# state value on such actions (`scripts/near_policy_value_probe.py`,
+# `data/diagnostics/near_policy_value.csv`). It also tries `v4` with its action measured
+# from the policy's (`bcn.action_centre="target_policy"`, $a - \pi_t(s)$ in the block),
+# which leaves the block only the exploration around the policy. The cells are the cosine of
+# $\partial Q/\partial a$ with the bowl's gradient; `ratio` is the value's spread over the
+# bowl's.
+
+# %% tags=["nbval-check-output", "hide-input"]
+from bcda.studies import near_policy_value
+
+near = near_policy_value(data / "diagnostics" / "near_policy_value.csv")
+plots.save_table(near, out, "near_policy_value")
+near
 
 # %% [markdown]
 # The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at

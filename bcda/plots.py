@@ -284,8 +284,10 @@ def probe_curves_figure(curves: Mapping[str, pd.DataFrame]) -> Figure:
     return against the step, one colour per arm across the panels, in the order the arms
     first appear."""
     arms = list(dict.fromkeys(a for t in curves.values() for a in t["arm"]))  # drawn order
-    colors = dict(zip(arms, plt.cm.tab10.colors))
-    fig, axes = plt.subplots(1, len(curves), figsize=(5.2 * len(curves), 3.8), squeeze=False)
+    colors = dict(zip(arms, (plt.cm.tab10 if len(arms) <= 10 else plt.cm.tab20).colors))
+    rows = -(-len(arms) // 2)  # legend rows, under the panels
+    height = 3.8 + 0.3 * rows
+    fig, axes = plt.subplots(1, len(curves), figsize=(5.2 * len(curves), height), squeeze=False)
     for ax, (task, table) in zip(axes[0], curves.items()):
         for arm, sub in table.groupby("arm", sort=False):
             ax.plot(sub["step"] / 1000, sub["return"], lw=1.3, color=colors[arm], label=arm)
@@ -294,9 +296,9 @@ def probe_curves_figure(curves: Mapping[str, pd.DataFrame]) -> Figure:
         ax.set(xlabel="environment step (thousands)", title=f"{task}, seed 0")
     axes[0, 0].set_ylabel("evaluation return")
     handles = [plt.Line2D([], [], color=colors[a], lw=1.3) for a in arms]
-    fig.legend(handles, arms, loc="lower center", ncol=2, bbox_to_anchor=(0.5, -0.16),
+    fig.legend(handles, arms, loc="lower center", ncol=2, bbox_to_anchor=(0.5, 0),
                frameon=False)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.3 * rows / height + 0.02, 1, 1))
     return fig
 
 

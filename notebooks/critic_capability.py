@@ -289,6 +289,8 @@ plt.show()
 
 # %% tags=["nbval-check-output", "hide-input"]
 plots.save_table(replay, out, "own_replay")
+for reg in ("MLP", "v2", "v4"):
+    glue(f"replay_{reg}_nmse", float(replay.loc[reg, "NMSE on held-out steps"]), display=False)
 replay
 
 # %% [markdown]
@@ -414,6 +416,18 @@ probe_table
 # MLP's by a mean cosine of at most {glue:text}`probe_agreement_max:.2f`.
 
 # %% [markdown]
+# The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at
+# the default λ `v3`'s action gradient already survives noisy targets). Its first runs
+# came after `v2`'s; a row with fewer than 3 seeds is not complete.
+
+# %% tags=["nbval-check-output", "hide-input"]
+rules_v3 = rules_table(data, spec="rules_v3")
+plots.save_table(rules_v3, out, "rules_v3_table")
+rules_v3[["seeds", "diverged", "diverged at", "max average return", "final return",
+          "step to 90% of MLP final", "ms/step"]]
+
+
+# %% [markdown]
 # ## A critic whose action gradient is fitted directly: `v4`
 #
 # **The construction.** `bcn.features="v4"` keeps `v2`'s nodes (ten windows, 500
@@ -429,8 +443,8 @@ probe_table
 # paper's λ. Under a state value its action gradient holds on all four tasks of the
 # value-bowl figure above, above the MLP's.
 #
-# **It still does not learn InvertedDoublePendulum** (the figure and table above, seed 0,
-# 30,000 steps). The pair on `v4` ends at {glue:text}`probe_DIN_v4:.0f` (at λ = 1,
+# **It still does not learn InvertedDoublePendulum** (the probe figure and table above,
+# seed 0, 30,000 steps). The pair on `v4` ends at {glue:text}`probe_DIN_v4:.0f` (at λ = 1,
 # {glue:text}`probe_DIN_v4_lam1:.0f`), against the `v2` pair's
 # {glue:text}`probe_DIN_BCDA_DDPG:.0f`. On Reacher it ends at
 # {glue:text}`probe_REA_v4:.1f` ({glue:text}`probe_REA_v4_lam1:.1f`), a little above
@@ -458,12 +472,14 @@ plots.save_table(near, out, "near_policy_value")
 near
 
 # %% [markdown]
-# The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at
-# the default λ `v3`'s action gradient already survives noisy targets). Its first runs
-# came after `v2`'s; a row with fewer than 3 seeds is not complete.
-
-# %% tags=["nbval-check-output", "hide-input"]
-rules_v3 = rules_table(data, spec="rules_v3")
-plots.save_table(rules_v3, out, "rules_v3_table")
-rules_v3[["seeds", "diverged", "diverged at", "max average return", "final return",
-          "step to 90% of MLP final", "ms/step"]]
+# **Near a policy every regressor loses the gradient as the value grows, the MLP as fast
+# as any.** `v4` keeps the most on InvertedDoublePendulum, and measured from the policy's
+# action it keeps the most on Reacher and HalfCheetah. End to end, that centred pair ends
+# InvertedDoublePendulum at {glue:text}`probe_DIN_v4_centred:.0f` and Reacher at
+# {glue:text}`probe_REA_v4_centred:.1f`. So a fit on stored samples cannot tell the MLP
+# critic, which learns InvertedDoublePendulum, from the broad one, which does not. What
+# fails there is not what a fit of $Q$ can represent, but how the critic's fit generalises
+# inside the training loop. One pointer: fitted to the observed return of
+# InvertedDoublePendulum's own replay (the table further up), `v4`'s held-out error is
+# {glue:text}`replay_v4_nmse:.2f`, against `v2`'s {glue:text}`replay_v2_nmse:.2f` and the
+# MLP's {glue:text}`replay_MLP_nmse:.2f`.

@@ -539,6 +539,9 @@ class SACConfig(Config):
         object.__setattr__(self, "alpha", parse_float("alpha", self.alpha, positive=True))
         object.__setattr__(self, "alpha_lr", parse_float("alpha_lr", self.alpha_lr, positive=True))
         _check(self.n_critics == 2, "n_critics", "2 for SAC", self.n_critics)
+        _check(self.bcn.action_centre == "none", "bcn.action_centre",
+               "'none' for SAC (it has no target actor to measure the action from)",
+               self.bcn.action_centre)
         _check(self.log_std_min < self.log_std_max, "log_std_min", "below log_std_max",
                self.log_std_min)
 

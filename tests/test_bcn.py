@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from bcda.bcn import BCN, gram_solve, ridge, ridge_add_columns, ridge_lstsq
-from bcda.config import BCNConfig, ConfigError, DDPGConfig, with_overrides
+from bcda.config import BCNConfig, ConfigError, DDPGConfig, SACConfig, with_overrides
 from bcda.critics import BCNCritic
 
 F64 = torch.float64
@@ -509,3 +509,6 @@ def test_v4_needs_its_action_terms():
         BCNConfig(features="v4", action_windows=0, action_terms=0)
     with pytest.raises(ConfigError, match="action_windows"):
         BCNConfig(features="v4", action_terms=50)
+    with pytest.raises(ConfigError, match="for SAC"):
+        with_overrides(SACConfig(critic="bcn"), ["bcn.features=v4",
+                                                 "bcn.action_centre=target_policy"])

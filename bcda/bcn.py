@@ -298,7 +298,8 @@ class BroadFeatures(nn.Module):
         # column blocks of A, in order of creation; "c" is the intercept column (v2)
         self.order: list[tuple[str, int]] = [("c", 0)] if self.biased else []
         # v4: the nodes read the state alone; the action enters through the action terms
-        self.node_inputs = slice(0, in_dim - act_dim) if cfg.features == "v4" and act_dim else None
+        state = slice(0, in_dim - act_dim)
+        self.node_inputs = state if cfg.features == "v4" and act_dim else None
         for _ in range(cfg.windows):
             self._add_window(cfg.feature_nodes, gen, self.node_inputs)
         actions = slice(in_dim - act_dim, in_dim) if act_dim else None
@@ -308,12 +309,12 @@ class BroadFeatures(nn.Module):
         if cfg.state_windows and act_dim:  # a block of A that is a function of s alone
             first = len(self.windows)
             for _ in range(cfg.state_windows):
-                self._add_window(cfg.feature_nodes, gen, slice(0, in_dim - act_dim))
+                self._add_window(cfg.feature_nodes, gen, state)
             self._add_enhancement(tuple(range(first, len(self.windows))),
                                   cfg.state_enhancement_nodes, gen)
         if cfg.action_terms and act_dim:  # Q to second order in a, with coefficients of s
-            self.action_state = _Window(in_dim, cfg.action_terms, "tanh", gen,
-                                        slice(0, in_dim - act_dim), self.biased)
+            self.action_state = _Window(in_dim, cfg.action_terms, "tanh", gen, state,
+                                        self.biased)
             self.order.append(("q", 0))
 
     # -- structure
@@ -386,10 +387,9 @@ class BroadFeatures(nn.Module):
         2 M a`` is fitted directly (a second-order expansion of Q in the action). ``centre``
         (``bcn.action_centre``): ``a`` is measured from these actions instead."""
         xs = self._standardise(x)
-        a = xs[:, self.in_dim - self.act_dim:]
-        if centre is not None:  # the standardised distance from the centre
-            acts = slice(self.in_dim - self.act_dim, self.in_dim)
-            a = (x[:, acts] - centre.to(x.dtype)) / self.std[acts].to(x.dtype)
+        acts = slice(self.in_dim - self.act_dim, self.in_dim)
+        a = xs[:, acts] if centre is None else (  # the standardised distance from the centre
+            (x[:, acts] - centre.to(x.dtype)) / self.std[acts].to(x.dtype))
         z = self.action_state(xs)
         phi = torch.cat([torch.ones_like(z[:, :1]), z], dim=1)
         i, j = torch.triu_indices(self.act_dim, self.act_dim, device=x.device)

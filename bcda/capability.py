@@ -318,3 +318,26 @@ def even_fraction(net: BCN, x: Tensor) -> float:
     keep = torch.cat([torch.full((f._block_width(k, i),), k != "c") for k, i in f.order])
     even, odd = (a + b)[:, keep] / 2, (a - b)[:, keep] / 2
     return float((even ** 2).sum() / ((even ** 2).sum() + (odd ** 2).sum()))
+
+
+def replay(path: Path | str) -> dict[str, np.ndarray]:
+    """A stored replay (``scripts/policy_replay_probe.py``): states, actions, observed
+    return-to-go, episode ids, and masks of the warm-up steps and of the kept steps (not the
+    last 300 steps of a truncated trajectory, whose return depends on the time left)."""
+    with np.load(path) as d:
+        return dict(d)
+
+
+def episode_split(d: dict[str, np.ndarray], seed: int = 0) -> tuple[Sample, Sample, Sample]:
+    """The warm-up, and the learned phase's kept steps split by whole episodes: 80 % fitted,
+    20 % scored, so that no neighbour of a scored step is fitted (return-to-go as ``rew``)."""
+    def part(rows: np.ndarray) -> Sample:
+        t = lambda v: torch.as_tensor(v, dtype=DTYPE)  # noqa: E731
+        return Sample(t(d["obs"][rows]), t(d["act"][rows]), t(d["ret"][rows]), t(d["low"]),
+                      t(d["high"]))
+    learned = ~d["warm"] & d["kept"]
+    ids = np.unique(d["episode"][learned])
+    scored = np.random.default_rng(seed).permutation(ids)[: max(1, len(ids) // 5)]
+    test = learned & np.isin(d["episode"], scored)
+    return (part(np.flatnonzero(d["warm"])), part(np.flatnonzero(learned & ~test)),
+            part(np.flatnonzero(test)))

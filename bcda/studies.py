@@ -166,18 +166,13 @@ def policy_actions(path: Path | None = None) -> pd.DataFrame:
     return table
 
 
-def value_fit(path: Path | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+def value_fit(path: Path | None = None) -> pd.DataFrame:
     """The value-fit probe (``scripts/value_fit_probe.py``): the bowl under a state value,
     one row per task, regressor and ratio of the value's standard deviation to the bowl's
-    (held-out NMSE and the cosine of dQ/da with the bowl's gradient); and the fit of the
-    observed return-to-go on BCDA-DDPG's own InvertedDoublePendulum replay, per regressor."""
+    (held-out NMSE and the cosine of dQ/da with the bowl's gradient)."""
     raw = pd.read_csv(path or DATA / "diagnostics" / "value_fit.csv")
     bowl = raw[raw["probe"] == "value_bowl"].astype({"ratio": int})
-    replay = raw[raw["probe"] == "own_replay"].set_index("regressor")[["train_nmse", "nmse"]]
-    replay = replay.rename(columns={"train_nmse": "NMSE on the fitted steps",
-                                    "nmse": "NMSE on held-out steps"}).round(3)
-    replay.index.name = None
-    return bowl.reset_index(drop=True), replay
+    return bowl.reset_index(drop=True)
 
 
 def near_policy_value(path: Path | None = None) -> pd.DataFrame:
@@ -188,6 +183,16 @@ def near_policy_value(path: Path | None = None) -> pd.DataFrame:
     table = raw.pivot_table(index=["task", "ratio"], columns="regressor", values="cosine",
                             sort=False)
     table = table[list(dict.fromkeys(raw["regressor"]))].round(2)
+    table.columns.name = None
+    return table
+
+
+def policy_replay(path: Path | None = None) -> pd.DataFrame:
+    """The replay probe (``scripts/policy_replay_probe.py``): per regressor, the NMSE of the
+    observed return-to-go on held-out episodes of each InvertedDoublePendulum replay."""
+    raw = pd.read_csv(path or DATA / "diagnostics" / "policy_replay.csv")
+    table = raw.pivot_table(index="regressor", columns="replay", values="nmse", sort=False)
+    table = table[list(dict.fromkeys(raw["replay"]))].round(2)
     table.columns.name = None
     return table
 

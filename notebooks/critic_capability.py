@@ -271,9 +271,9 @@ pa
 # the part of the value its nodes miss cannot bend $\partial Q/\partial a$.
 
 # %% tags=["hide-input"]
-from bcda.studies import online_probe, value_fit
+from bcda.studies import online_probe, policy_replay, value_fit
 
-bowl, replay = value_fit(data / "diagnostics" / "value_fit.csv")
+bowl = value_fit(data / "diagnostics" / "value_fit.csv")
 fig = plots.value_bowl_figure(bowl)
 plots.save_figure(fig, out, "value_bowl",
                   alt="Cosine of each regressor's action gradient with the bowl's against the "
@@ -281,17 +281,42 @@ plots.save_figure(fig, out, "value_bowl",
 plt.show()
 
 # %% [markdown]
-# **On InvertedDoublePendulum's own replay.** Fitted to the observed discounted return of
-# BCDA-DDPG's own trajectories (its 15,000-step replay, seed 0; calibrated on the warm-up as
-# in a run), the broad critic's error is about twice the MLP's, on the steps it fits as on
-# held-out ones. `v1`, whose scales come from the data it fits, does better than `v2`, whose
-# scales come from the warm-up; no node count or λ tried closes the gap.
+# **Held out by episode, on a replay.** Here the target is the observed discounted return of
+# InvertedDoublePendulum replays (seed 0), and whole episodes are held out
+# (`scripts/policy_replay_probe.py`, `data/diagnostics/policy_replay.csv`). One replay is
+# MLP-DDPG's first 20,000 steps, where its policy learns; the other is BCDA-DDPG's own
+# 15,000. The broad critics take their scales from the warm-up, as in a run, unless the row
+# says otherwise. The cells are the held-out NMSE.
 
 # %% tags=["nbval-check-output", "hide-input"]
-plots.save_table(replay, out, "own_replay")
-for reg in ("MLP", "v2", "v4"):
-    glue(f"replay_{reg}_nmse", float(replay.loc[reg, "NMSE on held-out steps"]), display=False)
+replay = policy_replay(data / "diagnostics" / "policy_replay.csv")
+plots.save_table(replay, out, "policy_replay")
+learner, own = replay.columns
+for key, reg in {"MLP": "MLP", "MLP_long": "MLP, 20,000 steps", "v2": "v2, λ = 2^-30",
+                 "v4": "v4", "v2_fit": "v2, scales from the fitted episodes",
+                 "v4_fit": "v4, scales from the fitted episodes", "v2_lam1": "v2, λ = 2^0"}.items():
+    glue(f"replay_{key}_nmse", float(replay.loc[reg, own]), display=False)
+    glue(f"learner_{key}_nmse", float(replay.loc[reg, learner]), display=False)
 replay
+
+# %% [markdown]
+# **On the replay where a policy learns, the broad critic generalises as the MLP reference
+# does; on its own replay it does not.** On MLP-DDPG's replay, `v2`'s held-out error is
+# {glue:text}`learner_v2_nmse:.2f`, against the reference MLP's
+# {glue:text}`learner_MLP_nmse:.2f` ({glue:text}`learner_MLP_long_nmse:.2f` after 20,000
+# Adam steps).
+#
+# BCDA-DDPG's own states spread over a third to a half of the warm-up's range in most
+# inputs. There `v2` at the paper's λ reaches {glue:text}`replay_v2_nmse:.2f`
+# against the MLP's {glue:text}`replay_MLP_nmse:.2f`, and `v4`
+# {glue:text}`replay_v4_nmse:.2f`, worse than the mean. With their scales from the fitted
+# episodes they reach {glue:text}`replay_v2_fit_nmse:.2f` and
+# {glue:text}`replay_v4_fit_nmse:.2f`; λ = 1 brings `v2` to
+# {glue:text}`replay_v2_lam1_nmse:.2f`. The capability test of this fit (within three times
+# the MLP's error) fails on the default, passes on `v2` with the refitted scales, and fails
+# on `v4` either way. End to end,
+# neither re-placing the nodes during a run nor a larger λ learns InvertedDoublePendulum
+# (the λ study further up; the online probe below).
 
 # %% [markdown]
 # During the run itself (`scripts/online_probe.py`, seed 0, the stored run's returns), the
@@ -480,6 +505,7 @@ near
 # critic, which learns InvertedDoublePendulum, from the broad one, which does not. What
 # fails there is not what a fit of $Q$ can represent, but how the critic's fit generalises
 # inside the training loop. One pointer: fitted to the observed return of
-# InvertedDoublePendulum's own replay (the table further up), `v4`'s held-out error is
+# InvertedDoublePendulum's own replay and held out by episode (the table further up),
+# `v4`'s error is
 # {glue:text}`replay_v4_nmse:.2f`, against `v2`'s {glue:text}`replay_v2_nmse:.2f` and the
 # MLP's {glue:text}`replay_MLP_nmse:.2f`.

@@ -341,3 +341,9 @@ def episode_split(d: dict[str, np.ndarray], seed: int = 0) -> tuple[Sample, Samp
     test = learned & np.isin(d["episode"], scored)
     return (part(np.flatnonzero(d["warm"])), part(np.flatnonzero(learned & ~test)),
             part(np.flatnonzero(test)))
+
+
+def joined(a: Sample, b: Sample) -> Sample:
+    """``a``'s samples then ``b``'s (the warm-up and the fitted episodes: a run's buffer)."""
+    return Sample(torch.cat([a.obs, b.obs]), torch.cat([a.act, b.act]),
+                  torch.cat([a.rew, b.rew]), a.low, a.high)

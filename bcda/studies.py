@@ -189,11 +189,13 @@ def near_policy_value(path: Path | None = None) -> pd.DataFrame:
 
 def policy_replay(path: Path | None = None) -> pd.DataFrame:
     """The replay probe (``scripts/policy_replay_probe.py``): per regressor, the NMSE of the
-    observed return-to-go on held-out episodes of each InvertedDoublePendulum replay."""
+    observed return-to-go on held-out episodes, per InvertedDoublePendulum replay and per
+    data fitted (the learned phase alone, or with the warm-up as in a run's buffer)."""
     raw = pd.read_csv(path or DATA / "diagnostics" / "policy_replay.csv")
-    table = raw.pivot_table(index="regressor", columns="replay", values="nmse", sort=False)
-    table = table[list(dict.fromkeys(raw["replay"]))].round(2)
-    table.columns.name = None
+    table = raw.pivot_table(index="regressor", columns=["replay", "fitted"], values="nmse",
+                            sort=False)
+    table = table[list(dict.fromkeys(zip(raw["replay"], raw["fitted"])))].round(2)
+    table.columns.names = [None, "fitted"]
     return table
 
 

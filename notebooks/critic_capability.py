@@ -285,38 +285,42 @@ plt.show()
 # InvertedDoublePendulum replays (seed 0), and whole episodes are held out
 # (`scripts/policy_replay_probe.py`, `data/diagnostics/policy_replay.csv`). One replay is
 # MLP-DDPG's first 20,000 steps, where its policy learns; the other is BCDA-DDPG's own
-# 15,000. The broad critics take their scales from the warm-up, as in a run, unless the row
-# says otherwise. The cells are the held-out NMSE.
+# 15,000. Each regressor is fitted on the learned phase's other episodes, alone or with the
+# warm-up, as a run's buffer holds them. The broad critics take their scales from the
+# warm-up, as in a run, unless the row says otherwise. The cells are the held-out NMSE.
 
 # %% tags=["nbval-check-output", "hide-input"]
 replay = policy_replay(data / "diagnostics" / "policy_replay.csv")
 plots.save_table(replay, out, "policy_replay")
-learner, own = replay.columns
+learner, own = dict.fromkeys(replay.columns.get_level_values(0))  # the two replays
+learned, buffer = dict.fromkeys(replay.columns.get_level_values(1))  # the two fits
 for key, reg in {"MLP": "MLP", "MLP_long": "MLP, 20,000 steps", "v2": "v2, λ = 2^-30",
-                 "v4": "v4", "v2_fit": "v2, scales from the fitted episodes",
-                 "v4_fit": "v4, scales from the fitted episodes", "v2_lam1": "v2, λ = 2^0"}.items():
-    glue(f"replay_{key}_nmse", float(replay.loc[reg, own]), display=False)
-    glue(f"learner_{key}_nmse", float(replay.loc[reg, learner]), display=False)
+                 "v4": "v4", "v2_fit": "v2, scales from the fitted data",
+                 "v4_fit": "v4, scales from the fitted data"}.items():
+    glue(f"replay_{key}_nmse", float(replay.loc[reg, (own, learned)]), display=False)
+    glue(f"buffer_{key}_nmse", float(replay.loc[reg, (own, buffer)]), display=False)
+    glue(f"learner_{key}_nmse", float(replay.loc[reg, (learner, buffer)]), display=False)
 replay
 
 # %% [markdown]
-# **On the replay where a policy learns, the broad critic generalises as the MLP reference
-# does; on its own replay it does not.** On MLP-DDPG's replay, `v2`'s held-out error is
-# {glue:text}`learner_v2_nmse:.2f`, against the reference MLP's
-# {glue:text}`learner_MLP_nmse:.2f` ({glue:text}`learner_MLP_long_nmse:.2f` after 20,000
-# Adam steps).
+# **Fitted as a run fits, the broad critic generalises within the bound; fitted on its
+# policy's steps alone, it does not.** With the warm-up in the fit, `v2`'s held-out error on
+# its own replay is {glue:text}`buffer_v2_nmse:.2f`, against the MLP's
+# {glue:text}`buffer_MLP_nmse:.2f`: about twice, inside the capability tests' three times
+# (`v4`: {glue:text}`buffer_v4_nmse:.2f`). On MLP-DDPG's replay the two are level
+# ({glue:text}`learner_v2_nmse:.2f` and {glue:text}`learner_MLP_nmse:.2f`).
 #
 # BCDA-DDPG's own states spread over a third to a half of the warm-up's range in most
-# inputs. There `v2` at the paper's λ reaches {glue:text}`replay_v2_nmse:.2f`
-# against the MLP's {glue:text}`replay_MLP_nmse:.2f`, and `v4`
-# {glue:text}`replay_v4_nmse:.2f`, worse than the mean. With their scales from the fitted
-# episodes they reach {glue:text}`replay_v2_fit_nmse:.2f` and
-# {glue:text}`replay_v4_fit_nmse:.2f`; λ = 1 brings `v2` to
-# {glue:text}`replay_v2_lam1_nmse:.2f`. The capability test of this fit (within three times
-# the MLP's error) fails on the default, passes on `v2` with the refitted scales, and fails
-# on `v4` either way. End to end,
-# neither re-placing the nodes during a run nor a larger λ learns InvertedDoublePendulum
-# (the λ study further up; the online probe below).
+# inputs. Fitted on them alone, `v2` reaches {glue:text}`replay_v2_nmse:.2f` against the
+# MLP's {glue:text}`replay_MLP_nmse:.2f`, and `v4` {glue:text}`replay_v4_nmse:.2f`, worse
+# than the mean; with their scales from those data, {glue:text}`replay_v2_fit_nmse:.2f` and
+# {glue:text}`replay_v4_fit_nmse:.2f`. The capability test of this fit
+# (`test_the_critic_generalises_across_episodes_of_its_own_replay`) fails where a critic
+# with warm-up scales fits the learned phase alone (strict xfails), and passes on the run's
+# buffer. So this test does not
+# tell the critic that learns InvertedDoublePendulum from the one that does not either: in a
+# run the warm-up holds the fit in place, and the error that is left, about twice the MLP's,
+# is what the online probe below finds for the TD targets.
 
 # %% [markdown]
 # During the run itself (`scripts/online_probe.py`, seed 0, the stored run's returns), the
@@ -504,8 +508,7 @@ near
 # {glue:text}`probe_REA_v4_centred:.1f`. So a fit on stored samples cannot tell the MLP
 # critic, which learns InvertedDoublePendulum, from the broad one, which does not. What
 # fails there is not what a fit of $Q$ can represent, but how the critic's fit generalises
-# inside the training loop. One pointer: fitted to the observed return of
-# InvertedDoublePendulum's own replay and held out by episode (the table further up),
-# `v4`'s error is
-# {glue:text}`replay_v4_nmse:.2f`, against `v2`'s {glue:text}`replay_v2_nmse:.2f` and the
-# MLP's {glue:text}`replay_MLP_nmse:.2f`.
+# inside the training loop. Fitted to the observed return of InvertedDoublePendulum's own
+# replay as a run fits it and held out by episode (the table further up), `v4`'s error is
+# {glue:text}`buffer_v4_nmse:.2f`, against `v2`'s {glue:text}`buffer_v2_nmse:.2f` and the
+# MLP's {glue:text}`buffer_MLP_nmse:.2f`: within the bound, and no separation either.

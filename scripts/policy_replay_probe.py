@@ -6,9 +6,10 @@ learns from about 12k, so they hold its climb) and BCDA-DDPG's own (default conf
 steps). The target is the observed discounted return-to-go of each step; the tails of
 truncated trajectories (their last 300 steps: the return there depends on a time left that
 the state does not hold) are dropped. The learned-phase episodes are split by
-``bcda.capability.episode_split`` (80 % fitted, 20 % scored, whole episodes). The broad
-critics calibrate on the warm-up buffer, as in a run, or, where named, on the fitted
-episodes.
+``bcda.capability.episode_split`` (80 % fitted, 20 % scored, whole episodes). Each
+regressor is fitted on the learned phase's fitted episodes alone, and with the warm-up too
+(the buffer a run's fits sample). The broad critics calibrate on the warm-up buffer, as in a
+run, or, where named, on the data they fit.
 
 Writes data/diagnostics/policy_replay.csv and keeps the replays in
 data/diagnostics/din_{mlp,bcn}_replay.npz (the capability test's data).
@@ -23,8 +24,8 @@ import numpy as np
 import pandas as pd
 import torch
 
-from bcda.capability import (V1, V4, Sample, bcn_regressor, episode_split, mlp_regressor,
-                             replay)
+from bcda.capability import (V1, V4, Sample, bcn_regressor, episode_split, joined,
+                             mlp_regressor, replay)
 from bcda.config import BCNConfig, DDPGConfig
 from bcda.train import train
 
@@ -76,8 +77,8 @@ def regressors(warm):
         yield f"v2, 3,000 enhancement nodes, λ = 2^{np.log2(lam):.0f}", bcn_regressor(
             BCNConfig(ensemble=1, enhancement_nodes=3000, lam=lam), warm=warm)
     yield "v4", bcn_regressor(V4, warm=warm)
-    yield "v2, scales from the fitted episodes", bcn_regressor(BCNConfig(ensemble=1))
-    yield "v4, scales from the fitted episodes", bcn_regressor(V4)
+    yield "v2, scales from the fitted data", bcn_regressor(BCNConfig(ensemble=1))
+    yield "v4, scales from the fitted data", bcn_regressor(V4)
 
 
 def nmse(predict, s: Sample) -> float:
@@ -95,14 +96,16 @@ def main():
     for source, (critic, steps, path) in REPLAYS.items():
         if args.collect or not path.exists():
             np.savez_compressed(path, **collect(critic, steps))
-        warm, fit_s, test = episode_split(replay(path))
-        for name, fit in regressors(warm):
-            predict = fit(fit_s, fit_s.rew)
-            rows.append({"replay": source, "regressor": name, "nmse": nmse(predict, test),
-                         "train_nmse": nmse(predict, fit_s), "fitted": len(fit_s.rew),
-                         "scored": len(test.rew)})
-            print(pd.DataFrame(rows[-1:]).round(3).to_string(header=len(rows) == 1),
-                  flush=True)
+        warm, learned, test = episode_split(replay(path))
+        for fitted, fit_s in (("learned phase", learned),
+                              ("warm-up and learned phase", joined(warm, learned))):
+            for name, fit in regressors(warm):
+                predict = fit(fit_s, fit_s.rew)
+                rows.append({"replay": source, "fitted": fitted, "regressor": name,
+                             "nmse": nmse(predict, test), "train_nmse": nmse(predict, learned),
+                             "fitted_steps": len(fit_s.rew), "scored_steps": len(test.rew)})
+                print(pd.DataFrame(rows[-1:]).round(3).to_string(header=len(rows) == 1),
+                      flush=True)
     pd.DataFrame(rows).to_csv(OUT, index=False)
     print(f"wrote {OUT}")
 

@@ -350,59 +350,65 @@ def test_measuring_the_action_from_the_policy_keeps_reachers_gradient_near_a_pol
         assert row["cosine"].item() == pytest.approx(scores["cosine"], abs=1e-3), name
 
 
+LEARNED, BUFFER = "learned phase", "warm-up and learned phase"
 REPLAY_GAPS = {  # held out by episode on BCDA-DDPG's own replay (data/diagnostics/policy_replay.csv)
-    ("v2", True): "scales from the warm-up: NMSE 0.79 against the MLP's 0.10",
-    ("v4", True): "scales from the warm-up: NMSE 1.71, worse than the mean",
-    ("v4", False): "scales from the fitted episodes: NMSE 0.38, 3.7x the MLP's",
+    ("v2", LEARNED, True): "the learned phase alone, warm-up scales: NMSE 0.79 against the MLP's 0.10",
+    ("v4", LEARNED, True): "the learned phase alone, warm-up scales: NMSE 1.71, worse than the mean",
+    ("v4", LEARNED, False): "the learned phase alone, its own scales: NMSE 0.38, 3.7x the MLP's",
 }
-REPLAY_ROWS = {("v2", True): "v2, λ = 2^-30", ("v4", True): "v4",
-               ("v2", False): "v2, scales from the fitted episodes",
-               ("v4", False): "v4, scales from the fitted episodes"}
+REPLAY_ROWS = {(label, warm): name for label, warm, name in (
+    ("v2", True, "v2, λ = 2^-30"), ("v4", True, "v4"),
+    ("v2", False, "v2, scales from the fitted data"), ("v4", False, "v4, scales from the fitted data"))}
 
 
-def _stored_replay_fits() -> pd.Series:
+def _stored_replay_fits() -> pd.DataFrame:
     stored = pd.read_csv(DATA / "diagnostics" / "policy_replay.csv")
-    return stored[stored.replay == "BCDA-DDPG, 15k steps"].set_index("regressor")["nmse"]
+    return stored[stored.replay == "BCDA-DDPG, 15k steps"].set_index(["fitted", "regressor"])
 
 
 @functools.cache
-def _replay_fit(label: str, warm: bool) -> float:
+def _replay_fit(label: str, fitted: str, warm: bool) -> float:
     """The held-out-episode NMSE of one BCN on BCDA-DDPG's own DIN replay."""
-    from bcda.capability import episode_split, replay
-    warm_s, fit_s, test = episode_split(replay(DATA / "diagnostics" / "din_bcn_replay.npz"))
+    from bcda.capability import episode_split, joined, replay
+    warm_s, learned, test = episode_split(replay(DATA / "diagnostics" / "din_bcn_replay.npz"))
+    fit_s = learned if fitted == LEARNED else joined(warm_s, learned)
     predict = bcn_regressor({"v2": V2, "v4": V4}[label], warm=warm_s if warm else None)(
         fit_s, fit_s.rew)
     with torch.no_grad():
         return float(((predict(test.x) - test.rew) ** 2).mean() / test.rew.var())
 
 
-@pytest.mark.parametrize("label,warm", [
-    pytest.param(label, warm, id=f"{label}-{'warm-up' if warm else 'fitted'}", marks=(
-        (pytest.mark.xfail(strict=True, reason=REPLAY_GAPS[label, warm]),)
-        if (label, warm) in REPLAY_GAPS else ()))
-    for label in ("v2", "v4") for warm in (True, False)])
-def test_the_critic_generalises_across_episodes_of_its_own_replay(label, warm):
+@pytest.mark.parametrize("label,fitted,warm", [
+    pytest.param(label, fitted, warm, id=f"{label}-{fitted}-{'warm-up' if warm else 'own'}-scales",
+                 marks=((pytest.mark.xfail(strict=True, reason=REPLAY_GAPS[label, fitted, warm]),)
+                        if (label, fitted, warm) in REPLAY_GAPS else ()))
+    for label in ("v2", "v4") for fitted in (BUFFER, LEARNED) for warm in (True, False)])
+def test_the_critic_generalises_across_episodes_of_its_own_replay(label, fitted, warm):
     """On BCDA-DDPG's own InvertedDoublePendulum replay (seed 0, 15k steps), the observed
-    return-to-go fitted on 80 % of the learned phase's episodes is predicted on the other 20 %
-    within three times the stored MLP regressor's NMSE. With its scales from the warm-up, as
-    in a run, the BCN fails (strict xfails: the policy's states spread over a third to a half
-    of the warm-up's range in most inputs, and the fit follows its noise); with them from the
-    fitted episodes v2 passes and v4 still does not."""
-    mlp = _stored_replay_fits()["MLP"]
-    assert _replay_fit(label, warm) <= max(0.05, 3 * mlp), (_replay_fit(label, warm), mlp)
+    return-to-go is predicted on 20 % of the learned phase's episodes, held out whole, within
+    three times the error of the stored MLP regressor fitted the same way. Fitted as a run's
+    buffer is (the warm-up and the other episodes), both constructions pass. Fitted on the
+    learned phase alone, whose states spread over a third to a half of the warm-up's range in
+    most inputs, they fail with warm-up scales (strict xfails), and v2 passes with its own."""
+    mlp = _stored_replay_fits().loc[(fitted, "MLP"), "nmse"]
+    got = _replay_fit(label, fitted, warm)
+    assert got <= max(0.05, 3 * mlp), (got, mlp)
 
 
 def test_the_stored_replay_probe_is_what_the_code_gives_now():
     stored = _stored_replay_fits()
     for (label, warm), name in REPLAY_ROWS.items():
-        assert _replay_fit(label, warm) == pytest.approx(stored[name], rel=1e-3), name
+        for fitted in (BUFFER, LEARNED):
+            assert _replay_fit(label, fitted, warm) == pytest.approx(
+                stored.loc[(fitted, name), "nmse"], rel=1e-3), (fitted, name)
 
 
-def test_policy_replay_table_has_a_column_per_replay_in_the_probes_order(tmp_path):
+def test_policy_replay_table_has_a_column_per_replay_and_fit_in_the_probes_order(tmp_path):
     from bcda.studies import policy_replay
     path = tmp_path / "policy_replay.csv"
-    pd.DataFrame({"replay": ["B", "B", "A", "A"], "regressor": ["v2", "MLP", "v2", "MLP"],
+    pd.DataFrame({"replay": ["B", "B", "B", "A"], "fitted": ["x", "x", "y", "x"],
+                  "regressor": ["v2", "MLP", "v2", "v2"],
                   "nmse": [0.5, 0.1, 0.4, 0.3]}).to_csv(path, index=False)
     got = policy_replay(path)
-    assert list(got.columns) == ["B", "A"] and list(got.index) == ["v2", "MLP"]
-    assert got.loc["MLP", "B"] == 0.1
+    assert list(got.columns) == [("B", "x"), ("B", "y"), ("A", "x")]
+    assert list(got.index) == ["v2", "MLP"] and got.loc["MLP", ("B", "x")] == 0.1

@@ -199,6 +199,24 @@ def policy_replay(path: Path | None = None) -> pd.DataFrame:
     return table
 
 
+def gradient_drift(path: Path | None = None, edges: tuple[int, ...] = (5_000, 10_000, 15_000,
+                                                                    20_000)) -> pd.DataFrame:
+    """The gradient-drift probe (``scripts/gradient_drift_probe.py``) per arm and phase of
+    the run (the checks after each of ``edges``' first step up to the next): the mean
+    return, the sign agreement of the actor's dQ/da with the previous check's, and how far
+    the actor's actions moved. The checks before the first edge (the warm-up) are left out."""
+    raw = pd.read_csv(path or DATA / "diagnostics" / "gradient_drift.csv")
+    raw = raw[(raw["step"] > edges[0]) & (raw["step"] <= edges[-1])]
+    phase = pd.cut(raw["step"], list(edges), labels=[f"{a // 1000}k-{b // 1000}k" for a, b in
+                                                     zip(edges, edges[1:])])
+    table = raw.groupby(["arm", phase], sort=False, observed=True)[
+        ["return", "sign_agreement", "action_move"]].mean()
+    table.index.names = ["arm", "steps"]
+    return table.rename(columns={"sign_agreement": "gradient sign agreement",
+                                 "action_move": "action move"}).round(
+        {"return": 0, "gradient sign agreement": 2, "action move": 3})
+
+
 def online_probe(path: Path | None = None, steps: tuple[int, ...] = (10_000, 20_000, 30_000)
                  ) -> pd.DataFrame:
     """The online probe (``scripts/online_probe.py``) at ``steps``: per task and critic,

@@ -323,6 +323,33 @@ replay
 # is what the online probe below finds for the TD targets.
 
 # %% [markdown]
+# **Does the gradient keep its direction?** A ridge re-solve can turn $\partial Q/\partial a$
+# around between two evaluations even where each fit is good, and no static fit sees it.
+# Every 500 steps of a seed-0 InvertedDoublePendulum run, the gradient the actor climbs is
+# taken at 256 warm-up states and the actor's actions there
+# (`scripts/gradient_drift_probe.py`, `data/diagnostics/gradient_drift.csv`). The sign
+# agreement is with the previous check (1: a steady direction, 0: chance); the action move
+# is the mean change of the actor's actions over the action's half-width.
+
+# %% tags=["nbval-check-output", "hide-input"]
+from bcda.studies import gradient_drift
+
+drift = gradient_drift(data / "diagnostics" / "gradient_drift.csv")
+plots.save_table(drift, out, "gradient_drift")
+for arm, steps in drift.index:
+    glue(f"drift_{'mlp' if arm.startswith('MLP') else 'bcn'}_{steps}",
+         float(drift.loc[(arm, steps), "gradient sign agreement"]), display=False)
+drift
+
+# %% [markdown]
+# **Early on the broad critic's gradient flips; where the MLP learns, both flip alike.** In
+# the first 5,000 steps after the warm-up the pair's sign agreement is
+# {glue:text}`drift_bcn_5k-10k:.2f` against the MLP's {glue:text}`drift_mlp_5k-10k:.2f`,
+# while its actor moves as far. From 10,000 to 15,000 steps, where MLP-DDPG's policy
+# climbs, both are at {glue:text}`drift_mlp_10k-15k:.2f`. So a gradient that turns between
+# evaluations does not separate them either.
+
+# %% [markdown]
 # During the run itself (`scripts/online_probe.py`, seed 0, the stored run's returns), the
 # pair's $Q$ tracks its policy's Monte-Carlo return, but it fits its TD targets worse than
 # the MLP (3-5 times its error at 10,000 steps), an error that grows as the MLP's falls, and

@@ -412,3 +412,15 @@ def test_policy_replay_table_has_a_column_per_replay_and_fit_in_the_probes_order
     got = policy_replay(path)
     assert list(got.columns) == [("B", "x"), ("B", "y"), ("A", "x")]
     assert list(got.index) == ["v2", "MLP"] and got.loc["MLP", ("B", "x")] == 0.1
+
+
+def test_gradient_drift_table_averages_each_phase_after_the_warm_up(tmp_path):
+    from bcda.studies import gradient_drift
+    path = tmp_path / "gradient_drift.csv"
+    pd.DataFrame({"arm": ["a"] * 4, "step": [500, 1500, 2500, 3000],
+                  "return": [1.0, 2.0, 4.0, 6.0], "sign_agreement": [1.0, 0.2, 0.4, 0.6],
+                  "action_move": [0.0, 0.1, 0.2, 0.3]}).to_csv(path, index=False)
+    got = gradient_drift(path, edges=(1000, 2000, 3000))
+    assert list(got.index) == [("a", "1k-2k"), ("a", "2k-3k")]
+    assert got.loc[("a", "2k-3k"), "return"] == 5.0
+    assert got.loc[("a", "1k-2k"), "gradient sign agreement"] == 0.2

@@ -74,13 +74,16 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
     Table I); ``public``: per panel, a grey band (public baselines); ``colors``: a colour
     per line (default: the colour cycle); ``dashed``: lines drawn dashed; ``planned``: per
     panel, the lines it is meant to have (default: every line), so that only those are
-    noted as not stored yet. Returns ``None`` (and says so) when no panel has a stored run.
+    noted as not stored yet. Panels of one task's variants are coloured as the variants
+    are when overlaid. Returns ``None`` (and says so) when no panel has a stored run.
     """
     line_by = "variant" if panel_by == "task" else "task"
     titles = dict(titles or {})
     if lines is None:
         lines = list(dict.fromkeys(curves[line_by])) if len(curves) else []
     color = {**_colors(lines), **(colors or {})}
+    # Panels of one task's variants take the colour each variant has when overlaid.
+    panel_color = _colors(panels) if panel_by == "variant" and len(lines) == 1 else {}
     drawn = [k for k in panels if len(curves) and (curves[panel_by] == k).any()]
     if len(drawn) < len(panels):
         print("no stored runs, so not drawn: "
@@ -106,11 +109,13 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
                 if planned is None or line in planned.get(k, ()):
                     notes.append(f"{line}: no run stored yet")
                 continue
-            handle, note = _draw_line(ax, sub, line, color[line], "--" if line in dashed else "-")
+            handle, note = _draw_line(ax, sub, line, panel_color.get(k, color[line]),
+                                      "--" if line in dashed else "-")
             handles.setdefault(line, handle)
             notes += [note] if note else []
             if paper and line in paper.get(k, {}):
-                h = ax.axhline(paper[k][line], color=color[line], lw=1.0, ls="--", alpha=0.8)
+                h = ax.axhline(paper[k][line], color=panel_color.get(k, color[line]), lw=1.0,
+                               ls="--", alpha=0.8)
                 handles.setdefault("paper's Table I maximum (dashed)", h)
         if public and k in public:
             lo, hi = public[k]

@@ -410,16 +410,26 @@ def claim_verdict(rows: list[str], scope: str = "every") -> str:
     return "hollow" if "hollow" in rows else "inconclusive"
 
 
+ROW_WORDS = {"yes": "yes", "partly": "partly", "hollow": "hollow",
+             "inconclusive": "inconclusive", "no": "no", "missing": "not run yet"}
+
+
+def row_counts(rows: list[str]) -> str:
+    """A claim's row verdicts counted in words, e.g. "4 settings: 1 no, 1 hollow, 2 not run
+    yet"."""
+    n = [f"{rows.count(k)} {w}" for k, w in ROW_WORDS.items() if rows.count(k)]
+    return f"{len(rows)} setting{'s' * (len(rows) != 1)}: " + ", ".join(n)
+
+
 def summary(card: pd.DataFrame) -> pd.DataFrame:
     """One verdict per claim, by :func:`claim_verdict`."""
     out = []
     for c in CLAIMS:
         v = card.loc[card["claim"] == c.id, "verdict"].tolist()
-        n = {k: v.count(k) for k in ("yes", "partly", "hollow", "inconclusive", "no", "missing")}
         out.append({"claim": c.id, "source": c.source, "paper says": c.text,
                     "we measure": c.measure, "scope": c.scope,
                     "verdict": claim_verdict(v, c.scope),
-                    "rows": ", ".join(f"{k} {x}" for k, x in n.items() if x)})
+                    "rows": row_counts(v)})
     return pd.DataFrame(out)
 
 

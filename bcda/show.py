@@ -89,7 +89,7 @@ def book_tables() -> None:
 def claim_box_html(line) -> str:
     """The box a figure page opens with: the paper's claim, our verdict and the number that
     decides it (a line of :func:`bcda.scorecard.headline`)."""
-    note = "; ".join(filter(None, (line["statistic"], f"rows: {line['rows']}")))
+    note = "; ".join(filter(None, (line["statistic"], line["rows"])))
     return (f'<div class="admonition bcda-claim"><p class="admonition-title">'
             f"{html.escape(line['source'])}: the claim and our verdict</p>"
             f"<p><b>The paper claims</b> {html.escape(line['paper says'])}.</p>"

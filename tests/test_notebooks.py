@@ -168,6 +168,16 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     matplotlib.pyplot.close(fig)
 
 
+def test_panels_of_one_tasks_variants_take_their_overlay_colours():
+    curves = pd.concat([_curve("INP", v, 0, 10) for v in ("A", "B", "C")])
+    panels = plots.learning_curves(curves, ["A", "B", "C"], panel_by="variant")
+    overlay = plots.learning_curves(curves, ["INP"], lines=["A", "B", "C"])
+    by_panel = [ax.lines[0].get_color() for ax in panels.axes if ax.lines]
+    assert by_panel == [ln.get_color() for ln in overlay.axes[0].lines]
+    assert len(set(by_panel)) == 3
+    matplotlib.pyplot.close(panels), matplotlib.pyplot.close(overlay)
+
+
 def test_spread_table_answers_within_above_below_and_so_far():
     base = [_curve(t, "B", k, 10) for t in ("X", "Y", "Z") for k in (0, 1, 2)]  # finals 10-12
     broad = [_curve("X", "A", 0, 10), _curve("X", "A", 1, 10),  # mean 10.5: within
@@ -497,10 +507,10 @@ def test_a_claim_box_without_a_statistic_prints_no_empty_clause():
     from bcda import show
 
     line = {"source": "Fig. 8", "paper says": "x", "verdict": "missing", "critic": "v2",
-            "deciding number": "—", "statistic": "", "rows": "missing 3"}
-    assert "(rows: missing 3)" in show.claim_box_html(line)
+            "deciding number": "—", "statistic": "", "rows": "3 settings: 3 not run yet"}
+    assert "(3 settings: 3 not run yet)" in show.claim_box_html(line)
     line["statistic"] = "early return"
-    assert "(early return; rows: missing 3)" in show.claim_box_html(line)
+    assert "(early return; 3 settings: 3 not run yet)" in show.claim_box_html(line)
 
 
 @pytest.mark.parametrize("name", EVERY)

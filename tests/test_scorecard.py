@@ -196,7 +196,7 @@ def test_lower_variance_of_an_arm_that_fails_to_learn_is_hollow_not_yes():
     assert row(steady)["verdict"] == "yes"  # a learned, steadier arm keeps its yes
     card = pd.DataFrame({"claim": ["td3-variance"] * 2, "verdict": ["hollow", "no"]})
     summ = sc.summary(card).set_index("claim").loc["td3-variance"]
-    assert summ["verdict"] == "does not hold" and "hollow 1" in summ["rows"]
+    assert summ["verdict"] == "does not hold" and summ["rows"] == "2 settings: 1 hollow, 1 no"
 
 
 def test_a_win_no_better_than_the_untrained_actor_is_hollow():

@@ -286,13 +286,15 @@ PROBE_ARMS = {"DDPG": "MLP-DDPG (Fig. 3)",
               "v4": "pair on v4: state nodes, the action to second order",
               "v4-lam1": "pair on v4, λ = 1",
               "v4-centred": "pair on v4, the action from the target policy's",
-              "v4-bcn-actor": "actor ascends the v4 pair, targets from an MLP"}
+              "v4-bcn-actor": "actor ascends the v4 pair, targets from an MLP",
+              "nodes1500": "one BCN, 1,500 enhancement nodes, λ = 1"}
 """The arms of :func:`probe_curves`: what each run changes, in the order drawn."""
 
 PROBE_STUDIES = {
     "recal_v2": {"BCDA-DDPG (pair, recalibrated every 5k)": "recal"},
     "quadratic_v4": {"BCDA-DDPG (v4 pair)": "v4", "BCDA-DDPG (v4 pair, lam = 1)": "v4-lam1"},
-    "centred_v4": {"BCDA-DDPG (v4 pair, centred on the target policy)": "v4-centred"}}
+    "centred_v4": {"BCDA-DDPG (v4 pair, centred on the target policy)": "v4-centred"},
+    "nodes_v2": {"BCDA-DDPG (one BCN, 1,500 enhancement nodes, lam 1)": "nodes1500"}}
 """The end-to-end probe studies of :func:`probe_curves`: each variant's arm."""
 
 

@@ -439,8 +439,9 @@ probes = {task: probe_curves(task, data) for task in ("DIN", "REA")}
 fig = plots.probe_curves_figure(probes)
 plots.save_figure(fig, out, "probe_curves",
                   alt="Evaluation return against the step for MLP-DDPG, the default pair, "
-                      "the pair with recalibrated nodes, the pair on the v4 critic and the "
-                      "arms of the split probe, on InvertedDoublePendulum and Reacher")
+                      "the pair with recalibrated nodes, the pair on the v4 critic, one BCN with "
+                      "1,500 enhancement nodes and the arms of the split probe, on "
+                      "InvertedDoublePendulum and Reacher")
 plt.show()
 
 # %% tags=["nbval-check-output", "hide-input"]
@@ -470,6 +471,11 @@ probe_table
 # are poor targets to bootstrap on, and its action gradient is no direction to climb even
 # on good targets. Fitted to the same targets as the MLP, its gradient agrees with the
 # MLP's by a mean cosine of at most {glue:text}`probe_agreement_max:.2f`.
+#
+# **Nor do more nodes.** The solve that closed most of Reacher's gap had 3,000 enhancement
+# nodes at λ = 1, too costly for a run. One BCN with 1,500 nodes at λ = 1
+# (`bcda/specs/studies/nodes_v2.toml`) ends InvertedDoublePendulum at
+# {glue:text}`probe_DIN_nodes1500:.0f`, level with the default pair.
 
 # %% [markdown]
 # The same study on `v3` (`bcda/specs/studies/rules_v3.toml`, without the λ variants: at

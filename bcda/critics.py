@@ -188,6 +188,11 @@ class BCNCritic:
         with torch.no_grad():
             return self._q(obs, act, self.n, target=True)
 
+    def q_online(self, obs: Tensor, act: Tensor, heads: int | None = None) -> Tensor:
+        """Q on the online output weights, whichever ``bcn.policy_weights`` the actor reads
+        (the diagnostics compare what the fit holds with what the actor ascends)."""
+        return self._q(obs, act, heads or self.n, target=False)
+
     def fit(self, obs: Tensor, act: Tensor, target: Tensor, step: int) -> dict[str, float]:
         x = torch.cat([obs, act], dim=1)
         c = self._centre(obs)

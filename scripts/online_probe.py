@@ -47,7 +47,7 @@ EVERY = 2_500
 def online_q(critic, obs, act):
     """The first critic's Q on its online weights (a BCN's actor reads its target weights)."""
     if isinstance(critic, BCNCritic):
-        return critic._q(obs, act, 1, target=False)[0]
+        return critic.q_online(obs, act, 1)[0]
     return critic.q(obs, act, 1)[0]
 
 

@@ -300,6 +300,10 @@ def test_policy_can_read_the_target_weights():
     torch.testing.assert_close(critic.q(obs, act), critic.q_target(obs, act))  # both W_t
     critic.soft_update(0.5)
     torch.testing.assert_close(critic.q(obs, act), critic.q_target(obs, act))
+    # the online weights hold the fit, which the target weights follow halfway
+    fitted = critic.q_online(obs, act)[0]
+    assert (fitted - obs.sum(1)).pow(2).mean() < 0.5 * (critic.q(obs, act)[0]
+                                                         - obs.sum(1)).pow(2).mean()
 
 
 def test_float32_fast_path_matches_the_float64_reference():

@@ -111,7 +111,8 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
                 continue
             handle, note = _draw_line(ax, sub, line, panel_color.get(k, color[line]),
                                       "--" if line in dashed else "-")
-            handles.setdefault(line, handle)
+            if not panel_color:  # else the panel titles name the lines
+                handles.setdefault(line, handle)
             notes += [note] if note else []
             if paper and line in paper.get(k, {}):
                 h = ax.axhline(paper[k][line], color=panel_color.get(k, color[line]), lw=1.0,
@@ -130,10 +131,10 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
         ax.xaxis.set_major_formatter(steps_k)
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-    if spare:  # the legend fills the first empty slot of the grid
+    if handles and spare:  # the legend fills the first empty slot of the grid
         spare[0].legend(list(handles.values()), list(handles), loc="center", frameon=False,
                         fontsize=10)
-    else:
+    elif handles:
         fig.legend(list(handles.values()), list(handles), loc="outside lower center",
                    ncol=min(len(handles), 3), frameon=False, fontsize=10)
     if suptitle:

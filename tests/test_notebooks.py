@@ -175,6 +175,7 @@ def test_panels_of_one_tasks_variants_take_their_overlay_colours():
     by_panel = [ax.lines[0].get_color() for ax in panels.axes if ax.lines]
     assert by_panel == [ln.get_color() for ln in overlay.axes[0].lines]
     assert len(set(by_panel)) == 3
+    assert not panels.legends  # the panel titles name the lines
     matplotlib.pyplot.close(panels), matplotlib.pyplot.close(overlay)
 
 

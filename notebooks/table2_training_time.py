@@ -115,6 +115,25 @@ else:
 retimed
 
 # %% [markdown]
+# **One CPU model is not one speed.** A run's update phases (the critic fit and the actor
+# step) do the same work in every seed, yet on one CPU model their times differ between
+# runs: the machines we are lent vary. Per cell with two or more timed runs, the slowest
+# run's update time over the fastest's (`bcda.tables.update_spread`):
+
+# %% tags=["nbval-check-output", "hide-input"]
+spread = tables.update_spread(sel.runs, sel.retimes)
+plots.save_table(spread, p.out, "table2_update_spread")
+glue("table2_update_spread", float(spread["slowest / fastest"].max()) if len(spread)
+     else float("nan"), display=False)
+spread
+
+# %% [markdown]
+# So two arms' means differ by the machines their runs were lent as well as by their
+# critics, most where one arm ran in other sessions than the other. A ratio of the means
+# closer to 1 than a factor of {glue:text}`table2_update_spread:.2f` could come from the
+# machines alone.
+
+# %% [markdown]
 # ## Where the time goes
 #
 # Mean thread CPU seconds per phase, over the `ok` runs of each cell.

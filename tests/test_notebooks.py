@@ -239,6 +239,19 @@ def test_time_stats_compare_run_times_on_one_cpu_per_task():
     assert tables.time_stats(runs.drop(columns="cpu")).loc[0, "ok"] == 5  # one CPU: all timed
 
 
+def test_update_spread_compares_one_configs_update_phases_across_its_runs():
+    # A: three runs on "amd", one of them under another allocator (a group of its own); B: one
+    runs = pd.DataFrame({"task": "INP", "variant": list("AAAB"), "status": "ok", "cpu": "amd",
+                         "cpu_s": 99.0, "critic_cpu_s": [10.0, 15.0, 40.0, 5.0],
+                         "actor_cpu_s": [2.0, 3.0, 1.0, 1.0],
+                         "allocator": ["keep freed", "keep freed", "default", "keep freed"],
+                         "bcn_path": "-"})
+    got = tables.update_spread(runs)
+    assert got.index.tolist() == [("INP", "A")]  # B's one run compares with nothing
+    assert got.loc[("INP", "A")].tolist() == [2, 1.5]  # (15 + 3) / (10 + 2)
+    assert tables.update_spread(runs.assign(status="diverged")).empty
+
+
 def test_side_by_side_puts_ours_next_to_the_paper():
     ours = pd.DataFrame({"DDPG": [999.0]}, index=pd.Index(["INP"], name="task"))
     t = tables.side_by_side(ours, tables.PAPER_TABLE1.loc[["INP", "DIN"]], ["DDPG"])

@@ -371,9 +371,12 @@ def construction_figure(curves: pd.DataFrame, spec: Spec, algo: str,
 def phase_bars(by_phase: pd.DataFrame) -> Figure:
     """Table II's time split by phase (:func:`bcda.tables.phase_table`): one stacked bar of
     mean thread CPU seconds per (task, variant), in the table's order from the top."""
-    ax = by_phase.plot.barh(stacked=True, figsize=(7, 0.35 * len(by_phase) + 1.2))
+    ax = by_phase.plot.barh(stacked=True, figsize=(8, 0.35 * len(by_phase) + 1.2))
     ax.set_xlabel("thread CPU seconds per run (mean over ok seeds)")
+    ax.set_ylabel("")
+    ax.set_yticklabels([" ".join(map(str, k)) for k in by_phase.index])
     ax.invert_yaxis()
+    ax.legend(title="phase", loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
     fig = ax.figure
     fig.tight_layout()
     return fig

@@ -88,7 +88,7 @@ def lam_title(label):
 
 # %% tags=["hide-input"]
 titles = plots.lettered([v.label for v in p.spec.variants], lam_title)
-fig = plots.learning_curves(sel.curves, variants, panel_by="variant", titles=titles,
+fig = plots.learning_curves(sel.curves, variants, panel_by="variant", titles=titles, ncols=2,
                             suptitle="Fig. 6 reproduced: BCDA-DDPG on INP")
 plots.save_figure(fig, p.out, "fig6_panels")
 plt.show()

@@ -363,7 +363,7 @@ def table2(runs: pd.DataFrame, retimes: pd.DataFrame, tasks: Sequence[str],
 
 def update_spread(runs: pd.DataFrame, retimes: pd.DataFrame | None = None) -> pd.DataFrame:
     """Per task and variant, the slowest timed run's update phases (critic and actor) over
-    the fastest's, among runs of one CPU model, allocator and rounding path
+    the fastest's, among runs of one CPU model, allocator, rounding path and commit
     (:func:`bcda.results.timed_runs`). Those phases do the same work in every seed, so the
     ratio is how much machines of one CPU model differ. Cells with one run are left out."""
     t = timed_runs(runs, retimes)
@@ -371,10 +371,11 @@ def update_spread(runs: pd.DataFrame, retimes: pd.DataFrame | None = None) -> pd
     if not len(t) or "critic_cpu_s" not in t:
         return pd.DataFrame(columns=cols).set_index(["task", "variant"])
     t = t.assign(update=t["critic_cpu_s"] + t["actor_cpu_s"].fillna(0.0),
-                 **{c: t[c] if c in t else "-" for c in ("allocator", "bcn_path")})
-    g = t.groupby(["task", "variant", "allocator", "bcn_path"], sort=False)["update"]
+                 **{c: t[c] if c in t else "-" for c in ("allocator", "bcn_path", "commit")})
+    same = ["allocator", "bcn_path", "commit"]  # the same code, timed the same way
+    g = t.groupby(["task", "variant", *same], sort=False)["update"]
     out = pd.DataFrame({"runs": g.size(), "slowest / fastest": g.max() / g.min()})
-    out = out[out["runs"] >= 2].droplevel(["allocator", "bcn_path"])
+    out = out[out["runs"] >= 2].droplevel(same)
     out = out.sort_values("slowest / fastest", ascending=False, kind="stable")
     return out[~out.index.duplicated()].round(2)  # a cell's widest group
 

@@ -116,8 +116,8 @@ retimed
 
 # %% [markdown]
 # **One CPU model is not one speed.** A run's update phases (the critic fit and the actor
-# step) do the same work in every seed, yet on one CPU model their times differ between
-# runs: the machines we are lent vary. Per cell with two or more timed runs, the slowest
+# step) do the same work in every seed, yet on one CPU model and one commit their times
+# differ between runs: the machines we are lent vary. Per cell with two or more timed runs, the slowest
 # run's update time over the fastest's (`bcda.tables.update_spread`):
 
 # %% tags=["nbval-check-output", "hide-input"]

@@ -250,6 +250,8 @@ def test_update_spread_compares_one_configs_update_phases_across_its_runs():
     assert got.index.tolist() == [("INP", "A")]  # B's one run compares with nothing
     assert got.loc[("INP", "A")].tolist() == [2, 1.5]  # (15 + 3) / (10 + 2)
     assert tables.update_spread(runs.assign(status="diverged")).empty
+    other_code = runs.assign(commit=["a", "b", "a", "a"])  # run 2 is another commit's
+    assert tables.update_spread(other_code).empty
 
 
 def test_side_by_side_puts_ours_next_to_the_paper():

@@ -285,24 +285,34 @@ def td_fit_figure(table: pd.DataFrame) -> Figure:
     return fig
 
 
-def probe_curves_figure(curves: Mapping[str, pd.DataFrame]) -> Figure:
+def probe_curves_figure(curves: Mapping[str, pd.DataFrame], highlight: Sequence[str]
+                        ) -> Figure:
     """:func:`bcda.studies.probe_curves` per task (a panel each): each probe arm's evaluation
-    return against the step, one colour per arm across the panels, in the order the arms
-    first appear."""
+    return against the step. The ``highlight`` arms take a colour each, across the panels;
+    the others are drawn thin and grey under one legend entry, since they overlap (their
+    numbers are in :func:`bcda.studies.probe_summary`'s table)."""
     arms = list(dict.fromkeys(a for t in curves.values() for a in t["arm"]))  # drawn order
-    colors = dict(zip(arms, (plt.cm.tab10 if len(arms) <= 10 else plt.cm.tab20).colors))
-    rows = -(-len(arms) // 2)  # legend rows, under the panels
+    shown_arms = [a for a in highlight if a in arms]
+    rest = [a for a in arms if a not in shown_arms]
+    colors = dict(zip(shown_arms, plt.cm.tab10.colors))
+    labels = shown_arms + ([f"the other {len(rest)} broad-critic arms (table below)"]
+                           if rest else [])
+    rows = -(-len(labels) // 2)  # legend rows, under the panels
     height = 3.8 + 0.3 * rows
     fig, axes = plt.subplots(1, len(curves), figsize=(5.2 * len(curves), height), squeeze=False)
     for ax, (task, table) in zip(axes[0], curves.items()):
         for arm, sub in table.groupby("arm", sort=False):
-            ax.plot(sub["step"] / 1000, sub["return"], lw=1.3, color=colors[arm], label=arm)
+            if arm in colors:
+                ax.plot(sub["step"] / 1000, sub["return"], lw=1.8, color=colors[arm], zorder=3)
+            else:
+                ax.plot(sub["step"] / 1000, sub["return"], lw=0.8, color="0.6", zorder=2)
         if (table["return"] > 0).all():  # a value spread over decades (InvertedDoublePendulum)
             ax.set_yscale("log")
         ax.set(xlabel="environment step (thousands)", title=f"{task}, seed 0")
     axes[0, 0].set_ylabel("evaluation return")
-    handles = [plt.Line2D([], [], color=colors[a], lw=1.3) for a in arms]
-    fig.legend(handles, arms, loc="lower center", ncol=2, bbox_to_anchor=(0.5, 0),
+    handles = [plt.Line2D([], [], color=colors[a], lw=1.8) for a in shown_arms]
+    handles += [plt.Line2D([], [], color="0.6", lw=0.8)] if rest else []
+    fig.legend(handles, labels, loc="lower center", ncol=2, bbox_to_anchor=(0.5, 0),
                frameon=False)
     fig.tight_layout(rect=(0, 0.3 * rows / height + 0.02, 1, 1))
     return fig

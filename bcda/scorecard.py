@@ -410,14 +410,15 @@ def claim_verdict(rows: list[str], scope: str = "every") -> str:
     return "hollow" if "hollow" in rows else "inconclusive"
 
 
-ROW_WORDS = {"yes": "yes", "partly": "partly", "hollow": "hollow",
-             "inconclusive": "inconclusive", "no": "no", "missing": "not run yet"}
+ROW_ORDER = ("yes", "partly", "hollow", "inconclusive", "no", "missing")
+"""The order in which :func:`row_counts` counts a claim's row verdicts."""
 
 
 def row_counts(rows: list[str]) -> str:
-    """A claim's row verdicts counted in words, e.g. "4 settings: 1 no, 1 hollow, 2 not run
+    """A claim's row verdicts counted in words, e.g. "4 settings: 1 hollow, 1 no, 2 not run
     yet"."""
-    n = [f"{rows.count(k)} {w}" for k, w in ROW_WORDS.items() if rows.count(k)]
+    words = {"missing": "not run yet"}
+    n = [f"{rows.count(k)} {words.get(k, k)}" for k in ROW_ORDER if rows.count(k)]
     return f"{len(rows)} setting{'s' * (len(rows) != 1)}: " + ", ".join(n)
 
 

@@ -289,6 +289,9 @@ PROBE_ARMS = {"DDPG": "MLP-DDPG (Fig. 3)",
               "v4-bcn-actor": "actor ascends the v4 pair, targets from an MLP",
               "nodes1500": "one BCN, 1,500 enhancement nodes, λ = 1"}
 """The arms of :func:`probe_curves`: what each run changes, in the order drawn."""
+PROBE_HIGHLIGHT = ("DDPG", "BCDA-DDPG", "mlp-mlp", "mlp-actor")
+"""The probe figure's coloured arms: the two references, and the split probe's arms whose
+actor ascends an MLP; every other arm ascends a broad critic and stays near the pair."""
 
 PROBE_STUDIES = {
     "recal_v2": {"BCDA-DDPG (pair, recalibrated every 5k)": "recal"},
@@ -450,13 +453,34 @@ def rules_summary(rules: pd.DataFrame) -> str:
         hit = best["step to 90% of MLP final"].notna()
         lines.append(
             f"**{task}**: MLP-DDPG's best seed-mean return is {mlp['max average return']:,.1f} "
-            f"(final {mlp['final return']:,.1f}); the broad-critic variants' best is "
+            f"(final {mlp['final return']:,.1f}); the broad-critic variants' are "
             + ", ".join(f"{v} {r['max average return']:,.1f} (final {r['final return']:,.1f}, "
-                        f"{int(r['seeds'])} seeds)" for v, r in best.iterrows() if r["seeds"] > 0)
+                        f"{int(r['seeds'])} seed{'s' * (r['seeds'] != 1)})"
+                        for v, r in best.iterrows() if r["seeds"] > 0)
             + (f"; {int(hit.sum())} of them {'reaches' if hit.sum() == 1 else 'reach'} 90 % of "
                "MLP-DDPG's final return." if hit.any()
                else "; none reaches 90 % of MLP-DDPG's final return."))
     return "\n\n".join(lines)
+
+
+def rules_by_task(rules: pd.DataFrame) -> pd.DataFrame:
+    """:func:`rules_table` as one row per rule and one column per task: the final return and,
+    in brackets, the best seed-mean return, with the count of ok seeds where it is below the
+    study's and of diverged runs; missing where the rule was not run on the task."""
+    full = rules["seeds"].max()
+
+    def text(r: pd.Series) -> str | None:
+        if not r["seeds"]:
+            return None
+        n, bad = int(r["seeds"]), int(r["diverged"])
+        return (f"{r['final return']:,.1f} (best {r['max average return']:,.1f})"
+                + (f", {n} seed{'s' * (n != 1)}" if n < full else "")
+                + (f", {bad} diverged" if bad else ""))
+
+    cells = rules.apply(text, axis=1).unstack("task")
+    variants = list(dict.fromkeys(rules.index.get_level_values("variant")))
+    out = cells.reindex(index=variants, columns=list(rules.index.unique("task")))
+    return out.dropna(how="all").rename_axis(index="rule", columns=None)
 
 
 def first_reaching(data: Path, seeds: list[int], within: int, target: float,

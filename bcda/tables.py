@@ -68,6 +68,16 @@ def wide(stats: pd.DataFrame, column: str, rows: Sequence[str], cols: Sequence[s
     return out
 
 
+TIMING_DEFAULTS = {"allocator": "default", "bcn_path": "-", "cpu": "-", "commit": "-"}
+"""What a run frame without a timing column holds: runs stored before the malloc setting was
+recorded ran glibc's default; their rounding path, CPU model and commit are not known."""
+
+
+def _timing_columns(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` with every column of :data:`TIMING_DEFAULTS`, filled where it is absent."""
+    return runs.assign(**{c: v for c, v in TIMING_DEFAULTS.items() if c not in runs})
+
+
 def time_stats(runs: pd.DataFrame, column: str = "cpu_s",
                retimes: pd.DataFrame | None = None) -> pd.DataFrame:
     """Mean and standard deviation over ``ok`` runs of a timing column, per (task, variant).
@@ -91,10 +101,7 @@ def time_stats(runs: pd.DataFrame, column: str = "cpu_s",
     if not len(runs):
         return pd.DataFrame(columns=cols)
     g = runs.groupby(["task", "variant"], sort=False)
-    # frames without the columns: runs stored before the malloc setting was recorded ran
-    # glibc's default; the rounding path is not known
-    runs = runs.assign(**{c: v for c, v in (("allocator", "default"), ("bcn_path", "-"),
-                                            ("cpu", "-")) if c not in runs})
+    runs = _timing_columns(runs)
     n_ok = (runs["status"] == "ok").groupby([runs["task"], runs["variant"]], sort=False).sum()
     n_ok = n_ok.reindex(g.size().index).astype(int)
     timed = timed_runs(runs, retimes)
@@ -370,8 +377,7 @@ def update_spread(runs: pd.DataFrame, retimes: pd.DataFrame | None = None) -> pd
     cols = ["task", "variant", "runs", "slowest / fastest"]
     if not len(t) or "critic_cpu_s" not in t:
         return pd.DataFrame(columns=cols).set_index(["task", "variant"])
-    t = t.assign(update=t["critic_cpu_s"] + t["actor_cpu_s"].fillna(0.0),
-                 **{c: t[c] if c in t else "-" for c in ("allocator", "bcn_path", "commit")})
+    t = _timing_columns(t).assign(update=t["critic_cpu_s"] + t["actor_cpu_s"].fillna(0.0))
     same = ["allocator", "bcn_path", "commit"]  # the same code, timed the same way
     g = t.groupby(["task", "variant", *same], sort=False)["update"]
     out = pd.DataFrame({"runs": g.size(), "slowest / fastest": g.max() / g.min()})

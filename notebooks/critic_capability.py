@@ -153,11 +153,11 @@ variants
 # with fewer than 3 seeds is not complete yet: no rule is chosen on it.
 
 # %% tags=["nbval-check-output", "hide-input"]
-from bcda.studies import rules_summary, rules_table
+from bcda.studies import rules_by_task, rules_table
 
 rules = rules_table(data, spec="rules_v2")
 plots.save_table(rules, out, "rules_v2_table")
-glue("rules_v2_summary", Markdown(rules_summary(rules)), display=False)  # the method page's
+glue("rules_v2_by_task", rules_by_task(rules), display=False)  # the method page's table
 rules[["seeds", "diverged", "diverged at", "max average return", "final return",
        "step to 90% of MLP final", "ms/step"]]
 
@@ -237,6 +237,11 @@ aw[["seeds", "max average return", "final return", "ms/step"]]
 # %% tags=["nbval-check-output", "hide-input"]
 inputs = rules_table(data, seeds=1, spec="inputs_v2")
 plots.save_table(inputs, out, "inputs_v2_table")
+for task in aw.index.unique("task"):  # the method and status pages' numbers: probe, control
+    glue(f"aw_{task}_final", float(aw.loc[task, "final return"].iloc[0]), display=False)
+    control = lam.loc[(task, "BCDA-DDPG (one BCN)"), "final return"]
+    glue(f"aw_{task}_control", float(control), display=False)
+glue("inputs_DIN_final", float(inputs.loc["DIN", "final return"].iloc[0]), display=False)
 inputs[["seeds", "max average return", "final return", "ms/step"]]
 
 # %% [markdown]
@@ -433,10 +438,10 @@ nodes_lam
 # 2 P(same sign) − 1).
 
 # %% tags=["hide-input"]
-from bcda.studies import PROBE_ARMS, probe_curves, probe_summary
+from bcda.studies import PROBE_ARMS, PROBE_HIGHLIGHT, probe_curves, probe_summary
 
 probes = {task: probe_curves(task, data) for task in ("DIN", "REA")}
-fig = plots.probe_curves_figure(probes)
+fig = plots.probe_curves_figure(probes, [PROBE_ARMS[k] for k in PROBE_HIGHLIGHT])
 plots.save_figure(fig, out, "probe_curves",
                   alt="Evaluation return against the step for MLP-DDPG, the default pair, "
                       "the pair with recalibrated nodes, the pair on the v4 critic, one BCN with "

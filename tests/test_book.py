@@ -122,6 +122,7 @@ ready.then(() => {
     maths: main.querySelectorAll('.math').length,
     typeset: main.querySelectorAll('mjx-container').length,
     text: copy.textContent,
+    reprs: (main.textContent.match(/<[A-Za-z_][\w.]* object( at 0x[0-9a-f]+)?>/g) || []),
     figures: shown.map(i => ({src: i.src.slice(0, 60), width: i.getBoundingClientRect().width,
                               zoom: i.classList.contains('bcda-zoom'), alt: i.alt || ''})),
     downloads: [...main.querySelectorAll('a[download]')].map(a => ({name: a.download,
@@ -144,8 +145,8 @@ def _visible_problems(text: str) -> list[str]:
 @pytest.mark.parametrize("page", _toc_files())
 def test_page_reads_as_a_reader_expects(built, browser, page):
     """Issue 38's promises, per page: no NaN/None or raw TeX in the rendered text or the
-    sidebar, code hidden, every figure shown at 1000 px or enlargeable (with alt text),
-    and every download link carrying a file."""
+    sidebar, no object's repr (a glue the page could not render), code hidden, every figure
+    shown at 1000 px or enlargeable (with alt text), and every download link carrying a file."""
     browser.get((built / f"{page}.html").as_uri())
     got = json.loads(browser.execute_async_script(READER_CHECK))
     assert got["typeset"] >= got["maths"], f"{page}: maths left untypeset (MathJax missing?)"
@@ -153,6 +154,7 @@ def test_page_reads_as_a_reader_expects(built, browser, page):
     side = _visible_problems(got["sidebar"])
     assert not side, f"{page}: sidebar {side}"
     assert got["code_shown"] == 0, f"{page}: {got['code_shown']} code cells shown"
+    assert not got["reprs"], f"{page}: an object's repr where its output belongs: {got['reprs']}"
     small = [f for f in got["figures"] if f["width"] < 1000 and not f["zoom"]]
     assert not small, f"{page}: figures under 1000 px that do not enlarge: {small}"
     assert all(f["alt"] for f in got["figures"]), f"{page}: a figure without alt text"

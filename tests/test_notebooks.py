@@ -179,6 +179,18 @@ def test_panels_of_one_tasks_variants_take_their_overlay_colours():
     matplotlib.pyplot.close(panels), matplotlib.pyplot.close(overlay)
 
 
+def test_the_probe_figure_colours_its_highlighted_arms_and_greys_the_rest():
+    arms = [f"arm {k}" for k in range(6)]
+    curves = pd.DataFrame({"arm": np.repeat(arms, 2), "step": [500, 1000] * 6,
+                           "return": np.arange(1.0, 13.0)})
+    fig = plots.probe_curves_figure({"DIN": curves, "REA": curves}, ["arm 4", "arm 1", "gone"])
+    colours = [matplotlib.colors.to_hex(ln.get_color()) for ln in fig.axes[0].lines]
+    assert len(set(colours)) == 3 and colours.count(matplotlib.colors.to_hex("0.6")) == 4
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["arm 4", "arm 1", "the other 4 broad-critic arms (table below)"]
+    matplotlib.pyplot.close(fig)
+
+
 def test_spread_table_answers_within_above_below_and_so_far():
     base = [_curve(t, "B", k, 10) for t in ("X", "Y", "Z") for k in (0, 1, 2)]  # finals 10-12
     broad = [_curve("X", "A", 0, 10), _curve("X", "A", 1, 10),  # mean 10.5: within

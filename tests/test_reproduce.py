@@ -10,6 +10,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from bcda import costs, runner, runs
@@ -356,6 +358,22 @@ def test_rules_study_runs_by_name_only_and_its_table_reads_the_runs(tmp_path):
     assert (inp["seeds"] + inp["diverged"]).tolist() == [1, 1, 1, 1]
     assert inp["ms/step"].gt(0).all() and inp["critic ms/update"].gt(0).all()
     assert t.loc["REA", "seeds"].eq(0).all()  # not run: empty, not an error
+
+
+def test_rules_by_task_puts_each_rules_final_and_best_under_its_task():
+    from bcda.studies import rules_by_task
+
+    rows = [("INP", "MLP", 3, 0, 1000.0, 1000.0), ("INP", "pair", 3, 0, 674.1, 112.8),
+            ("INP", "literal", 1, 2, 54.0, 2.0), ("REA", "MLP", 3, 0, -3.4, -5.2),
+            ("REA", "pair", 0, 0, np.nan, np.nan), ("REA", "literal", 3, 0, -10.8, -99.2)]
+    t = pd.DataFrame(rows, columns=["task", "variant", "seeds", "diverged",
+                                    "max average return", "final return"])
+    got = rules_by_task(t.set_index(["task", "variant"]))
+    assert list(got.index) == ["MLP", "pair", "literal"] and list(got.columns) == ["INP", "REA"]
+    assert got.loc["pair", "INP"] == "112.8 (best 674.1)"
+    assert got.loc["literal", "INP"] == "2.0 (best 54.0), 1 seed, 2 diverged"
+    assert pd.isna(got.loc["pair", "REA"])  # not run there
+    assert got.loc["MLP", "INP"] == "1,000.0 (best 1,000.0)"
 
 
 def test_step_cost_of_a_broad_critic_scales_its_critic_phase_with_the_ensemble(tmp_path):

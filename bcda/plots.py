@@ -94,8 +94,9 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
     ncols = min(ncols, len(drawn))
     nrows = -(-len(drawn) // ncols)
     sharey = panel_by == "variant" if sharey is None else sharey
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 3.1 * nrows + 0.8),
-                             squeeze=False, sharey=sharey, layout="constrained")
+    size = (4.4 * ncols, 3.1 * nrows + 0.8) if len(drawn) > 1 else (7.5, 4.8)  # one: wide
+    fig, axes = plt.subplots(nrows, ncols, figsize=size, squeeze=False, sharey=sharey,
+                             layout="constrained")
     spare = list(axes.flat[len(drawn):])
     for ax in spare:
         ax.set_axis_off()
@@ -136,7 +137,8 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
                         fontsize=10)
     elif handles:
         fig.legend(list(handles.values()), list(handles), loc="outside lower center",
-                   ncol=min(len(handles), 3), frameon=False, fontsize=10)
+                   ncol=min(len(handles), 3 if len(drawn) > 1 else 2), frameon=False,
+                   fontsize=10)
     if suptitle:
         fig.suptitle(suptitle, fontsize=13)
     return fig

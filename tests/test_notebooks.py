@@ -179,6 +179,13 @@ def test_panels_of_one_tasks_variants_take_their_overlay_colours():
     matplotlib.pyplot.close(panels), matplotlib.pyplot.close(overlay)
 
 
+def test_a_one_panel_figure_is_drawn_wide_enough_to_read_at_the_pages_width():
+    curves = pd.concat([_curve("REA", v, 0, 10) for v in ("A", "B", "C", "D")])
+    fig = plots.learning_curves(curves, ["REA"])
+    assert fig.get_size_inches()[0] >= 7  # a 4.4-inch panel shows at half the page's width
+    matplotlib.pyplot.close(fig)
+
+
 def test_the_probe_figure_colours_its_highlighted_arms_and_greys_the_rest():
     arms = [f"arm {k}" for k in range(6)]
     curves = pd.DataFrame({"arm": np.repeat(arms, 2), "step": [500, 1000] * 6,

@@ -94,7 +94,8 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
     ncols = min(ncols, len(drawn))
     nrows = -(-len(drawn) // ncols)
     sharey = panel_by == "variant" if sharey is None else sharey
-    size = (4.4 * ncols, 3.1 * nrows + 0.8) if len(drawn) > 1 else (7.5, 4.8)  # one: wide
+    one = len(drawn) == 1  # one panel is drawn wide, with a two-column legend
+    size = (7.5, 4.8) if one else (4.4 * ncols, 3.1 * nrows + 0.8)
     fig, axes = plt.subplots(nrows, ncols, figsize=size, squeeze=False, sharey=sharey,
                              layout="constrained")
     spare = list(axes.flat[len(drawn):])
@@ -137,7 +138,7 @@ def learning_curves(curves: pd.DataFrame, panels: Sequence[str], *, panel_by: st
                         fontsize=10)
     elif handles:
         fig.legend(list(handles.values()), list(handles), loc="outside lower center",
-                   ncol=min(len(handles), 3 if len(drawn) > 1 else 2), frameon=False,
+                   ncol=min(len(handles), 2 if one else 3), frameon=False,
                    fontsize=10)
     if suptitle:
         fig.suptitle(suptitle, fontsize=13)

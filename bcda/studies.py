@@ -453,7 +453,7 @@ def rules_summary(rules: pd.DataFrame) -> str:
         hit = best["step to 90% of MLP final"].notna()
         lines.append(
             f"**{task}**: MLP-DDPG's best seed-mean return is {mlp['max average return']:,.1f} "
-            f"(final {mlp['final return']:,.1f}); the broad-critic variants' are "
+            f"(final {mlp['final return']:,.1f}); the broad-critic variants reach "
             + ", ".join(f"{v} {r['max average return']:,.1f} (final {r['final return']:,.1f}, "
                         f"{int(r['seeds'])} seed{'s' * (r['seeds'] != 1)})"
                         for v, r in best.iterrows() if r["seeds"] > 0)

@@ -17,7 +17,7 @@ Statistics (Section III-B, Tables I-III):
 * **reward variance among seeds** (Table III): for each evaluation step in the second half
   of training, the variance (ddof=1) across seeds of the evaluation return; averaged over
   those steps. The paper does not define it; this is our definition.
-* bootstrap 95% confidence intervals resample seeds with replacement (the paper has none).
+* 95 % intervals over seeds come from :mod:`bcda.stats` (the paper has none).
 
 Every file is checked (schema, checksum) on load; a broken file raises
 :class:`ResultsError` naming it. Runs that diverged stay in the frames with their status.
@@ -358,16 +358,6 @@ def seed_variance(m: np.ndarray) -> float:
         return float("nan")
     half = m[:, m.shape[1] // 2:]
     return float(np.mean(np.var(half, axis=0, ddof=1)))
-
-
-def bootstrap_ci(m: np.ndarray, stat: Callable[[np.ndarray], float], n: int = 2000,
-                 level: float = 0.95, seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap CI of ``stat`` over seeds (rows of ``m``)."""
-    rng = np.random.default_rng(seed)
-    k = m.shape[0]
-    vals = [stat(m[rng.integers(0, k, k)]) for _ in range(n)]
-    a = (1 - level) / 2
-    return float(np.quantile(vals, a)), float(np.quantile(vals, 1 - a))
 
 
 def provenance_table(data: Path = DATA, steps: int = 100_000, seeds: int = 5) -> pd.DataFrame:

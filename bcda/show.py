@@ -30,6 +30,11 @@ def number(x: float) -> str:
     return "0" if text == "-0" else text  # a small negative rounds to 0, printed unsigned
 
 
+def percent(x: float) -> str:
+    """A change in % to one decimal, "—" if missing."""
+    return "—" if x is None or x != x else f"{x:.1f}"
+
+
 def interval(row) -> str:
     """``ours [ci_lo, ci_hi]`` of a scorecard row, the interval left out where it has none."""
     if row["ci_lo"] != row["ci_lo"]:

@@ -1,4 +1,5 @@
-"""The scorecard's statistics, from scipy, each calibrated by simulation (``tests/test_stats.py``).
+"""The statistics of the scorecard and the tables, from scipy, each calibrated by simulation
+(``tests/test_stats.py``).
 
 Two arms of 5 seeds each:
 
@@ -11,6 +12,11 @@ Two arms of 5 seeds each:
   over seeds.
 * :func:`bcda.scorecard.two_sample` is the former percentile bootstrap, kept so that a test can
   show it is anti-conservative at 5 seeds.
+
+One cell of a table (a task and variant's seeds): the t-interval of a mean over seeds
+(:func:`mean_interval`, :func:`peak_interval`) and the chi-square interval of a variance
+(:func:`variance_interval`), in place of a percentile bootstrap, which at 5 seeds runs narrow
+and cannot put a variance's point estimate inside its interval.
 
 Across tasks (Agarwal et al., 2021), on scores normalised per task: the interquartile mean
 (:func:`iqm_interval`), the probability of improvement (:func:`improvement_interval`) and the
@@ -75,6 +81,40 @@ def null_rejection_rate(test: Callable[[np.ndarray, np.ndarray], bool], draw: Ca
     rng = np.random.default_rng(seed)
     hits = sum(bool(test(draw(rng, seeds), draw(rng, seeds))) for _ in range(n_sim))
     return hits / n_sim
+
+
+# ------------------------------------------------------------------ one cell of a table
+def mean_interval(x: np.ndarray, level: float = 1 - ALPHA) -> tuple[float, float]:
+    """Student's t-interval of the mean of one value per seed (``scipy.stats.ttest_1samp``);
+    NaN under two seeds, the value itself where the seeds agree exactly."""
+    x = np.asarray(x, float).ravel()
+    if len(x) < 2:
+        return np.nan, np.nan
+    if np.ptp(x) == 0:  # t is undefined; every seed gave the same return
+        return float(x[0]), float(x[0])
+    ci = stats.ttest_1samp(x, 0.0).confidence_interval(level)
+    return float(ci.low), float(ci.high)
+
+
+def peak_interval(m: np.ndarray, level: float = 1 - ALPHA) -> tuple[float, float]:
+    """Table I's maximum average reward (the peak of the seed-mean curve of seeds x
+    evaluations ``m``): the t-interval of the seeds' returns at the peak evaluation. It covers
+    the expected return there; where evaluations tie within the noise, picking the highest
+    biases the peak up and the interval covers less (``tests/test_stats.py``)."""
+    return mean_interval(m[:, int(np.argmax(m.mean(0)))], level)
+
+
+def variance_interval(variance: float, seeds: int, level: float = 1 - ALPHA
+                      ) -> tuple[float, float]:
+    """The chi-square interval (``seeds - 1`` df) of an across-seed variance of normal seeds.
+    For Table III's variance (the mean over evaluations of the across-seed variance) it is
+    exact where a seed keeps one offset at every evaluation and conservative where
+    evaluations vary on their own, since averaging adds degrees of freedom."""
+    if seeds < 2 or not np.isfinite(variance):
+        return np.nan, np.nan
+    df = seeds - 1
+    return (float(df * variance / stats.chi2.ppf(1 - (1 - level) / 2, df)),
+            float(df * variance / stats.chi2.ppf((1 - level) / 2, df)))
 
 
 # ------------------------------------------------------------------ across tasks

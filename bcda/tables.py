@@ -17,8 +17,9 @@ import numpy as np
 import pandas as pd
 
 from . import show
+from . import stats as S
 from .paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, PUBLIC_100K
-from .results import (bootstrap_ci, distinct, max_average_reward, peak_step, seed_matrix,
+from .results import (distinct, max_average_reward, peak_step, seed_matrix,
                       seed_variance, timed_runs, untrained_return)
 
 
@@ -29,12 +30,16 @@ def final_smoothed(m: np.ndarray) -> float:
 
 
 def cell_stats(curves: pd.DataFrame, stat: Callable[[np.ndarray], float], *,
-               column: str = "return", n_boot: int = 2000, min_seeds: int = 1) -> pd.DataFrame:
-    """``stat`` of each (task, variant) seeds x steps matrix of ``ok`` runs, with a bootstrap CI.
+               column: str = "return", intervals: bool = True, min_seeds: int = 1) -> pd.DataFrame:
+    """``stat`` of each (task, variant) seeds x steps matrix of ``ok`` runs, with its 95 %
+    interval (:data:`INTERVALS`) from two seeds on.
 
     Columns: task, variant, value, ci_lo, ci_hi, ok (runs behind the value), not_ok. A cell
     with fewer than ``min_seeds`` ok runs (2 for a variance) gets NaN.
     """
+    if intervals and stat not in INTERVALS:
+        raise ValueError(f"no interval is defined for {getattr(stat, '__name__', stat)}; "
+                         f"pass intervals=False or add it to tables.INTERVALS")
     rows = []
     if len(curves):
         for (task, variant), sub in curves.groupby(["task", "variant"], sort=False):
@@ -44,11 +49,20 @@ def cell_stats(curves: pd.DataFrame, stat: Callable[[np.ndarray], float], *,
             if n_ok >= max(min_seeds, 1):
                 _, m = seed_matrix(ok, column)
                 value = stat(m)
-                if n_ok >= 2 and n_boot:
-                    lo, hi = bootstrap_ci(m, stat, n=n_boot)
+                if n_ok >= 2 and intervals:
+                    lo, hi = INTERVALS[stat](m)
             rows.append({"task": task, "variant": variant, "value": value, "ci_lo": lo,
                          "ci_hi": hi, "ok": n_ok, "not_ok": n_bad})
     return pd.DataFrame(rows, columns=["task", "variant", "value", "ci_lo", "ci_hi", "ok", "not_ok"])
+
+
+INTERVALS = {
+    max_average_reward: S.peak_interval,
+    final_smoothed: lambda m: S.mean_interval(m[:, -1]),
+    seed_variance: lambda m: S.variance_interval(seed_variance(m), len(m)),
+}
+"""Each table statistic's 95 % interval over seeds (:mod:`bcda.stats`, calibrated in
+``tests/test_stats.py``)."""
 
 
 def ci_text(stats: pd.DataFrame, index: Sequence[str], digits: int = 1) -> list[str]:
@@ -169,13 +183,13 @@ def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[s
     ``algo`` return at about 100k steps (``PUBLIC_100K``), with ``variance`` each variant's
     seed variance over the second half (Table III's statistic), and the ok / not ok runs
     behind each value (Figs. 3-5)."""
-    final = cell_stats(curves, final_smoothed, column="smoothed", n_boot=0)
+    final = cell_stats(curves, final_smoothed, column="smoothed", intervals=False)
     table = pd.DataFrame(index=pd.Index(list(tasks), name="task"))
     for v in variants:
         table[f"{v} final (ours)"] = wide(final, "value", tasks, variants)[v].round(2)
     table[f"{algo} at ~100k (public)"] = PUBLIC_100K.loc[list(tasks), algo]
     if variance:
-        var = cell_stats(curves, seed_variance, n_boot=0, min_seeds=2)
+        var = cell_stats(curves, seed_variance, intervals=False, min_seeds=2)
         for v in variants:
             table[f"{v} seed variance (ours)"] = wide(var, "value", tasks, variants)[v].round(1)
     for v in variants:
@@ -291,17 +305,17 @@ def peak_steps(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[st
 
 
 def table1(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[str],
-           learning_starts: int, n_boot: int = 2000
+           learning_starts: int, intervals: bool = True
            ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Table I: the maximum average reward (:func:`bcda.results.max_average_reward`) of each
-    task and variant, ours beside the paper's, with its bootstrap 95 % interval and the step
+    task and variant, ours beside the paper's, with its 95 % interval (:data:`INTERVALS`) and the step
     of its peak ("(untrained)" at or before ``learning_starts``, the untrained actor's).
 
     Returns ``(full, compact, sign, ours, peak)``: every column (the CSV), the page's
     ours-and-paper view, the sign table (BCDA-DDPG minus DDPG, and whether our two
     intervals overlap), and the values and peak steps by task x variant.
     """
-    stats = cell_stats(curves, max_average_reward, n_boot=n_boot)
+    stats = cell_stats(curves, max_average_reward, intervals=intervals)
     ours, lo, hi, ok, not_ok = (wide(stats, c, tasks, variants)
                                 for c in ("value", "ci_lo", "ci_hi", "ok", "not_ok"))
     peak = peak_steps(curves, tasks, variants)
@@ -418,12 +432,17 @@ def phase_table(runs: pd.DataFrame, retimes: pd.DataFrame) -> pd.DataFrame:
 
 
 def table3(curves: pd.DataFrame, runs: pd.DataFrame, variants: Sequence[str],
-           n_boot: int = 2000, base: str = "lam=2**-30") -> tuple[pd.DataFrame, pd.DataFrame]:
+           intervals: bool = True, base: str = "lam=2**-30"
+           ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Table III: per λ, the mean training time, the seed variance over the second half
-    (:func:`bcda.results.seed_variance`, with its bootstrap interval) and its change
+    (:func:`bcda.results.seed_variance`, with its chi-square interval) and its change
     relative to ``base`` in %, ours beside the paper's, with the paper's stated % and the
-    runs behind each value. Returns ``(table, ours)``, ``ours`` unrounded."""
-    var = cell_stats(curves, seed_variance, n_boot=n_boot, min_seeds=2).set_index("variant")
+    runs behind each value.
+
+    Returns ``(full, compact, ours)``: every column (the CSV), the page's view (ours and the
+    paper's time, variance and change, the interval in the variance's cell) and our values
+    unrounded."""
+    var = cell_stats(curves, seed_variance, intervals=intervals, min_seeds=2).set_index("variant")
     cpu = time_stats(runs).set_index("variant")
     ours = pd.DataFrame(index=pd.Index(list(variants), name="variant"))
     ours["training time (s)"] = cpu["mean"]
@@ -439,11 +458,26 @@ def table3(curves: pd.DataFrame, runs: pd.DataFrame, variants: Sequence[str],
                          ratio=["training time (s)"])
     table["stated % (paper)"] = paper["stated %"]
     table["variance 95% CI (ours)"] = ci_text(var, table.index)
-    return table.join(run_counts(var, cpu, table.index)), ours
+    full = table.join(run_counts(var, cpu, table.index))
+    ci = var.reindex(table.index)
+    compact = pd.DataFrame(index=table.index)
+    compact["seeds"] = full["ok"]
+    compact["time (s): ours"] = table["training time (s) (ours)"].map(show.number)
+    compact["time (s): paper"] = table["training time (s) (paper)"].map(show.number)
+    compact["variance: ours [95 % CI]"] = [
+        show.interval({"ours": v, "ci_lo": a, "ci_hi": b})
+        for v, a, b in zip(table["variance (ours)"], ci["ci_lo"], ci["ci_hi"])]
+    compact["variance: paper"] = table["variance (paper)"].map(show.number)
+    compact["change %: ours"] = table["% (ours)"].map(show.percent)
+    compact["change %: paper"] = table["% (paper)"].map(show.percent)
+    compact["change %: paper's text"] = table["stated % (paper)"].map(show.percent)
+    if full["not_ok"].gt(0).any():
+        compact["diverged"] = full["not_ok"]
+    return full, compact, ours
 
 
 def variants_table(curves: pd.DataFrame, runs: pd.DataFrame, variants: Sequence[str],
-                   n_boot: int = 2000, ratio: tuple[str, str, str] | None = None,
+                   intervals: bool = True, ratio: tuple[str, str, str] | None = None,
                    path: bool = False) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Per variant of one task (Figs. 7 and 8): the maximum average reward, the final
     smoothed return and the seed variance over the second half, with 95 % intervals, the
@@ -454,10 +488,10 @@ def variants_table(curves: pd.DataFrame, runs: pd.DataFrame, variants: Sequence[
     Returns ``(table, values)``: the table (rounded, the CSV) and the unrounded values by
     variant (columns ``max``, ``final``, ``var``, ``cpu_s``)."""
     stats = {
-        "max average reward": cell_stats(curves, max_average_reward, n_boot=n_boot),
+        "max average reward": cell_stats(curves, max_average_reward, intervals=intervals),
         "final smoothed return": cell_stats(curves, final_smoothed, column="smoothed",
-                                            n_boot=n_boot),
-        "seed variance, 2nd half": cell_stats(curves, seed_variance, n_boot=n_boot, min_seeds=2),
+                                            intervals=intervals),
+        "seed variance, 2nd half": cell_stats(curves, seed_variance, intervals=intervals, min_seeds=2),
     }
     stats = {k: s.set_index("variant") for k, s in stats.items()}
     cpu = time_stats(runs).set_index("variant")
@@ -514,7 +548,7 @@ def construction_table(curves: dict[str, pd.DataFrame],
     runs behind each value ("5 / 0": v1's and the fixed critic's)."""
     rows = []
     for spec, c in curves.items():
-        final = cell_stats(c, final_smoothed, column="smoothed", n_boot=0)
+        final = cell_stats(c, final_smoothed, column="smoothed", intervals=False)
         final = final.merge(c[["variant", "critic", "label"]].drop_duplicates(), on="variant")
         base = final[final["critic"] == "mlp"].set_index("task")["value"]
         bcn = final[final["critic"] != "mlp"]

@@ -218,6 +218,16 @@ lam[["seeds", "max average return", "final return", "step to 90% of MLP final", 
 # (`python -m bcda reproduce --only aw_v2 --steps 50000 --seeds 1`) trains one BCN without
 # them; its controls, with them, are `rules_v2`'s run on InvertedPendulum and `lam_v2`'s on
 # InvertedDoublePendulum. One seed: indicative, not a verdict.
+#
+# First the condition number of each critic's node matrix on that buffer (`v2` unless named).
+
+# %% tags=["nbval-check-output", "hide-input"]
+from bcda.studies import last_reports, read_diagnostic
+
+cond = last_reports(read_diagnostic("din_policy_evaluation.json"))["cond_A"]
+glue("din_cond_default", float(cond["bcn:default"]), display=False)  # the method page's
+glue("din_cond_no_aw", float(cond["bcn:no action windows"]), display=False)
+cond.dropna().map("{:.1e}".format).to_frame("condition number of A")
 
 # %% tags=["nbval-check-output", "hide-input"]
 aw = rules_table(data, seeds=1, spec="aw_v2")

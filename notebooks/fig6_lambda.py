@@ -55,7 +55,7 @@ overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for q
 workers = 2  # parallel training processes when run_missing is True
 lam = [2**-40, 2**-30, 2**-20]  # ridge lambdas to show: a float, "2**-N", or a list (spec values only)
 window = 10  # moving-average window in evaluations (paper: 10)
-n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
+intervals = True  # 95 % intervals over seeds (bcda.stats: t and chi-square); False: none
 
 # %% tags=["hide-input"]
 import warnings
@@ -72,7 +72,7 @@ p = nbparams.params("fig6", "fig6_lambda", tasks=tasks, seeds=seeds, steps=steps
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
                     allow_partial=allow_partial, overrides=overrides, workers=workers)
 variants = nbparams.lam_variants(p.spec, lam)
-n_boot = nbparams.integer("n_boot", n_boot, 0)
+intervals = nbparams.boolean("intervals", intervals)
 sel = nbparams.load(p, variants, window=window)
 
 
@@ -102,17 +102,18 @@ plt.show()
 # %% [markdown]
 # ## Table III
 #
-# Ours next to the paper's numbers. `%` is the change of the variance relative to
-# $\lambda = 2^{-30}$ (negative: a decrease). The paper's `stated %` is its own column,
-# and `% (paper)` is recomputed from its variances. `ok` counts the runs behind the
-# variance; diverged runs are left out of the values and counted in `not_ok`. Training
-# times compare on one CPU model only (`bcda.results.timed_runs`): `timed` counts the
-# ok runs behind the time, all of them on `timing CPU` (the others ran on another model).
+# Ours next to the paper's numbers. `change %` is the change of the variance relative to
+# $\lambda = 2^{-30}$ (negative: a decrease): ours, the paper's recomputed from its
+# variances, and the percentage its text states. `seeds` counts the ok runs behind the
+# variance (diverged runs are left out and counted in `diverged`); the interval is the
+# chi-square interval of a variance of normal seeds (`bcda.stats.variance_interval`),
+# wide at few seeds. Training times are seed means on one CPU model
+# (`bcda.results.timed_runs`); the CSV has the run counts and the CPU model.
 
 # %% tags=["nbval-check-output", "hide-input"]
-table3, ours = tables.table3(sel.curves, sel.runs, variants, n_boot=n_boot)
+table3, compact, ours = tables.table3(sel.curves, sel.runs, variants, intervals=intervals)
 plots.save_table(table3, p.out, "table3")
-tables.reader_view(table3)
+compact
 
 # %% tags=["nbval-check-output", "hide-input"]
 for label in (v.label for v in p.spec.variants):

@@ -35,8 +35,8 @@
 # with `bcn.ensemble = 5`, `bcn.ensemble_q = median` and `bcn.dropout = 0.2`, 5 seeds,
 # 100,000 steps. The reduction of variation is measured by `bcda.results.seed_variance`:
 # the across-seed variance of the evaluation return over the second half of training.
-# Its 95 % interval is a bootstrap over seeds, which shows whether five seeds can
-# separate the two at all.
+# Its 95 % interval, the chi-square interval of a variance of normal seeds
+# (`bcda.stats.variance_interval`), shows whether five seeds can separate the two at all.
 
 # %% tags=["parameters", "remove-cell"]
 tasks = None  # paper abbreviations to show; None: all tasks of the spec (fig7: INP only)
@@ -49,7 +49,7 @@ allow_partial = True  # True: show what is stored and list missing runs; False: 
 overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for quick checks
 workers = 2  # parallel training processes when run_missing is True
 window = 10  # moving-average window in evaluations (paper: 10)
-n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
+intervals = True  # 95 % intervals over seeds (bcda.stats: t and chi-square); False: none
 
 # %% tags=["hide-input"]
 import warnings
@@ -64,7 +64,7 @@ from bcda import nbparams, plots, tables
 p = nbparams.params("fig7", "fig7_ensemble_dropout", tasks=tasks, seeds=seeds, steps=steps,
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
                     allow_partial=allow_partial, overrides=overrides, workers=workers)
-n_boot = nbparams.integer("n_boot", n_boot, 0)
+intervals = nbparams.boolean("intervals", intervals)
 sel = nbparams.load(p, window=window)
 variants = [v.label for v in p.spec.variants]
 plain, ensemble = variants
@@ -99,7 +99,7 @@ plt.show()
 # `timing CPU`. The paper has no numbers for Fig. 7, so there is no paper column.
 
 # %% tags=["nbval-check-output", "hide-input"]
-table, values = tables.variants_table(sel.curves, sel.runs, variants, n_boot=n_boot,
+table, values = tables.variants_table(sel.curves, sel.runs, variants, intervals=intervals,
                                      ratio=(ensemble, plain, "ratio (ensemble / plain)"))
 plots.save_table(table, p.out, "fig7_variance")
 tables.reader_view(table)

@@ -35,8 +35,9 @@
 # output weights exactly (`bcda.bcn.ridge_add_columns`). The table gives, per scheme, the maximum
 # average reward (`bcda.results.max_average_reward`), the final smoothed return (last
 # 10 evaluations) and the across-seed variance over the second half of training
-# (`bcda.results.seed_variance`). Each comes with a 95 % bootstrap interval over seeds,
-# so one can see whether five seeds rank the schemes at all.
+# (`bcda.results.seed_variance`). Each comes with a 95 % interval over seeds (a
+# t-interval for the returns, the chi-square interval for the variance: `bcda.stats`), so
+# one can see whether five seeds rank the schemes at all.
 
 # %% tags=["parameters", "remove-cell"]
 tasks = None  # paper abbreviations to show; None: all tasks of the spec (fig8: REA only)
@@ -50,7 +51,7 @@ overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for q
 workers = 2  # parallel training processes when run_missing is True
 scheme = [1, 2, 3, 4]  # IL schemes to show: an integer 1-4 or a list of them
 window = 10  # moving-average window in evaluations (paper: 10)
-n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
+intervals = True  # 95 % intervals over seeds (bcda.stats: t and chi-square); False: none
 
 # %% tags=["hide-input"]
 import warnings
@@ -67,7 +68,7 @@ p = nbparams.params("fig8", "fig8_incremental", tasks=tasks, seeds=seeds, steps=
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
                     allow_partial=allow_partial, overrides=overrides, workers=workers)
 variants = nbparams.scheme_variants(p.spec, scheme)
-n_boot = nbparams.integer("n_boot", n_boot, 0)
+intervals = nbparams.boolean("intervals", intervals)
 sel = nbparams.load(p, variants, window=window)
 
 # %% [markdown]
@@ -91,7 +92,7 @@ plt.show()
 # `timing CPU` and the broad critic's rounding `path` (the others ran on another model).
 
 # %% tags=["nbval-check-output", "hide-input"]
-table, values = tables.variants_table(sel.curves, sel.runs, variants, n_boot=n_boot, path=True)
+table, values = tables.variants_table(sel.curves, sel.runs, variants, intervals=intervals, path=True)
 plots.save_table(table, p.out, "fig8_schemes")
 best = table["max average reward"].dropna()
 if len(best):

@@ -31,8 +31,8 @@
 # **What we compute.** The runs of [Fig. 3](fig3_ddpg.ipynb) (spec
 # `bcda/specs/fig3.toml`). The statistic is `bcda.results.max_average_reward`: the
 # maximum over evaluations of the seed-mean curve of raw evaluation returns (not
-# smoothed). The paper does not define it further. The 95 % interval is a percentile
-# bootstrap over seeds (`bcda.results.bootstrap_ci`); the paper gives none.
+# smoothed). The paper does not define it further. The 95 % interval is the t-interval of the
+# seeds' returns at the peak evaluation (`bcda.stats.peak_interval`); the paper gives none.
 #
 # Two entries in the paper are suspect. ANT 995.51 for both methods is about the healthy
 # bonus of an Ant that stands still for 1000 steps, so neither method learned to walk.
@@ -48,7 +48,7 @@ run_missing = False  # True: train the missing runs first with the runner (CPU h
 allow_partial = True  # True: show what is stored and list missing runs; False: raise if any is missing
 overrides = {}  # config overrides for every run, e.g. {"hidden": "32,32"} for quick checks
 workers = 2  # parallel training processes when run_missing is True
-n_boot = 2000  # bootstrap resamples of seeds for the confidence intervals (0: none)
+intervals = True  # 95 % intervals over seeds (bcda.stats: t and chi-square); False: none
 
 # %% tags=["hide-input"]
 import warnings
@@ -63,7 +63,7 @@ from bcda import nbparams, plots, tables
 p = nbparams.params("fig3", "table1_max_reward", tasks=tasks, seeds=seeds, steps=steps,
                     data_dir=data_dir, out_dir=out_dir, run_missing=run_missing,
                     allow_partial=allow_partial, overrides=overrides, workers=workers)
-n_boot = nbparams.integer("n_boot", n_boot, 0)
+intervals = nbparams.boolean("intervals", intervals)
 sel = nbparams.load(p)
 
 # %% [markdown]
@@ -79,7 +79,7 @@ sel = nbparams.load(p)
 variants = [v.label for v in p.spec.variants]
 learning_starts = min(r.config.learning_starts for r in sel.expected)
 table1, compact, sign, ours, peak = tables.table1(sel.curves, p.tasks, variants,
-                                                  learning_starts, n_boot=n_boot)
+                                                  learning_starts, intervals=intervals)
 plots.save_table(table1, p.out, "table1")  # every column, for download
 compact
 

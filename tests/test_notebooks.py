@@ -158,7 +158,7 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     assert "C:" not in fig_p.axes[0].texts[0].get_text()  # C is not meant for this panel
     matplotlib.pyplot.close(fig_c), matplotlib.pyplot.close(fig_p)
     assert ax.xaxis.get_major_formatter()(100_000, 0) == "100k"
-    stats = tables.cell_stats(curves, lambda m: float(m.max()), n_boot=0)
+    stats = tables.cell_stats(curves, lambda m: float(m.max()), intervals=False)
     assert stats.set_index("variant").loc["A", ["ok", "not_ok"]].tolist() == [2, 1]
     assert plots.learning_curves(curves, ["REA"]) is None
     # an interval where one was computed, "" where none (one seed) or the cell is absent
@@ -297,7 +297,7 @@ def test_table1_marks_an_untrained_peak_and_whether_the_intervals_separate():
                        + [_cell("INP", "BCDA-DDPG", s, down + s) for s in range(3)]
                        + [_cell("INP", "BCDA-DDPG", 3, down, "diverged")])
     full, compact, sign, ours, peak = tables.table1(curves, ["INP"], ["DDPG", "BCDA-DDPG"],
-                                                    learning_starts=200, n_boot=200)
+                                                    learning_starts=200)
     assert ours.loc["INP", "DDPG"] == pytest.approx(1001.0) and peak.loc["INP", "DDPG"] == 500
     assert full.loc["INP", "BCDA-DDPG peak step (ours)"] == "100 (untrained)"
     assert full.loc["INP", "DDPG peak step (ours)"] == "500"
@@ -314,17 +314,24 @@ def test_variants_table_divides_one_variant_by_the_other_and_table3_compares_wit
                         for v, k in (("A", 10), ("B", 1)) for s in range(3)])
     runs = pd.DataFrame({"task": "INP", "variant": ["A"] * 3 + ["B"] * 3, "status": "ok",
                          "cpu_s": [10.0] * 3 + [30.0] * 3})
-    table, values = tables.variants_table(curves, runs, ["A", "B"], n_boot=0,
+    table, values = tables.variants_table(curves, runs, ["A", "B"], intervals=False,
                                           ratio=("B", "A", "B / A"))
     assert values.loc["A", "var"] == pytest.approx(100.0) and values.loc["B", "var"] == pytest.approx(1.0)
     assert table.loc["B / A", "seed variance, 2nd half"] == pytest.approx(0.01)
     assert table.loc["B / A", "training time (s)"] == pytest.approx(3.0)
     assert table.loc["B / A", "ok"] == "" and table.loc["A", "ok"] == 3
     lam = pd.concat([curves.assign(variant=curves["variant"].map({"A": "lam=2**-30", "B": "lam=2**-20"}))])
-    t3, ours = tables.table3(lam, runs.assign(variant=runs["variant"].map(
-        {"A": "lam=2**-30", "B": "lam=2**-20"})), ["lam=2**-30", "lam=2**-20"], n_boot=0)
+    t3, compact, ours = tables.table3(lam, runs.assign(variant=runs["variant"].map(
+        {"A": "lam=2**-30", "B": "lam=2**-20"})), ["lam=2**-30", "lam=2**-20"])
     assert ours.loc["lam=2**-20", "%"] == pytest.approx(-99.0) and np.isnan(ours.loc["lam=2**-30", "%"])
     assert t3.loc["lam=2**-20", "% (paper)"] == pytest.approx(-45.88, abs=0.01)
+    # the page's view: a few columns, the variance's chi-square interval (2 df) in its cell
+    assert list(compact.columns) == ["seeds", "time (s): ours", "time (s): paper",
+                                     "variance: ours [95 % CI]", "variance: paper",
+                                     "change %: ours", "change %: paper", "change %: paper's text"]
+    assert compact.loc["lam=2**-30", "variance: ours [95 % CI]"] == "100 [27.1, 3,950]"
+    assert compact.loc["lam=2**-20", ["change %: ours", "change %: paper's text"]].tolist() == [
+        "-99.0", "-18.1"]
 
 
 def test_maximum_steps_tells_the_untrained_maximum_from_the_trained_one():

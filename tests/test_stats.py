@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from bcda import stats as S
+from bcda.results import seed_variance
 from bcda.scorecard import claim_verdict, final_per_seed, final_return, two_sample
 
 DRAWS = {
@@ -88,3 +89,52 @@ def test_the_permutation_test_of_5_against_5_is_exact():
 ])
 def test_a_claim_verdict_follows_its_rows_and_its_scope(rows, scope, word):
     assert claim_verdict(rows, scope) == word
+
+
+# ------------------------------------------------------------------ one cell's intervals
+def _coverage(interval, draw, truth, n_sim=2000, seed=0):
+    rng = np.random.default_rng(seed)
+    hits = 0
+    for _ in range(n_sim):
+        lo, hi = interval(draw(rng))
+        hits += lo <= truth <= hi
+    return hits / n_sim
+
+
+@pytest.mark.parametrize("seeds", [2, 5])
+def test_the_t_interval_of_a_seed_mean_covers_the_true_mean_at_its_nominal_rate(seeds):
+    cover = _coverage(S.mean_interval, lambda rng: rng.normal(3.0, 2.0, seeds), 3.0)
+    assert 0.93 <= cover <= 0.97, cover
+
+
+@pytest.mark.parametrize("seeds", [2, 4, 5])
+def test_the_chi_square_interval_of_the_seed_variance_covers_it_at_least_nominally(seeds):
+    """Table III's variance of 5 seeds x 20 evaluations, true across-seed variance 4: the
+    interval is exact where each seed keeps one offset, conservative where every
+    evaluation varies on its own; the point estimate lies inside it."""
+    def interval(m):
+        v = seed_variance(m)
+        lo, hi = S.variance_interval(v, len(m))
+        assert lo < v < hi
+        return lo, hi
+    offset = _coverage(interval, lambda rng: rng.normal(0, 2, (seeds, 1)) + np.zeros(20), 4.0)
+    assert 0.93 <= offset <= 0.97, offset
+    noise = _coverage(interval, lambda rng: rng.normal(0, 2, (seeds, 20)), 4.0, n_sim=500)
+    assert noise >= 0.97, noise
+
+
+def test_the_peak_interval_covers_a_distinct_peak_and_says_where_a_plateau_biases_it():
+    """5 seeds x 30 evaluations: a curve with one clear peak (the others are 10 standard
+    errors below) is covered at the nominal rate; a flat plateau is not, since the highest
+    of 30 tied seed means is biased up (the docstring's caveat)."""
+    peak = np.r_[np.zeros(15), 10.0, np.zeros(14)]
+    cover = _coverage(S.peak_interval, lambda rng: rng.normal(peak, 2.0, (5, 30)), 10.0)
+    assert 0.93 <= cover <= 0.97, cover
+    flat = _coverage(S.peak_interval, lambda rng: rng.normal(0, 2.0, (5, 30)), 0.0, n_sim=500)
+    assert flat < 0.8, flat
+
+
+def test_a_cell_interval_is_none_under_two_seeds_and_a_point_where_the_seeds_agree():
+    assert all(np.isnan(S.mean_interval([4.0])))
+    assert S.mean_interval([1000.0] * 5) == (1000.0, 1000.0)
+    assert all(np.isnan(S.variance_interval(1.0, 1)))

@@ -28,7 +28,6 @@ from __future__ import annotations
 import glob
 import json
 import math
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 

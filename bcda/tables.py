@@ -339,9 +339,10 @@ def table1(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[str],
     sign = pd.DataFrame(index=pd.Index(list(tasks), name="task"))
     sign["BCDA - DDPG (paper)"] = paper["BCDA-DDPG"] - paper["DDPG"]
     sign["BCDA - DDPG (ours)"] = (ours["BCDA-DDPG"] - ours["DDPG"]).round(2)
+    pair = ["DDPG", "BCDA-DDPG"]  # the claim's two methods, whatever else is shown
     sign["95% CIs overlap (ours)"] = [
-        "" if not np.isfinite(np.r_[lo.loc[t], hi.loc[t]]).all() else
-        ("yes" if lo.loc[t].max() <= hi.loc[t].min() else "no") for t in tasks]
+        "" if not np.isfinite(np.r_[lo.loc[t, pair], hi.loc[t, pair]]).all() else
+        ("yes" if lo.loc[t, pair].max() <= hi.loc[t, pair].min() else "no") for t in tasks]
     return full, compact, sign, ours, peak
 
 

@@ -296,8 +296,10 @@ def test_table1_marks_an_untrained_peak_and_whether_the_intervals_separate():
     curves = pd.concat([_cell("INP", "DDPG", s, up + s) for s in range(3)]
                        + [_cell("INP", "BCDA-DDPG", s, down + s) for s in range(3)]
                        + [_cell("INP", "BCDA-DDPG", 3, down, "diverged")])
-    full, compact, sign, ours, peak = tables.table1(curves, ["INP"], ["DDPG", "BCDA-DDPG"],
-                                                    learning_starts=200)
+    literal = _cell("INP", "BCDA-DDPG (paper-literal)", 0, down)  # one seed: no interval
+    full, compact, sign, ours, peak = tables.table1(
+        pd.concat([curves, literal]), ["INP"], ["DDPG", "BCDA-DDPG", "BCDA-DDPG (paper-literal)"],
+        learning_starts=200)
     assert ours.loc["INP", "DDPG"] == pytest.approx(1001.0) and peak.loc["INP", "DDPG"] == 500
     assert full.loc["INP", "BCDA-DDPG peak step (ours)"] == "100 (untrained)"
     assert full.loc["INP", "DDPG peak step (ours)"] == "500"
@@ -305,7 +307,9 @@ def test_table1_marks_an_untrained_peak_and_whether_the_intervals_separate():
     assert sign.loc["INP", "95% CIs overlap (ours)"] == "no"
     assert sign.loc["INP", "BCDA - DDPG (ours)"] == pytest.approx(51.0 - 1001.0)
     assert list(compact.columns) == ["DDPG: paper", "DDPG: ours [95 % CI]", "BCDA-DDPG: paper",
-                                     "BCDA-DDPG: ours [95 % CI]", "BCDA-DDPG: peak step"]
+                                     "BCDA-DDPG: ours [95 % CI]",
+                                     "BCDA-DDPG (paper-literal): ours [95 % CI]",
+                                     "BCDA-DDPG: peak step"]
 
 
 def test_variants_table_divides_one_variant_by_the_other_and_table3_compares_with_its_base():

@@ -93,10 +93,10 @@ plt.show()
 # ## Variance after convergence
 #
 # `ratio` is the ensemble's value divided by the plain BCN's; below 1 supports the
-# paper's claim. `ok` counts the seeds behind the variance and the reward; a diverged run
-# is left out and counted in `not_ok`. Training times compare on one CPU model only
-# (`bcda.results.timed_runs`): `timed` counts the ok runs behind the time, all of them on
-# `timing CPU`. The paper has no numbers for Fig. 7, so there is no paper column.
+# paper's claim. A diverged run is left out of the values (a `not_ok` column then counts
+# it). Training times compare on one CPU model only (`bcda.results.timed_runs`). The CSV
+# counts the seeds behind each value (`ok`) and the runs behind each time (`timed`, on
+# `timing CPU`). The paper has no numbers for Fig. 7, so there is no paper column.
 
 # %% tags=["nbval-check-output", "hide-input"]
 table, values = tables.variants_table(sel.curves, sel.runs, variants, intervals=intervals,

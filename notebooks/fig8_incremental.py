@@ -86,10 +86,10 @@ plt.show()
 # %% [markdown]
 # ## Schemes compared
 #
-# `ok` counts the seeds behind the returns and the variance. A diverged run is left out
-# and counted in `not_ok`. Training times compare on one CPU model only
-# (`bcda.results.timed_runs`): `timed` counts the ok runs behind the time, all of them on
-# `timing CPU` and the broad critic's rounding `path` (the others ran on another model).
+# A diverged run is left out of the values (a `not_ok` column then counts it). Training
+# times compare on one CPU model and rounding path only (`bcda.results.timed_runs`). The
+# CSV counts the seeds behind each value (`ok`) and the runs behind each time (`timed`,
+# with their `timing CPU` and the broad critic's rounding `path`).
 
 # %% tags=["nbval-check-output", "hide-input"]
 table, values = tables.variants_table(sel.curves, sel.runs, variants, intervals=intervals, path=True)

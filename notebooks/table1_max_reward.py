@@ -69,8 +69,8 @@ sel = nbparams.load(p)
 # %% [markdown]
 # ## Ours against the paper
 #
-# `ok` counts the seeds behind each of our values. A run that diverged is left out of
-# the value and counted in `not_ok`. `peak step` is the evaluation at which the
+# A run that diverged is left out of the value; the CSV counts the seeds behind each of
+# our values (`ok`) and the diverged runs (`not_ok`). `peak step` is the evaluation at which the
 # seed-mean curve reaches its maximum; `(untrained)` marks one before the first update
 # (the config's `learning_starts`), where the maximum is the untrained actor's return,
 # not a result of training.

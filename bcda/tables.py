@@ -308,8 +308,9 @@ def table1(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[str],
            learning_starts: int, intervals: bool = True
            ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Table I: the maximum average reward (:func:`bcda.results.max_average_reward`) of each
-    task and variant, ours beside the paper's, with its 95 % interval (:data:`INTERVALS`) and the step
-    of its peak ("(untrained)" at or before ``learning_starts``, the untrained actor's).
+    task and variant, ours beside the paper's, with its 95 % interval (:data:`INTERVALS`)
+    and the step of its peak ("(untrained)" at or before ``learning_starts``, the untrained
+    actor's).
 
     Returns ``(full, compact, sign, ours, peak)``: every column (the CSV), the page's
     ours-and-paper view, the sign table (BCDA-DDPG minus DDPG, and whether our two

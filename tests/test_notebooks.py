@@ -159,6 +159,8 @@ def test_diverged_runs_are_drawn_and_counted_and_empty_panels_named(capsys):
     matplotlib.pyplot.close(fig_c), matplotlib.pyplot.close(fig_p)
     assert ax.xaxis.get_major_formatter()(100_000, 0) == "100k"
     stats = tables.cell_stats(curves, lambda m: float(m.max()), intervals=False)
+    with pytest.raises(ValueError, match="no interval is defined"):  # not in tables.INTERVALS
+        tables.cell_stats(curves, lambda m: float(m.max()))
     assert stats.set_index("variant").loc["A", ["ok", "not_ok"]].tolist() == [2, 1]
     assert plots.learning_curves(curves, ["REA"]) is None
     # an interval where one was computed, "" where none (one seed) or the cell is absent

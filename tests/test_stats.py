@@ -109,7 +109,7 @@ def test_the_t_interval_of_a_seed_mean_covers_the_true_mean_at_its_nominal_rate(
 
 @pytest.mark.parametrize("seeds", [2, 4, 5])
 def test_the_chi_square_interval_of_the_seed_variance_covers_it_at_least_nominally(seeds):
-    """Table III's variance of 5 seeds x 20 evaluations, true across-seed variance 4: the
+    """Table III's variance of 2-5 seeds x 20 evaluations, true across-seed variance 4: the
     interval is exact where each seed keeps one offset, conservative where every
     evaluation varies on its own; the point estimate lies inside it."""
     def interval(m):

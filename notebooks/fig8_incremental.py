@@ -131,11 +131,14 @@ when = tables.maximum_steps(sel.curves, variants, start, il_step)
 untrained = int((when["at step"] <= start).sum())
 glue("fig8_n_max_untrained", untrained, display=False)
 glue("fig8_learning_starts", start, display=False)
-print(f"{untrained} of {when['at step'].notna().sum()} schemes reach their maximum average "
-      f"reward with the untrained actor (step <= {start})")
+glue("fig8_n_schemes", int(when["at step"].notna().sum()), display=False)
 when
 
 # %% [markdown]
+# {glue:text}`fig8_n_max_untrained` of the {glue:text}`fig8_n_schemes` schemes stored reach
+# their maximum average reward with the untrained actor (at or before step
+# {glue:text}`fig8_learning_starts:.0f`).
+#
 # **Reading the ranking.** The {doc}`scorecard <scorecard>` gives each difference of final
 # return against Scheme-3 with its 95 % interval, and the claim's verdict. The paper's own
 # statistic, the maximum average reward, can be the untrained actor's: a maximum in the

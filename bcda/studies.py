@@ -443,26 +443,6 @@ def probe_table(probe: dict) -> pd.DataFrame:
         ["fit_nmse", "grad_cos_ref", "grad_cos_ref_pi", "q_over_mc", "w_norm", "ms"]]
 
 
-def rules_summary(rules: pd.DataFrame) -> str:
-    """One sentence per task of :func:`rules_table`: MLP-DDPG's best and final seed-mean
-    return, each stored broad-critic variant's, and how many reach 90 % of MLP-DDPG's final."""
-    lines = []
-    for task in rules.index.get_level_values("task").unique():
-        sub = rules.loc[task]
-        mlp, best = sub.loc["DDPG (MLP)"], sub.drop(index="DDPG (MLP)")
-        hit = best["step to 90% of MLP final"].notna()
-        lines.append(
-            f"**{task}**: MLP-DDPG's best seed-mean return is {mlp['max average return']:,.1f} "
-            f"(final {mlp['final return']:,.1f}); the broad-critic variants reach "
-            + ", ".join(f"{v} {r['max average return']:,.1f} (final {r['final return']:,.1f}, "
-                        f"{int(r['seeds'])} seed{'s' * (r['seeds'] != 1)})"
-                        for v, r in best.iterrows() if r["seeds"] > 0)
-            + (f"; {int(hit.sum())} of them {'reaches' if hit.sum() == 1 else 'reach'} 90 % of "
-               "MLP-DDPG's final return." if hit.any()
-               else "; none reaches 90 % of MLP-DDPG's final return."))
-    return "\n\n".join(lines)
-
-
 def rules_by_task(rules: pd.DataFrame) -> pd.DataFrame:
     """:func:`rules_table` as one row per rule and one column per task: the final return and,
     in brackets, the best seed-mean return, with the count of ok seeds where it is below the

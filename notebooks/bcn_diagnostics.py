@@ -344,18 +344,16 @@ probe_table if probe is not None else None
 # Issue 3's comparison (spec `bcda/specs/studies/rules.toml`, run with
 # `python -m bcda reproduce --only rules --steps 50000 --seeds 3`): MLP-DDPG, BCDA-DDPG's
 # default (the pair of BCNs with the slower actor), the earlier default (one BCN, actor
-# learning rate 3e-4) and the `paper-literal` rule on INP, REA and HCH. `step to 90% of MLP final` is the
-# first evaluation at which the seed-mean curve reaches 90 % of MLP-DDPG's final return
-# (mean of its last 10 evaluations); empty if never. `ms/step` is thread CPU per
-# environment step, all phases. A row with fewer than 3 seeds is not complete yet.
+# learning rate 3e-4) and the `paper-literal` rule on INP, REA and HCH. Each cell is the
+# rule's final return (the seed mean of its last 10 evaluations) and its best seed-mean
+# return, with the seed count where it is below 3 and the diverged runs. The CSV adds each
+# run's maximum, the first step at 90 % of MLP-DDPG's final return, and thread CPU per step
+# and per update.
 
 # %% tags=["nbval-check-output", "hide-input"]
 rules = studies.rules_table(nbparams.data_path(data_dir))
 plots.save_table(rules, out, "rules_table")
-rules.round(2)
-
-# %% tags=["nbval-check-output", "hide-input"]
-Markdown(studies.rules_summary(rules))
+studies.rules_by_task(rules)
 
 # %% [markdown]
 # ## Reacher: the actor's actions grow under a broad critic

@@ -137,12 +137,12 @@ when
 # %% [markdown]
 # {glue:text}`fig8_n_max_untrained` of the {glue:text}`fig8_n_schemes` schemes stored reach
 # their maximum average reward with the untrained actor (at or before step
-# {glue:text}`fig8_learning_starts:.0f`).
+# {glue:text}`fig8_learning_starts:,.0f`).
 #
 # **Reading the ranking.** The {doc}`scorecard <scorecard>` gives each difference of final
 # return against Scheme-3 with its 95 % interval, and the claim's verdict. The paper's own
 # statistic, the maximum average reward, can be the untrained actor's: a maximum in the
-# table above at or before `learning_starts` (step {glue:text}`fig8_learning_starts:.0f`)
+# table above at or before `learning_starts` (step {glue:text}`fig8_learning_starts:,.0f`)
 # came before any update, so before IL. And IL ranks broad critics only where they learn:
 # set the schemes against MLP-DDPG on Reacher (the {doc}`Fig. 3 <fig3_ddpg>` page). On the
 # first broad critic (`v1`) none did (the {doc}`ablation page <v1_ablation>`).

@@ -154,40 +154,6 @@ def compare(a: np.ndarray, b: np.ndarray, stat: Stat, op: str,
     return value, lo, hi, permutation_p(a, b, stat, op)
 
 
-def two_sample(a: np.ndarray, b: np.ndarray, stat: Stat, op: str, n: int = 2000,
-               seed: int = 0) -> tuple[float, float, float]:
-    """The former interval, kept to show its miscalibration (``tests/test_stats.py``):
-    ``stat(a) - stat(b)`` (op "diff") or ``stat(a) / stat(b)`` (op "ratio"), with a 95 %
-    percentile bootstrap that resamples the seeds (rows) of each arm independently.
-
-    A ratio over a zero is infinite (0 / 0 is NaN and left out of the interval): a resample
-    that draws one seed for every row has a seed variance of 0, about once in 625 resamples
-    of five seeds, and an interval whose upper end is infinite says the data do not bound it."""
-    f = (lambda x, y: x - y) if op == "diff" else _ratio
-    value = f(stat(a), stat(b))
-    if n == 0 or len(a) < 2 or len(b) < 2:
-        return value, np.nan, np.nan
-    rng = np.random.default_rng(seed)
-    vals = [f(stat(a[rng.integers(0, len(a), len(a))]), stat(b[rng.integers(0, len(b), len(b))]))
-            for _ in range(n)]
-    return value, _quantile(vals, 0.025), _quantile(vals, 0.975)
-
-
-def _quantile(vals: list[float], q: float) -> float:
-    """NumPy's linear quantile of the non-NaN values, where an infinite neighbour makes the
-    quantile that infinity (NumPy's interpolation gives NaN there, from inf - inf)."""
-    v = np.sort(np.asarray(vals, dtype=float)[~np.isnan(vals)])
-    if len(v) == 0:
-        return float("nan")
-    if np.isfinite(v).all():
-        return float(np.quantile(v, q))
-    pos = q * (len(v) - 1)
-    lo, hi = v[int(np.floor(pos))], v[int(np.ceil(pos))]
-    if lo == hi or not np.isfinite(lo):
-        return float(lo)
-    return float(hi) if not np.isfinite(hi) else float(lo + (hi - lo) * (pos - np.floor(pos)))
-
-
 def _ratio(x: float, y: float) -> float:
     """``x / y`` with IEEE semantics for ``y == 0`` (±inf, or NaN for 0 / 0)."""
     with np.errstate(divide="ignore", invalid="ignore"):

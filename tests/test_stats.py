@@ -8,7 +8,9 @@ import pytest
 
 from bcda import stats as S
 from bcda.results import seed_variance
-from bcda.scorecard import claim_verdict, final_per_seed, final_return, two_sample
+from scipy import stats
+
+from bcda.scorecard import claim_verdict, final_per_seed, final_return
 
 DRAWS = {
     "normal": lambda rng, n: rng.normal(size=(n, 20)),
@@ -26,8 +28,13 @@ def _welch(a, b):
 
 
 def _old_bootstrap(a, b):
-    _, lo, hi = two_sample(a, b, final_return, "diff", 1000)
-    return lo > 0 or hi < 0
+    """The former interval: a 95 % percentile bootstrap of the difference of final returns,
+    each arm's seeds resampled on their own."""
+    ci = stats.bootstrap((final_per_seed(a), final_per_seed(b)),
+                         lambda x, y, axis=-1: x.mean(axis) - y.mean(axis), n_resamples=1000,
+                         method="percentile", random_state=np.random.default_rng(0)
+                         ).confidence_interval
+    return ci.low > 0 or ci.high < 0
 
 
 @pytest.mark.slow

@@ -7,9 +7,8 @@ words, on the stored runs of its spec. One row per task or setting:
   ``p``: the exact two-sided permutation test of it over the seeds
   (:func:`bcda.stats.permutation_p`), which decides the verdict; ``ci_lo`` / ``ci_hi``:
   Welch's 95 % interval where the statistic is a mean over seeds (final and early return,
-  run time), else empty. Both keep their nominal 5 % in simulation at 5 seeds per arm; the
-  percentile bootstrap used before rejected a true null 10-13 % of the time
-  (``tests/test_stats.py``);
+  run time), else empty. Both keep their nominal 5 % in simulation at 5 seeds per arm, and
+  the percentile bootstrap used before does not (``tests/test_stats.py``);
 * ``runs``: stored / expected runs of both arms; ``diverged``: the diverged runs of the
   claimed arm and of the baseline. A diverged run is stored but left out of the statistics;
 * ``verdict``: ``yes`` (p < 0.05, on the claimed side), ``no`` (p < 0.05, on the other side),

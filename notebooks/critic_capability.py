@@ -377,14 +377,19 @@ drift
 # %% [markdown]
 # During the run itself (`scripts/online_probe.py`, seed 0, the stored run's returns), the
 # pair's $Q$ tracks its policy's Monte-Carlo return, but it fits its TD targets worse than
-# the MLP (3-5 times its error at 10,000 steps), an error that grows as the MLP's falls, and
-# the state block does not change that. On Reacher the pair also fits worse and its $Q$
+# the MLP ({glue:text}`online_din_pair_ratio:.1f` times its error at 10,000 steps), an error
+# that grows as the MLP's falls, and the state block does not change that
+# ({glue:text}`online_din_state_ratio:.1f` times). On Reacher the pair also fits worse and its $Q$
 # drifts far below its policy's return, while one BCN's drifts above it. This is where the
 # InvertedDoublePendulum failure now points: the critic's fit of its own targets.
 
 # %% tags=["nbval-check-output", "hide-input"]
 online = online_probe(data / "diagnostics" / "online_probe.csv")
 plots.save_table(online, out, "online_probe")
+fit10k = online["TD fit NMSE"].xs(10_000, level="step").loc["DIN"]
+for key, critic in (("pair", "BCDA-DDPG (v2 pair)"),
+                    ("state", "BCDA-DDPG (v2 pair + state block)")):
+    glue(f"online_din_{key}_ratio", float(fit10k[critic] / fit10k["DDPG (MLP)"]), display=False)
 online
 
 # %% [markdown]

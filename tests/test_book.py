@@ -130,6 +130,8 @@ ready.then(() => {
     code_shown: [...main.querySelectorAll('.cell_input')].filter(e => e.checkVisibility()).length,
     table_rules: [...main.querySelectorAll('table.dataframe thead tr:first-child')].map(
         r => getComputedStyle(r).borderBottomWidth),
+    wide_prints: [...main.querySelectorAll('.cell_output .output.stream pre')].filter(
+        e => e.scrollWidth > e.clientWidth + 1).map(e => e.textContent.slice(0, 60)),
     sidebar: (document.querySelector('.bd-sidebar-primary') || document.body).textContent,
   }));
 });
@@ -147,9 +149,9 @@ def _visible_problems(text: str) -> list[str]:
 @pytest.mark.parametrize("page", _toc_files())
 def test_page_reads_as_a_reader_expects(built, browser, page):
     """Issue 38's promises, per page: no NaN/None or raw TeX in the rendered text or the
-    sidebar, no object's repr (a glue the page could not render), tables in one style, code
-    hidden, every figure shown at 1000 px or enlargeable (with alt text), and every download
-    link carrying a file."""
+    sidebar, no object's repr (a glue the page could not render), tables in one style, no
+    printed line that scrolls sideways, code hidden, every figure shown at 1000 px or
+    enlargeable (with alt text), and every download link carrying a file."""
     browser.get((built / f"{page}.html").as_uri())
     got = json.loads(browser.execute_async_script(READER_CHECK))
     assert got["typeset"] >= got["maths"], f"{page}: maths left untypeset (MathJax missing?)"
@@ -160,6 +162,7 @@ def test_page_reads_as_a_reader_expects(built, browser, page):
     assert not got["reprs"], f"{page}: an object's repr where its output belongs: {got['reprs']}"
     # a table glued into a Markdown page is styled as a cell's table: the header's rule
     assert set(got["table_rules"]) <= {"2px"}, f"{page}: unstyled tables {got['table_rules']}"
+    assert not got["wide_prints"], f"{page}: printed lines scroll sideways: {got['wide_prints']}"
     small = [f for f in got["figures"] if f["width"] < 1000 and not f["zoom"]]
     assert not small, f"{page}: figures under 1000 px that do not enlarge: {small}"
     assert all(f["alt"] for f in got["figures"]), f"{page}: a figure without alt text"

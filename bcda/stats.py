@@ -10,8 +10,8 @@ Two arms of 5 seeds each:
 * :func:`welch_interval`: Welch's t-interval of a difference of seed means, or of a ratio (on
   log values: a ratio of geometric means). It is the interval shown where a statistic is a mean
   over seeds.
-* The percentile bootstrap used before (``scipy.stats.bootstrap``) is anti-conservative at 5
-  seeds: a test shows it.
+* The percentile bootstrap over seeds used before is anti-conservative at 5 seeds: a test
+  shows it (drawing it from ``scipy.stats.bootstrap``).
 
 One cell of a table (a task and variant's seeds): the t-interval of a mean over seeds
 (:func:`mean_interval`, :func:`peak_interval`) and the chi-square interval of a variance

@@ -54,7 +54,6 @@ import warnings
 warnings.filterwarnings("ignore", message="IProgress not found")  # tqdm without ipywidgets
 
 import matplotlib.pyplot as plt
-import numpy as np
 from IPython.display import Markdown
 from myst_nb import glue
 
@@ -115,10 +114,10 @@ regs = ("v1", "v2", "v3", "v4", "mlp")
 plots.save_table(table[["NMSE bound", *(f"{r} NMSE" for r in regs), "cosine bound",
                         *(f"{r} cosine" for r in regs)]], out, "capability")
 nmse = table[["NMSE bound", *(f"{r} NMSE" for r in regs)]]
-for (task, target), row in nmse.iterrows():  # the method page's v2-against-v3 numbers
-    glue(f"cap_bound_{task}_{target}", float(row["NMSE bound"]), display=False)
-    for reg in ("v2", "v3"):
-        glue(f"cap_{reg}_{task}_{target}", float(row[f"{reg} NMSE"]), display=False)
+for task, target in (("HCH", "reward"), ("PUS", "bowl"), ("HCH", "bowl"), ("INP", "reward"),
+                     ("HUM", "bowl")):  # the method page's v2-against-v3 numbers
+    for key, col in (("bound", "NMSE bound"), ("v2", "v2 NMSE"), ("v3", "v3 NMSE")):
+        glue(f"cap_{key}_{task}_{target}", float(nmse.loc[(task, target), col]), display=False)
 nmse.map(lambda v: f"{v:.3g}" if v == v else "—")
 
 # %% tags=["nbval-check-output", "hide-input"]
@@ -197,9 +196,8 @@ from bcda.studies import noisy_targets
 
 noisy = noisy_targets(data / "diagnostics" / "noisy_targets.csv")
 rea = noisy[(noisy.task == "REA") & (noisy.target == "bowl") & (noisy.noise_sd == 3)]
-for lam in (2.0**-30, 256.0):  # the method page's example
-    glue(f"noisy_REA_cos_{np.log2(lam):.0f}", float(rea.loc[rea.lam == lam, "cosine"].iloc[0]),
-         display=False)
+for key, lam in (("paper_lam", 2.0**-30), ("lam_256", 256.0)):  # the method page's example
+    glue(f"noisy_REA_cos_{key}", float(rea.loc[rea.lam == lam, "cosine"].iloc[0]), display=False)
 fig = plots.noisy_target_figure(noisy)
 plots.save_figure(fig, out, "noisy_targets",
                   alt="Cosine of the broad critic's action gradient with the truth against "

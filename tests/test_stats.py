@@ -5,11 +5,10 @@ used before rejects it more than 7 % of the time. And the verdict rules, word by
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from bcda import stats as S
 from bcda.results import seed_variance
-from scipy import stats
-
 from bcda.scorecard import claim_verdict, final_per_seed, final_return
 
 DRAWS = {

@@ -83,12 +83,21 @@ def frame_html(df: pd.DataFrame) -> str:
     return df.map(cell).to_html(classes="dataframe", notebook=True)
 
 
+def frame_text(df: pd.DataFrame) -> str:
+    """A data frame's plain text with every cell through :func:`cell`: what a notebook
+    stores beside the HTML, so both read the same numbers."""
+    return df.map(cell).to_string()
+
+
 def book_tables() -> None:
-    """In a notebook, render every data frame through :func:`frame_html` (the book's
-    tables: no NaN, one number format); elsewhere do nothing."""
+    """In a notebook, render every data frame through :func:`frame_html` and
+    :func:`frame_text` (the book's tables: no NaN, one number format); elsewhere do
+    nothing."""
     if in_notebook():
-        get_ipython().display_formatter.formatters["text/html"].for_type(pd.DataFrame,
-                                                                          frame_html)
+        formatters = get_ipython().display_formatter.formatters
+        formatters["text/html"].for_type(pd.DataFrame, frame_html)
+        formatters["text/plain"].for_type(pd.DataFrame,
+                                          lambda df, p, cycle: p.text(frame_text(df)))
 
 
 def claim_box_html(line) -> str:

@@ -231,6 +231,17 @@ def online_probe(path: Path | None = None, steps: tuple[int, ...] = (10_000, 20_
         {"return": 1, "TD fit NMSE": 3, "Q / Monte-Carlo return": 2})
 
 
+def td_fit_over_mlp(online: pd.DataFrame, task: str, step: int,
+                    base: str = "DDPG (MLP)") -> pd.Series:
+    """Per critic of :func:`online_probe`'s table, its TD fit's NMSE over ``base``'s on
+    ``task`` at ``step``: how many times the MLP's error each critic makes on its own
+    targets."""
+    fit = online["TD fit NMSE"].xs((task, step), level=("task", "step"))
+    if base not in fit.index:
+        raise KeyError(f"no {base!r} row on {task} at step {step}: have {list(fit.index)}")
+    return fit / fit[base]
+
+
 TD_FIT_SOLVES = {"fit_nmse": "the run's critic (in-sample)",
                  "fresh_nmse_in": "one fresh solve, same nodes (in-sample)",
                  "fresh_nmse": "same nodes, held out",

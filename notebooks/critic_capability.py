@@ -294,7 +294,7 @@ pa
 # the part of the value its nodes miss cannot bend $\partial Q/\partial a$.
 
 # %% tags=["hide-input"]
-from bcda.studies import online_probe, policy_replay, value_fit
+from bcda.studies import online_probe, policy_replay, td_fit_over_mlp, value_fit
 
 bowl = value_fit(data / "diagnostics" / "value_fit.csv")
 fig = plots.value_bowl_figure(bowl)
@@ -384,10 +384,10 @@ drift
 # %% tags=["nbval-check-output", "hide-input"]
 online = online_probe(data / "diagnostics" / "online_probe.csv")
 plots.save_table(online, out, "online_probe")
-fit10k = online["TD fit NMSE"].xs(10_000, level="step").loc["DIN"]
+over_mlp = td_fit_over_mlp(online, "DIN", 10_000)
 for key, critic in (("pair", "BCDA-DDPG (v2 pair)"),
                     ("state", "BCDA-DDPG (v2 pair + state block)")):
-    glue(f"online_din_{key}_ratio", float(fit10k[critic] / fit10k["DDPG (MLP)"]), display=False)
+    glue(f"online_din_{key}_ratio", float(over_mlp[critic]), display=False)
 online
 
 # %% [markdown]

@@ -424,3 +424,17 @@ def test_gradient_drift_table_averages_each_phase_after_the_warm_up(tmp_path):
     assert list(got.index) == [("a", "1k-2k"), ("a", "2k-3k")]
     assert got.loc[("a", "2k-3k"), "return"] == 5.0
     assert got.loc[("a", "1k-2k"), "gradient sign agreement"] == 0.2
+
+
+def test_td_fit_over_mlp_divides_each_critics_error_by_the_mlps_at_one_task_and_step(tmp_path):
+    from bcda.studies import online_probe, td_fit_over_mlp
+    rows = [{"task": t, "critic": c, "step": s, "return": 0.0, "fit_nmse": e, "q_over_mc": 1.0}
+            for t, c, s, e in (("DIN", "DDPG (MLP)", 10_000, 0.02), ("DIN", "pair", 10_000, 0.09),
+                               ("DIN", "pair", 20_000, 0.5), ("REA", "DDPG (MLP)", 10_000, 1.0))]
+    path = tmp_path / "online_probe.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    online = online_probe(path)
+    ratio = td_fit_over_mlp(online, "DIN", 10_000)
+    assert ratio["pair"] == pytest.approx(4.5) and ratio["DDPG (MLP)"] == 1.0
+    with pytest.raises(KeyError, match="no 'DDPG \\(MLP\\)' row on DIN at step 20000"):
+        td_fit_over_mlp(online, "DIN", 20_000)

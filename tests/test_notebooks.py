@@ -548,6 +548,8 @@ def test_book_tables_print_no_nan_and_one_number_format():
     html = show.frame_html(df)
     assert "NaN" not in html and "None" not in html and "167,729" in html and "0.527" in html
     assert ">—<" in html and ">yes<" in html and "2,000" in html
+    text = show.frame_text(df)  # the plain text a notebook stores beside it, alike
+    assert "NaN" not in text and "167,729" in text and "167728" not in text and "—" in text
     assert show.number(-0.0) == "0" and show.number(-0.25) == "-0.25"  # a rounded -0.001
 
 

@@ -187,6 +187,11 @@ def test_landing_page_leads_with_the_verdicts_and_a_figure_that_enlarges(built, 
     top = browser.execute_script("return document.querySelector('table.bcda-verdicts tbody tr')"
                                  ".getBoundingClientRect().bottom")
     assert top < 1000, f"the first verdict ends {top:.0f} px down the page, below the fold"
+    bar, fields = browser.execute_script(  # no header bar that holds only a second search
+        "const h = document.querySelector('#pst-header');"
+        "return [h ? h.getBoundingClientRect().height : 0, [...document.querySelectorAll("
+        "'.bd-sidebar-primary .search-button-field')].filter(e => e.checkVisibility()).length]")
+    assert bar == 0 and fields == 1, f"header bar {bar:.0f} px high, {fields} sidebar searches"
     for r in rows:  # each claim links to its evidence, and the page exists
         href = r.find_element(By.CSS_SELECTOR, "a").get_attribute("href")
         assert Path(href.removeprefix("file://")).is_file(), href

@@ -234,6 +234,21 @@ def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: s
     return pd.DataFrame(rows).set_index("task").round(2)
 
 
+def spread_answered(spread: pd.DataFrame, names: dict[str, str] | None = None
+                    ) -> dict[str, int | str]:
+    """What a page says of :func:`spread_table`'s finished rows (every seed of both arms
+    in): how many of the ``tasks`` they are (``complete``), their names in prose (``names``
+    maps an abbreviation to a Gymnasium id, e.g. :data:`bcda.envs.TASKS`), and how many
+    answer no, yes or above (a yes below the untrained actor still counts as a yes)."""
+    answer = spread["within the spread"]
+    done = answer[~answer.str.contains("so far") & (answer != "not measured")]
+    named = [(names or {}).get(t, t).split("-v")[0] for t in done.index]
+    prose = ", ".join(named[:-1]) + " and " + named[-1] if len(named) > 1 else "".join(named)
+    first = done.str.split(",").str[0]  # "yes, below the untrained actor" counts as a yes
+    return {"tasks": len(spread), "complete": len(done), "complete_names": prose or "none",
+            **{f"complete_{a}": int((first == a).sum()) for a in ("no", "yes", "above")}}
+
+
 def final_numbers(table: pd.DataFrame, spec: str, tasks: Sequence[str],
                   variants: Sequence[str], algo: str, stored: int, expected: int,
                   tags: Sequence[str] = ("mlp", "bcda")) -> dict[str, float | int | str]:

@@ -224,6 +224,17 @@ def test_spread_table_answers_within_above_below_and_so_far():
                               learning_starts=100).loc["X", "untrained actor"] < 10
 
 
+def test_spread_answered_counts_only_the_tasks_whose_seeds_are_all_in():
+    spread = pd.DataFrame({"within the spread": [
+        "no", "yes (so far)", "yes, below the untrained actor", "not measured", "above", "no"]},
+        index=["INP", "DIN", "REA", "PUS", "ANT", "HCH"])
+    got = tables.spread_answered(spread, {"INP": "InvertedPendulum-v5", "REA": "Reacher-v5"})
+    assert got == {"tasks": 6, "complete": 4,
+                   "complete_names": "InvertedPendulum, Reacher, ANT and HCH", "complete_no": 2, "complete_yes": 1, "complete_above": 1}
+    none = tables.spread_answered(spread.iloc[[1, 3]])
+    assert none["complete"] == 0 and none["complete_names"] == "none"
+
+
 def test_time_stats_name_the_malloc_settings_behind_each_mean():
     runs = pd.DataFrame({"task": "INP", "variant": ["A", "A", "A", "B"],
                          "status": ["ok", "ok", "diverged", "ok"], "cpu_s": [10.0, 20.0, 1.0, 5.0],

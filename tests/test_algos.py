@@ -153,7 +153,7 @@ def test_fused_adam_is_the_same_update_rounded_differently():
         buf = _buffer(4, 1, 500)
         for i in range(20):
             a.update(buf.sample(64), 2 * i + 2, PhaseTimer())
-        return torch.cat([p.flatten() for p in a.actor.parameters()])
+        return torch.cat([p.detach().flatten() for p in a.actor.parameters()])
 
     plain, fused = trained(False), trained(True)
     diff = float((plain - fused).abs().max())

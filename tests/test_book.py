@@ -108,7 +108,7 @@ def test_page_loads_its_images_and_shows_no_error(built, browser, page):
         assert any(i["output"] and i["ok"] for i in got["images"]), f"{page}: no figure shown"
 
 
-READER_CHECK = """
+READER_CHECK = r"""
 const done = arguments[arguments.length - 1];
 const ready = (window.MathJax && MathJax.startup) ? MathJax.startup.promise : Promise.resolve();
 ready.then(() => {

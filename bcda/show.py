@@ -30,6 +30,11 @@ def number(x: float) -> str:
     return "0" if text == "-0" else text  # a small negative rounds to 0, printed unsigned
 
 
+def listing(items: list[str]) -> str:
+    """Items as prose lists them: "a", "a and b", "a, b and c"; "" for none."""
+    return ", ".join(items[:-1]) + " and " + items[-1] if len(items) > 1 else "".join(items)
+
+
 def percent(x: float) -> str:
     """A change in % to one decimal, "—" if missing."""
     return "—" if x is None or x != x else f"{x:.1f}"

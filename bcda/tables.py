@@ -243,9 +243,8 @@ def spread_answered(spread: pd.DataFrame, names: dict[str, str] | None = None
     answer = spread["within the spread"]
     done = answer[~answer.str.contains("so far") & (answer != "not measured")]
     named = [(names or {}).get(t, t).split("-v")[0] for t in done.index]
-    prose = ", ".join(named[:-1]) + " and " + named[-1] if len(named) > 1 else "".join(named)
     first = done.str.split(",").str[0]  # "yes, below the untrained actor" counts as a yes
-    return {"tasks": len(spread), "complete": len(done), "complete_names": prose or "none",
+    return {"tasks": len(spread), "complete": len(done), "complete_names": show.listing(named) or "none",
             **{f"complete_{a}": int((first == a).sum()) for a in ("no", "yes", "above")}}
 
 
@@ -591,8 +590,7 @@ def construction_sentence(table: pd.DataFrame, variants: dict[str, str],
         cells = [f"**{show.number(row[construction])}** on {task} "
                  f"({show.number(row['MLP baseline'])})" for task, row in rows]
         if cells:
-            listed = ", ".join(cells[:-1]) + " and " + cells[-1] if len(cells) > 1 else cells[0]
-            parts.append(f"{variant} ends at {listed}")
+            parts.append(f"{variant} ends at {show.listing(cells)}")
     return "; ".join(parts) + "." if parts else "no run is stored yet."
 
 

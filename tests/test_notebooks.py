@@ -230,7 +230,8 @@ def test_spread_answered_counts_only_the_tasks_whose_seeds_are_all_in():
         index=["INP", "DIN", "REA", "PUS", "ANT", "HCH"])
     got = tables.spread_answered(spread, {"INP": "InvertedPendulum-v5", "REA": "Reacher-v5"})
     assert got == {"tasks": 6, "complete": 4,
-                   "complete_names": "InvertedPendulum, Reacher, ANT and HCH", "complete_no": 2, "complete_yes": 1, "complete_above": 1}
+                   "complete_names": "InvertedPendulum, Reacher, ANT and HCH",
+                   "complete_no": 2, "complete_yes": 1, "complete_above": 1}
     none = tables.spread_answered(spread.iloc[[1, 3]])
     assert none["complete"] == 0 and none["complete_names"] == "none"
 

@@ -26,6 +26,7 @@ performance profile (:func:`performance_profile`). The intervals are stratified 
 
 from __future__ import annotations
 
+import warnings
 from typing import Callable
 
 import numpy as np
@@ -69,7 +70,10 @@ def welch_interval(a: np.ndarray, b: np.ndarray, op: str = "diff",
         if (a <= 0).any() or (b <= 0).any():
             return np.nan, np.nan
         a, b = np.log(a), np.log(b)
-    ci = stats.ttest_ind(a, b, equal_var=False).confidence_interval(level)
+    with warnings.catch_warnings():  # an arm whose seeds agree exactly (InvertedPendulum held
+        # at 1000) is data, not the precision loss scipy warns of: its variance is 0
+        warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
+        ci = stats.ttest_ind(a, b, equal_var=False).confidence_interval(level)
     lo, hi = float(ci.low), float(ci.high)
     return (np.exp(lo), np.exp(hi)) if op == "ratio" else (lo, hi)
 

@@ -110,8 +110,9 @@ def atomic_write(path: Path, text: str) -> None:
 def cpu_name() -> str:
     """This machine's CPU model (``/proc/cpuinfo``'s model name), as a run records it."""
     try:
-        return next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
-                    if line.startswith("model name"))
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f
+                        if line.startswith("model name"))
     except (OSError, StopIteration):
         return platform.processor()
 
@@ -123,11 +124,12 @@ def cpu_id() -> str | None:
     Xeon(R) Processor", may still differ in them. None where they are not listed."""
     fields = {}
     try:
-        for line in open("/proc/cpuinfo"):
-            if not line.strip():
-                break  # the first processor's block
-            k, _, v = line.partition(":")
-            fields[k.strip()] = v.strip()
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if not line.strip():
+                    break  # the first processor's block
+                k, _, v = line.partition(":")
+                fields[k.strip()] = v.strip()
     except OSError:
         return None
     parts = [f"{k.split()[-1]} {fields[k]}" for k in ("cpu family", "model", "stepping")

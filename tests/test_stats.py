@@ -3,6 +3,8 @@ per arm, a true null is rejected 3-7 % of the time at nominal 5 % by the permuta
 and Welch's interval, from normal and from heavy-tailed seeds; the percentile bootstrap
 used before rejects it more than 7 % of the time. And the verdict rules, word by word."""
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -144,3 +146,16 @@ def test_a_cell_interval_is_none_under_two_seeds_and_a_point_where_the_seeds_agr
     assert all(np.isnan(S.mean_interval([4.0])))
     assert S.mean_interval([1000.0] * 5) == (1000.0, 1000.0)
     assert all(np.isnan(S.variance_interval(1.0, 1)))
+
+
+def test_welch_interval_takes_an_arm_of_identical_seeds_as_data_without_a_warning():
+    held = np.full(5, 1000.0)  # InvertedPendulum's seeds all at 1000
+    other = np.array([990.0, 1000.0, 960.0, 1000.0, 980.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lo, hi = S.welch_interval(other, held)
+        rlo, rhi = S.welch_interval(held * 0.5, held, "ratio")
+    # with one arm's variance 0, Welch's interval is the other arm's one-sample t-interval
+    one = stats.ttest_1samp(other - 1000.0, 0.0).confidence_interval()
+    assert (lo, hi) == pytest.approx((one.low, one.high))
+    assert rlo == pytest.approx(0.5) and rhi == pytest.approx(0.5)

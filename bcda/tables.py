@@ -238,14 +238,26 @@ def spread_answered(spread: pd.DataFrame, names: dict[str, str] | None = None
                     ) -> dict[str, int | str]:
     """What a page says of :func:`spread_table`'s finished rows (every seed of both arms
     in): how many of the ``tasks`` they are (``complete``), their names in prose (``names``
-    maps an abbreviation to a Gymnasium id, e.g. :data:`bcda.envs.TASKS`), and how many
-    answer no, yes or above (a yes below the untrained actor still counts as a yes)."""
+    maps an abbreviation to a Gymnasium id, e.g. :data:`bcda.envs.TASKS`), how many answer
+    no, yes or above (a yes below the untrained actor still counts as a yes), and those
+    counts as prose that names only the answers given (``complete_answers``)."""
     answer = spread["within the spread"]
     done = answer[~answer.str.contains("so far") & (answer != "not measured")]
     named = [(names or {}).get(t, t).split("-v")[0] for t in done.index]
     first = done.str.split(",").str[0]  # "yes, below the untrained actor" counts as a yes
+    counts = {a: int((first == a).sum()) for a in ("no", "yes", "above")}
+    base = next((c.removesuffix(" seeds, lowest") for c in spread if c.endswith(" seeds, lowest")),
+                "the baseline")
+    phrases = {"no": f"below {base}'s lowest seed", "yes": "within the spread",
+               "above": "above the spread"}
+    given = [(phrases[a], k) for a, k in counts.items() if k]
+    if len(given) == 1:
+        (phrase, k), = given
+        prose = {1: f"{phrase} on it", 2: f"{phrase} on both"}.get(k, f"{phrase} on all {k}")
+    else:
+        prose = show.listing([f"{phrase} on {k}" for phrase, k in given]) + " of them" if given else "none yet"
     return {"tasks": len(spread), "complete": len(done), "complete_names": show.listing(named) or "none",
-            **{f"complete_{a}": int((first == a).sum()) for a in ("no", "yes", "above")}}
+            **{f"complete_{a}": k for a, k in counts.items()}, "complete_answers": prose}
 
 
 def final_numbers(table: pd.DataFrame, spec: str, tasks: Sequence[str],

@@ -372,6 +372,26 @@ def nodes_or_lam(table: pd.DataFrame, first: int = 10_000) -> pd.DataFrame:
     return ratios.groupby(level=["task", "critic"], sort=False).median().round(2)
 
 
+LEARNING_TESTS = DATA / "bench" / "learning_tests.jsonl"
+
+
+def learning_best(cpu: str, overrides: tuple[str, ...] = (), features: str = "v2",
+                  path: Path = LEARNING_TESTS) -> float:
+    """The best evaluation of BCDA-DDPG's seed-1 learning test (InvertedPendulum, 30,000
+    steps; ``tests/measure_learning.py``) on a CPU whose model name starts with ``cpu``, for
+    a broad critic of ``features`` trained with ``overrides``: the latest line that records
+    both. Raises, naming the command that measures it, where no line does."""
+    lines = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+    match = [d for d in lines if d["algo"] == "ddpg" and d["critic"] == "bcn" and d["seed"] == 1
+             and d["cpu"].startswith(cpu) and d.get("features") == features
+             and tuple(d.get("overrides", ())) == tuple(overrides)]
+    if not match:
+        raise LookupError(f"{path} has no seed-1 BCDA-DDPG line on {cpu!r} for {features} with "
+                          f"{list(overrides)}: python tests/measure_learning.py ddpg bcn 1 1 "
+                          + " ".join(overrides))
+    return float(match[-1]["best"])
+
+
 # ------------------------------------------------------------------ the diagnostics page
 DIAGNOSTICS = DATA / "diagnostics"
 MAKERS = {"inp_policy_evaluation.json": "python -m bcda diagnose (about an hour of CPU; "

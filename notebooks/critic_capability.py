@@ -165,6 +165,15 @@ glue("rules_v2_by_task", rules_by_task(rules), display=False)  # the method page
 rules[["seeds", "diverged", "diverged at", "max average return", "final return",
        "step to 90% of MLP final", "ms/step"]]
 
+# %% tags=["hide-input"]
+# The learning test's seed 1 on the AMD EPYC (`data/bench/learning_tests.jsonl`, written by
+# `tests/measure_learning.py`): its best evaluation within 30,000 steps, one BCN and the pair.
+from bcda.studies import learning_best
+
+glue("learn_epyc_one_bcn", learning_best("AMD EPYC", ("bcn.ensemble=1", "bcn.actor_lr=none")),
+     display=False)
+glue("learn_epyc_pair", learning_best("AMD EPYC"), display=False)  # the method page's
+
 # %% [markdown]
 # The curves of the rules that do not diverge, without the λ variants: each line the seed
 # mean of the moving average over 10 evaluations, the band half a standard deviation across

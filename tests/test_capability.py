@@ -438,3 +438,28 @@ def test_td_fit_over_mlp_divides_each_critics_error_by_the_mlps_at_one_task_and_
     assert ratio["pair"] == pytest.approx(4.5) and ratio["DDPG (MLP)"] == 1.0
     with pytest.raises(KeyError, match="no 'DDPG \\(MLP\\)' row on DIN at step 20000"):
         td_fit_over_mlp(online, "DIN", 20_000)
+
+
+def test_learning_best_reads_the_latest_line_of_the_critic_and_overrides_asked(tmp_path):
+    import json
+
+    from bcda.studies import learning_best
+
+    def line(best, **kw):
+        return json.dumps({"algo": "ddpg", "critic": "bcn", "seed": 1, "cpu": "AMD EPYC 7B13",
+                           "best": best, **kw})
+    path = tmp_path / "learning.jsonl"
+    path.write_text("\n".join([
+        line(100.0),  # an older line: no construction recorded
+        line(200.0, features="v2", overrides=[]),
+        line(300.0, features="v2", overrides=["bcn.ensemble=1"]),
+        line(400.0, features="v1", overrides=[]),
+        line(250.0, features="v2", overrides=[]),  # re-measured: the latest counts
+        line(999.0, features="v2", overrides=[], seed=0)]) + "\n")
+    assert learning_best("AMD EPYC", path=path) == 250.0
+    assert learning_best("AMD EPYC", ("bcn.ensemble=1",), path=path) == 300.0
+    assert learning_best("AMD EPYC", features="v1", path=path) == 400.0
+    with pytest.raises(LookupError, match="measure_learning.py ddpg bcn 1 1 bcn.actor_lr=none"):
+        learning_best("AMD EPYC", ("bcn.actor_lr=none",), path=path)
+    with pytest.raises(LookupError):
+        learning_best("Intel", path=path)

@@ -9,6 +9,8 @@ alpha log pi(a'|s'))`` with ``a' ~ pi(s')``. SAC has no target actor, so Eq. (15
 
 from __future__ import annotations
 
+from typing import Callable
+
 import math
 
 import numpy as np
@@ -16,7 +18,7 @@ import torch
 from torch import Tensor, nn
 
 from .config import SACConfig
-from .critics import adam, make_critic, network
+from .critics import Critic, adam, make_critic, network
 from .utils import Batch, PhaseTimer, torch_device
 
 
@@ -52,15 +54,16 @@ class GaussianActor(nn.Module):
 
 
 class SAC:
-    """The SAC agent: Gaussian actor, entropy coefficient, twin critics."""
+    """The SAC agent: Gaussian actor, entropy coefficient, twin critics (``critic_factory``'s,
+    as in :class:`bcda.td3.TD3`)."""
 
     def __init__(self, cfg: SACConfig, obs_dim: int, act_dim: int, low: np.ndarray,
-                 high: np.ndarray):
+                 high: np.ndarray, critic_factory: Callable[..., Critic] = make_critic):
         self.cfg = cfg
         self.device = torch_device(cfg.device)
         self.actor = GaussianActor(obs_dim, act_dim, cfg, low, high).to(self.device)
         self.actor_optimizer = adam(self.actor.parameters(), cfg.policy_lr, cfg.fused_adam)
-        self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics, self.device)
+        self.critic = critic_factory(cfg, obs_dim, act_dim, cfg.n_critics, self.device)
         self.log_alpha = torch.tensor(math.log(cfg.alpha), requires_grad=cfg.autotune,
                                       device=self.device)
         self.alpha_optimizer = adam([self.log_alpha], cfg.alpha_lr, cfg.fused_adam)

@@ -12,12 +12,14 @@ schedule, as in TD3.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 import torch
 from torch import Tensor, nn
 
 from .config import DDPGConfig
-from .critics import adam, make_critic, network, polyak
+from .critics import Critic, adam, make_critic, network, polyak
 from .utils import Batch, PhaseTimer, torch_device
 
 
@@ -36,10 +38,11 @@ class Actor(nn.Module):
 
 
 class TD3:
-    """The TD3 / DDPG agent: actor, target actor, and a critic behind the Critic protocol."""
+    """The TD3 / DDPG agent: actor, target actor, and a critic behind the Critic protocol
+    (``critic_factory``'s, :func:`bcda.critics.make_critic` unless a probe swaps in its own)."""
 
     def __init__(self, cfg: DDPGConfig, obs_dim: int, act_dim: int, low: np.ndarray,
-                 high: np.ndarray):
+                 high: np.ndarray, critic_factory: Callable[..., Critic] = make_critic):
         self.cfg = cfg
         self.device = torch_device(cfg.device)
         self.actor = Actor(obs_dim, act_dim, cfg.hidden, low, high, cfg.precision).to(self.device)
@@ -48,7 +51,7 @@ class TD3:
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.actor_target.requires_grad_(False)
         self.actor_optimizer = adam(self.actor.parameters(), cfg.policy_lr, cfg.fused_adam)
-        self.critic = make_critic(cfg, obs_dim, act_dim, cfg.n_critics, self.device)
+        self.critic = critic_factory(cfg, obs_dim, act_dim, cfg.n_critics, self.device)
         if cfg.critic == "bcn":  # bcn.action_centre: the action terms' origin
             self.critic.centre = self.actor_target
         self.low = torch.as_tensor(low, dtype=torch.float32, device=self.device)

@@ -34,6 +34,7 @@ from tqdm.auto import tqdm
 
 from . import checkpoint as ckpt
 from .config import Config, ConfigError, SACConfig, config_from_dict
+from .critics import Critic, make_critic
 from .envs import VectorEval, make_env
 from .sac import SAC
 from .td3 import TD3
@@ -166,9 +167,10 @@ def provenance() -> dict[str, Any]:
     }
 
 
-def make_agent(config: Config, obs_dim: int, act_dim: int, low: np.ndarray, high: np.ndarray):
+def make_agent(config: Config, obs_dim: int, act_dim: int, low: np.ndarray, high: np.ndarray,
+               critic_factory: Callable[..., Critic] = make_critic):
     cls = SAC if isinstance(config, SACConfig) else TD3
-    return cls(config, obs_dim, act_dim, low, high)
+    return cls(config, obs_dim, act_dim, low, high, critic_factory)
 
 
 def _finite_params(agent) -> bool:
@@ -197,7 +199,8 @@ class Progress:
 
 
 def train(config: Config, stop: Callable[[Progress], bool] | None = None,
-          checkpoint: Path | None = None, checkpoint_every: int = 10_000) -> RunResult:
+          checkpoint: Path | None = None, checkpoint_every: int = 10_000,
+          critic_factory: Callable[..., Critic] = make_critic) -> RunResult:
     """Train one agent as configured and return its result (not saved).
 
     ``stop(progress)`` is called after each evaluation; returning True ends the run early
@@ -211,6 +214,9 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
     step and raises :class:`bcda.checkpoint.CheckpointSaved`. A resumed run equals the
     uninterrupted one; its timing sums the segments, and ``provenance["resumed"]`` lists
     where each resumed segment started (step, commit). The caller deletes the file.
+
+    ``critic_factory`` builds the critic (:func:`bcda.critics.make_critic`'s arguments); a
+    probe may give its own (``scripts/split_probe.py``), which the stored runs never do.
     """
 
     if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int) \
@@ -226,7 +232,7 @@ def train(config: Config, stop: Callable[[Progress], bool] | None = None,
     obs_dim = env.observation_space.shape[0]
     act_dim = env.action_space.shape[0]
     low, high = env.action_space.low, env.action_space.high
-    agent = make_agent(config, obs_dim, act_dim, low, high)
+    agent = make_agent(config, obs_dim, act_dim, low, high, critic_factory)
     buffer = ReplayBuffer(obs_dim, act_dim, min(config.buffer_size, config.steps), config.seed + 1)
     env.action_space.seed(config.seed)
     obs, _ = env.reset(seed=config.seed)

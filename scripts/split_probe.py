@@ -32,7 +32,6 @@ import numpy as np
 import pandas as pd
 import torch
 
-import bcda.td3
 from bcda.config import DDPGConfig, with_overrides
 from bcda.critics import BCNCritic, MLPCritic
 from bcda.diagnostics import action_gradient, cosine
@@ -83,8 +82,6 @@ def main(task, mode, steps, overrides=()):
     cfg = with_overrides(DDPGConfig(env_id=TASKS[task], critic="bcn", seed=0, steps=steps,
                                     progress=False), list(overrides))
     construction = cfg.bcn.features
-    bcda.td3.make_critic = lambda config, obs_dim, act_dim, n, device=None: SplitCritic(
-        config, obs_dim, act_dim, n, device, mode)
     rows = []
 
     def probe(p):
@@ -102,7 +99,8 @@ def main(task, mode, steps, overrides=()):
             print(rows[-1], flush=True)
         return False
 
-    result = train(cfg, stop=probe)
+    result = train(cfg, stop=probe, critic_factory=lambda config, obs_dim, act_dim, n, device=None:
+                   SplitCritic(config, obs_dim, act_dim, n, device, mode))
     curve = pd.DataFrame({"task": task, "mode": mode, "construction": construction,
                           "step": result.steps, "return": result.returns})
     new = curve.merge(pd.DataFrame(rows)[["step", "grad_cosine"]] if rows else

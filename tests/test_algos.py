@@ -30,6 +30,20 @@ def test_smoke_run_is_deterministic_for_a_seed(algo, critic):
     assert phases["critic"]["calls"] == 200
 
 
+@pytest.mark.parametrize("algo", ["ddpg", "sac"])
+def test_a_critic_factory_builds_the_agents_critic_and_the_default_is_make_critic(algo):
+    from bcda.critics import make_critic
+    built = []
+
+    def factory(config, obs_dim, act_dim, n, device=None):
+        built.append((obs_dim, act_dim, n))
+        return make_critic(config, obs_dim, act_dim, n, device)
+    cfg = CONFIGS[algo](critic="bcn", **SMOKE)
+    swapped, default = bcda.train(cfg, critic_factory=factory), bcda.train(cfg)
+    assert built == [(4, 1, cfg.n_critics)]  # InvertedPendulum: 4 observations, 1 action
+    assert swapped.returns == default.returns  # bitwise: the factory is the only change
+
+
 def test_different_seeds_give_different_curves():
     cfg = CONFIGS["ddpg"](critic="bcn", **SMOKE)
     a = bcda.train(cfg)

@@ -9,9 +9,8 @@ alpha log pi(a'|s'))`` with ``a' ~ pi(s')``. SAC has no target actor, so Eq. (15
 
 from __future__ import annotations
 
-from typing import Callable
-
 import math
+from typing import Callable
 
 import numpy as np
 import torch

@@ -251,11 +251,13 @@ def spread_answered(spread: pd.DataFrame, names: dict[str, str] | None = None
     phrases = {"no": f"below {base}'s lowest seed", "yes": "within the spread",
                "above": "above the spread"}
     given = [(phrases[a], k) for a, k in counts.items() if k]
-    if len(given) == 1:
+    if not given:
+        prose = "none yet"
+    elif len(given) == 1:
         (phrase, k), = given
         prose = {1: f"{phrase} on it", 2: f"{phrase} on both"}.get(k, f"{phrase} on all {k}")
     else:
-        prose = show.listing([f"{phrase} on {k}" for phrase, k in given]) + " of them" if given else "none yet"
+        prose = show.listing([f"{phrase} on {k}" for phrase, k in given]) + " of them"
     return {"tasks": len(spread), "complete": len(done), "complete_names": show.listing(named) or "none",
             **{f"complete_{a}": k for a, k in counts.items()}, "complete_answers": prose}
 

@@ -25,8 +25,9 @@ class ConfigError(ValueError):
     """A parameter has a value outside its accepted set. The message names both."""
 
 
-_POW2 = re.compile(r"^\s*2\s*\*\*\s*\(?\s*([+-]?\d{1,4})\s*\)?\s*$")
-_FLOAT = re.compile(r"^\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*$")
+# ASCII only: float() takes ASCII digits and spaces, and Unicode's \s also matches e.g. "\x1f"
+_POW2 = re.compile(r"^\s*2\s*\*\*\s*\(?\s*([+-]?\d{1,4})\s*\)?\s*$", re.ASCII)
+_FLOAT = re.compile(r"^\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*$", re.ASCII)
 
 
 def parse_float(name: str, value: Any, *, positive: bool = False) -> float:

@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import example, given, strategies as st
 
 from bcda.config import (BCNConfig, ConfigError, DDPGConfig, SACConfig, TD3Config,
                          config_from_dict, parse_lam, with_overrides)
@@ -34,6 +34,8 @@ def test_parse_lam_rejects_with_the_parameter_name(bad):
 
 
 @given(st.text(max_size=30))
+@example("0\x1f")  # Unicode whitespace float() refuses (found by this test)
+@example("\u0663")  # a Unicode digit
 def test_parse_lam_never_raises_anything_else(text):
     try:
         x = parse_lam(text)

@@ -234,23 +234,21 @@ def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: s
     return pd.DataFrame(rows).set_index("task").round(2)
 
 
-def spread_answered(spread: pd.DataFrame, names: dict[str, str] | None = None
+def spread_answered(spread: pd.DataFrame, base: str, names: dict[str, str] | None = None
                     ) -> dict[str, int | str]:
     """What a page says of :func:`spread_table`'s finished rows (every seed of both arms
     in): how many of the ``tasks`` they are (``complete``), their names in prose (``names``
-    maps an abbreviation to a Gymnasium id, e.g. :data:`bcda.envs.TASKS`), how many answer
-    no, yes or above (a yes below the untrained actor still counts as a yes), and those
-    counts as prose that names only the answers given (``complete_answers``)."""
+    maps an abbreviation to a Gymnasium id, e.g. :data:`bcda.envs.TASKS`), and how many end
+    below ``base``'s lowest seed, within its spread or above it, in prose that names only
+    the answers given (``complete_answers``; a yes below the untrained actor is a yes)."""
     answer = spread["within the spread"]
     done = answer[~answer.str.contains("so far") & (answer != "not measured")]
     named = [(names or {}).get(t, t).split("-v")[0] for t in done.index]
     first = done.str.split(",").str[0]  # "yes, below the untrained actor" counts as a yes
-    counts = {a: int((first == a).sum()) for a in ("no", "yes", "above")}
-    base = next((c.removesuffix(" seeds, lowest") for c in spread if c.endswith(" seeds, lowest")),
-                "the baseline")
     phrases = {"no": f"below {base}'s lowest seed", "yes": "within the spread",
                "above": "above the spread"}
-    given = [(phrases[a], k) for a, k in counts.items() if k]
+    given = [(phrase, int((first == a).sum())) for a, phrase in phrases.items()]
+    given = [(phrase, k) for phrase, k in given if k]
     if not given:
         prose = "none yet"
     elif len(given) == 1:
@@ -258,8 +256,8 @@ def spread_answered(spread: pd.DataFrame, names: dict[str, str] | None = None
         prose = {1: f"{phrase} on it", 2: f"{phrase} on both"}.get(k, f"{phrase} on all {k}")
     else:
         prose = show.listing([f"{phrase} on {k}" for phrase, k in given]) + " of them"
-    return {"tasks": len(spread), "complete": len(done), "complete_names": show.listing(named) or "none",
-            **{f"complete_{a}": k for a, k in counts.items()}, "complete_answers": prose}
+    return {"tasks": len(spread), "complete": len(done),
+            "complete_names": show.listing(named) or "none", "complete_answers": prose}
 
 
 def final_numbers(table: pd.DataFrame, spec: str, tasks: Sequence[str],

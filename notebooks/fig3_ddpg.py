@@ -123,7 +123,7 @@ spread = tables.spread_table(sel.curves, p.tasks, "BCDA-DDPG", "DDPG", p.seeds,
                              sel.learning_starts)
 plots.save_table(spread, p.out, "fig3_spread")
 glue("fig3_spread", spread, display=False)  # the status page's headline table
-for name, value in tables.spread_answered(spread, TASKS).items():  # and its sentence
+for name, value in tables.spread_answered(spread, "DDPG", TASKS).items():  # and its sentence
     glue(f"fig3_spread_{name}", value, display=False)
 spread
 

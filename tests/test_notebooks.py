@@ -228,21 +228,19 @@ def test_spread_answered_counts_only_the_tasks_whose_seeds_are_all_in():
     spread = pd.DataFrame({"within the spread": [
         "no", "yes (so far)", "yes, below the untrained actor", "not measured", "above", "no"]},
         index=["INP", "DIN", "REA", "PUS", "ANT", "HCH"])
-    got = tables.spread_answered(spread, {"INP": "InvertedPendulum-v5", "REA": "Reacher-v5"})
+    got = tables.spread_answered(spread, "DDPG", {"INP": "InvertedPendulum-v5", "REA": "Reacher-v5"})
     assert got == {"tasks": 6, "complete": 4,
                    "complete_names": "InvertedPendulum, Reacher, ANT and HCH",
-                   "complete_no": 2, "complete_yes": 1, "complete_above": 1,
-                   "complete_answers": "below the baseline's lowest seed on 2, within the spread"
-                                       " on 1 and above the spread on 1 of them"}
-    none = tables.spread_answered(spread.iloc[[1, 3]])
+                   "complete_answers": "below DDPG's lowest seed on 2, within the spread on 1"
+                                       " and above the spread on 1 of them"}
+    none = tables.spread_answered(spread.iloc[[1, 3]], "DDPG")
     assert none["complete"] == 0 and none["complete_names"] == "none"
     assert none["complete_answers"] == "none yet"
-    named = spread.assign(**{"DDPG seeds, lowest": 0.0})
-    assert tables.spread_answered(named.iloc[[0, 5]])["complete_answers"] == (
-        "below DDPG's lowest seed on both")
-    assert tables.spread_answered(named.iloc[[0, 1, 5, 4]].assign(**{"within the spread": "no"})
-                                  )["complete_answers"] == "below DDPG's lowest seed on all 4"
-    assert tables.spread_answered(named.iloc[[2]])["complete_answers"] == "within the spread on it"
+    answers = {rows: tables.spread_answered(spread.iloc[list(rows)], "TD3")["complete_answers"]
+               for rows in ((0, 5), (2,))}
+    assert answers == {(0, 5): "below TD3's lowest seed on both", (2,): "within the spread on it"}
+    four = spread.iloc[[0, 1, 5, 4]].assign(**{"within the spread": "no"})
+    assert tables.spread_answered(four, "SAC")["complete_answers"] == "below SAC's lowest seed on all 4"
 
 
 def test_time_stats_name_the_malloc_settings_behind_each_mean():

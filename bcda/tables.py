@@ -198,6 +198,9 @@ def final_table(curves: pd.DataFrame, tasks: Sequence[str], variants: Sequence[s
     return table
 
 
+SO_FAR, HOLLOW = " (so far)", ", below the untrained actor"  # spread_table's answer suffixes
+
+
 def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: str,
                  seeds: int, learning_starts: int) -> pd.DataFrame:
     """Per task: does ``broad`` end within ``base``'s seed spread? The spread is the range of
@@ -223,9 +226,9 @@ def spread_table(curves: pd.DataFrame, tasks: Sequence[str], broad: str, base: s
             answer = "not measured"
         else:
             answer = ("no" if bad or mean < b.min() else "above" if mean > b.max() else "yes"
-                      ) + (" (so far)" if min(n.values()) < seeds else "")
+                      ) + (SO_FAR if min(n.values()) < seeds else "")
             if not answer.startswith("no") and mean < untrained:
-                answer += ", below the untrained actor"
+                answer += HOLLOW
         rows.append({"task": t, f"{base} seeds, lowest": b.min() if len(b) else np.nan,
                      f"{base} seeds, highest": b.max() if len(b) else np.nan,
                      f"{broad} final": mean,
@@ -240,14 +243,19 @@ def spread_answered(spread: pd.DataFrame, base: str, names: dict[str, str] | Non
     in): how many of the ``tasks`` they are (``complete``), their names in prose (``names``
     maps an abbreviation to a Gymnasium id, e.g. :data:`bcda.envs.TASKS`), and how many end
     below ``base``'s lowest seed, within its spread or above it, in prose that names only
-    the answers given (``complete_answers``; a yes below the untrained actor is a yes)."""
+    the answers given (``complete_answers``). A yes or an above below the untrained actor
+    is counted apart and said to be so: it is not learning."""
     answer = spread["within the spread"]
-    done = answer[~answer.str.contains("so far") & (answer != "not measured")]
+    done = answer[~answer.str.contains(SO_FAR, regex=False) & (answer != "not measured")]
     named = [(names or {}).get(t, t).split("-v")[0] for t in done.index]
-    first = done.str.split(",").str[0]  # "yes, below the untrained actor" counts as a yes
     phrases = {"no": f"below {base}'s lowest seed", "yes": "within the spread",
-               "above": "above the spread"}
-    given = [(phrase, int((first == a).sum())) for a, phrase in phrases.items()]
+               "above": "above the spread", "yes" + HOLLOW: "within the spread but below"
+               " the untrained actor", "above" + HOLLOW: "above the spread but below the"
+               " untrained actor"}
+    unknown = set(done) - set(phrases)
+    if unknown:
+        raise ValueError(f"spread_answered: answers it cannot read: {sorted(unknown)}")
+    given = [(phrase, int((done == a).sum())) for a, phrase in phrases.items()]
     given = [(phrase, k) for phrase, k in given if k]
     if not given:
         prose = "none yet"

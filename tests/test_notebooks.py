@@ -231,14 +231,21 @@ def test_spread_answered_counts_only_the_tasks_whose_seeds_are_all_in():
     got = tables.spread_answered(spread, "DDPG", {"INP": "InvertedPendulum-v5", "REA": "Reacher-v5"})
     assert got == {"tasks": 6, "complete": 4,
                    "complete_names": "InvertedPendulum, Reacher, ANT and HCH",
-                   "complete_answers": "below DDPG's lowest seed on 2, within the spread on 1"
-                                       " and above the spread on 1 of them"}
+                   "complete_answers": "below DDPG's lowest seed on 2, above the spread on 1"
+                                       " and within the spread but below the untrained actor"
+                                       " on 1 of them"}
     none = tables.spread_answered(spread.iloc[[1, 3]], "DDPG")
     assert none["complete"] == 0 and none["complete_names"] == "none"
     assert none["complete_answers"] == "none yet"
     answers = {rows: tables.spread_answered(spread.iloc[list(rows)], "TD3")["complete_answers"]
                for rows in ((0, 5), (2,))}
-    assert answers == {(0, 5): "below TD3's lowest seed on both", (2,): "within the spread on it"}
+    assert answers == {(0, 5): "below TD3's lowest seed on both",
+                       (2,): "within the spread but below the untrained actor on it"}
+    hollow = spread.iloc[[4]].assign(**{"within the spread": "above" + tables.HOLLOW})
+    assert tables.spread_answered(hollow, "DDPG")["complete_answers"] == (
+        "above the spread but below the untrained actor on it")
+    with pytest.raises(ValueError, match="cannot read"):
+        tables.spread_answered(spread.iloc[[0]].assign(**{"within the spread": "maybe"}), "DDPG")
     four = spread.iloc[[0, 1, 5, 4]].assign(**{"within the spread": "no"})
     assert tables.spread_answered(four, "SAC")["complete_answers"] == "below SAC's lowest seed on all 4"
 

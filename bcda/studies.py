@@ -51,6 +51,7 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
                 row["max return per run"] = ", ".join(
                     f"s{s}: {b:.0f}" + ("" if st == "ok" else " (diverged)")
                     for s, (b, st) in per.iterrows())
+                row["best run"] = float(per["best"].max())
             if len(r_all):
                 bad = r_all[r_all["status"] != "ok"]
                 row["diverged"] = len(bad)
@@ -76,7 +77,8 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
                     row[f"{phase} ms/update"] = float(
                         (1000 * r[f"{phase}_cpu_s"] / r[f"{phase}_calls"]).mean())
             rows.append(row)
-    cols = ["seeds", "diverged", "diverged at", "max return per run", "max average return",
+    cols = ["seeds", "diverged", "diverged at", "max return per run", "best run",
+            "max average return",
             "final return", f"step to {frac:.0%} of MLP final", "ms/step", "critic ms/update",
             "actor ms/update"]
     return pd.DataFrame(rows).set_index(["task", "variant"]).reindex(columns=cols)
@@ -492,6 +494,28 @@ def rules_by_task(rules: pd.DataFrame) -> pd.DataFrame:
     variants = list(dict.fromkeys(rules.index.get_level_values("variant")))
     out = cells.reindex(index=variants, columns=list(rules.index.unique("task")))
     return out.dropna(how="all").rename_axis(index="rule", columns=None)
+
+
+def rules_facts(rules: pd.DataFrame, mlp: str = MLP_LABEL, default: str = "BCDA-DDPG (default)",
+                one: str = "BCDA-DDPG (one BCN, actor lr 3e-4)",
+                literal: str = "BCDA-DDPG (paper-literal)") -> dict[str, float]:
+    """The numbers the method page reads from :func:`rules_table` (spec ``rules``, ``v1``):
+    on Reacher the broad rules' best seed-mean return and their range of final returns
+    against MLP-DDPG's best; on HalfCheetah the default's and MLP-DDPG's best seed-mean
+    return and the literal rule's best single run; on InvertedPendulum each rule's critic
+    CPU per update over MLP-DDPG's."""
+    broad = [v for v in (default, one, literal) if v in rules.index.unique("variant")]
+    rea, hch, inp = (rules.loc[t] for t in ("REA", "HCH", "INP"))
+    cost = inp["critic ms/update"] / inp.loc[mlp, "critic ms/update"]
+    return {"rules_REA_best_broad": float(rea.loc[broad, "max average return"].max()),
+            "rules_REA_best_mlp": float(rea.loc[mlp, "max average return"]),
+            "rules_REA_final_high": float(rea.loc[broad, "final return"].max()),
+            "rules_REA_final_low": float(rea.loc[broad, "final return"].min()),
+            "rules_HCH_best_default": float(hch.loc[default, "max average return"]),
+            "rules_HCH_best_mlp": float(hch.loc[mlp, "max average return"]),
+            "rules_HCH_literal_best_run": float(hch.loc[literal, "best run"]),
+            "rules_cost_one_bcn": float(cost[one]), "rules_cost_pair": float(cost[default]),
+            "rules_cost_literal": float(cost[literal])}
 
 
 def first_reaching(data: Path, seeds: list[int], within: int, target: float,

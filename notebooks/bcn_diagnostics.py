@@ -353,6 +353,8 @@ probe_table if probe is not None else None
 # %% tags=["nbval-check-output", "hide-input"]
 rules = studies.rules_table(nbparams.data_path(data_dir))
 plots.save_table(rules, out, "rules_table")
+for name, value in studies.rules_facts(rules).items():  # the method page's numbers
+    glue(name, value, display=False)
 studies.rules_by_task(rules)
 
 # %% [markdown]

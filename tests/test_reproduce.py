@@ -376,6 +376,23 @@ def test_rules_by_task_puts_each_rules_final_and_best_under_its_task():
     assert got.loc["MLP", "INP"] == "1,000.0 (best 1,000.0)"
 
 
+def test_rules_facts_read_each_number_from_its_task_and_rule():
+    from bcda.studies import MLP_LABEL, rules_facts
+
+    rules = ["BCDA-DDPG (default)", "BCDA-DDPG (one BCN, actor lr 3e-4)", "BCDA-DDPG (paper-literal)"]
+    rows = [(t, v, 10.0 * i + j, 100.0 * i + j, 1000.0 * i + j, 2.0 + j)
+            for i, t in enumerate(["INP", "REA", "HCH"]) for j, v in enumerate([MLP_LABEL] + rules)]
+    t = pd.DataFrame(rows, columns=["task", "variant", "max average return", "final return",
+                                    "best run", "critic ms/update"]).set_index(["task", "variant"])
+    got = rules_facts(t)
+    assert got["rules_REA_best_broad"] == 13 and got["rules_REA_best_mlp"] == 10
+    assert (got["rules_REA_final_low"], got["rules_REA_final_high"]) == (101, 103)
+    assert (got["rules_HCH_best_default"], got["rules_HCH_best_mlp"]) == (21, 20)
+    assert got["rules_HCH_literal_best_run"] == 2003
+    assert (got["rules_cost_pair"], got["rules_cost_one_bcn"], got["rules_cost_literal"]) == (
+        1.5, 2.0, 2.5)
+
+
 def test_step_cost_of_a_broad_critic_scales_its_critic_phase_with_the_ensemble(tmp_path):
     from bcda.config import DDPGConfig, with_overrides
 

@@ -405,7 +405,8 @@ MAKERS = {"inp_policy_evaluation.json": "python -m bcda diagnose (about an hour 
           "inp_rule_trials.json": "the exploratory rule trials (stored with the repository)",
           "inp_q_scale.json": "scripts/q_scale_trials.py (run, then collect)",
           "inp_pe_probe.json": "a policy-evaluation probe (stored with the repository)",
-          "rea_actions.json": "scripts/rea_actions.py (about 11 CPU minutes)"}
+          "rea_actions.json": "scripts/rea_actions.py (about 11 CPU minutes)",
+          "v3_conditioning.json": "scripts/v3_conditioning.py (about 2 CPU minutes)"}
 """What writes each stored diagnostics file, for the error when one is missing."""
 REPORT_COLS = ["fit_nmse", "q_over_mc", "q_mc_corr", "grad_cos_ref", "grad_cos_ref_pi",
                "grad_fd_rel", "w_norm", "cond_A", "update_ms"]
@@ -420,6 +421,19 @@ def read_diagnostic(name: str, directory: Path = DIAGNOSTICS, missing_ok: bool =
             return None
         raise FileNotFoundError(f"{path} does not exist: it is written by {MAKERS[name]}")
     return json.loads(path.read_text())
+
+
+def conditioning_facts(probe: dict) -> dict[str, float]:
+    """The method page's numbers from ``scripts/v3_conditioning.py``: per critic (v2, v3)
+    the output-weight norm after 100 accumulated fits and how far rounding (two threads, or
+    the fused path) moves Q at most, as a share of its largest value; and the range of cond(AᵀA) of v3's span
+    without its repeated linear columns on the tasks probed."""
+    out = {}
+    for label, r in probe["rounding"].items():
+        out[f"cond_{label}_w_norm"] = r["w_norm"]
+        out[f"cond_{label}_moved"] = max(r["moved_two"], r["moved_fused"]) / r["max_abs_q"]
+    conds = [row["cond_AtA"] for row in probe["deduplicated"]]
+    return out | {"cond_dedup_min": min(conds), "cond_dedup_max": max(conds)}
 
 
 def last_reports(pe: dict) -> pd.DataFrame:

@@ -525,6 +525,14 @@ plots.save_table(rules_v3, out, "rules_v3_table")
 rules_v3[["seeds", "diverged", "diverged at", "max average return", "final return",
           "step to 90% of MLP final", "ms/step"]]
 
+# %% tags=["hide-input"]
+# Why `v3` is not the default: its weights and rounding after 100 accumulated fits, and the
+# conditioning of its span without repeats (`scripts/v3_conditioning.py`).
+from bcda.studies import conditioning_facts
+
+for name, value in conditioning_facts(read_diagnostic("v3_conditioning.json")).items():
+    glue(name, value, display=False)  # the method page's
+
 
 # %% [markdown]
 # ## A critic whose action gradient is fitted directly: `v4`

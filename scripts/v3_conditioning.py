@@ -8,20 +8,27 @@
    condition number of A^T A.
 
     python scripts/v3_conditioning.py INP REA HCH PUS     (about 2 CPU minutes)
+
+Writes data/diagnostics/v3_conditioning.json (the method page's numbers, through
+critic_capability).
 """
 
+import json
 import sys
+from pathlib import Path
 
 import torch
 
 from bcda.bcn import BCN, ridge
 from bcda.capability import V2, V3, HELD_OUT, TRAIN, TARGETS, bounds, passes, random_policy_sample, score
 from bcda.config import BCNConfig
+from bcda.train import provenance
 
 F64 = torch.float64
 
 
-def rounding(cfg: BCNConfig) -> str:
+def rounding(cfg: BCNConfig) -> dict[str, float]:
+    """Output-weight norm, max |Q|, and how far Q moves with two threads and the fused path."""
     g = torch.Generator().manual_seed(0)
     x = torch.randn(4096, 6, generator=g, dtype=F64)
     y = torch.sin(x).sum(1) + 0.1 * torch.randn(4096, generator=g, dtype=F64)
@@ -35,8 +42,8 @@ def rounding(cfg: BCNConfig) -> str:
             net.fit(x[idx], y[idx])
         q[name], norm = net(x).detach(), net.weight.norm().item()
     torch.set_num_threads(1)
-    moved = {k: (q[k] - q["one"]).abs().max().item() for k in ("two", "fused")}
-    return f"|W| {norm:.3g}, max |Q| {q['one'].abs().max().item():.2f}, Q moved by {moved}"
+    return {"w_norm": norm, "max_abs_q": q["one"].abs().max().item(),
+            **{f"moved_{k}": (q[k] - q["one"]).abs().max().item() for k in ("two", "fused")}}
 
 
 def deduplicated(cfg: BCNConfig):
@@ -56,17 +63,23 @@ def deduplicated(cfg: BCNConfig):
     return fit
 
 
-def main(tasks: list[str]) -> None:
+def main(tasks: list[str], out: Path = Path("data/diagnostics/v3_conditioning.json")) -> None:
+    result = {"rounding": {}, "deduplicated": [], "provenance": provenance()}
     for label, cfg in (("v2", V2), ("v3", V3)):
-        print(label, rounding(cfg), flush=True)
+        result["rounding"][label] = got = rounding(cfg)
+        print(label, {k: float(f"{v:.3g}") for k, v in got.items()}, flush=True)
     for task in tasks:
         train, test = random_policy_sample(task, TRAIN + HELD_OUT).split(TRAIN)
         reg = deduplicated(V3)
         for name in TARGETS:
             got = score(reg, train, test, name)
+            ok = passes(got, bounds(task, name))
+            result["deduplicated"].append({"task": task, "target": name, **got, "passes": bool(ok),
+                                           "cond_AtA": reg.cond})
             print(task, name, {k: round(v, 4) for k, v in got.items()},
-                  "passes" if passes(got, bounds(task, name)) else "misses",
-                  f"cond(A^T A) {reg.cond:.2g}", flush=True)
+                  "passes" if ok else "misses", f"cond(A^T A) {reg.cond:.2g}", flush=True)
+    out.write_text(json.dumps(result, indent=1))
+    print("wrote", out)
 
 
 if __name__ == "__main__":

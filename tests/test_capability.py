@@ -153,6 +153,40 @@ def test_v3s_linear_windows_repeat_one_anothers_span_and_v2s_do_not(task):
     assert ranks["v3"] <= d + train.act.shape[1] + 2 and ranks["v2"] > 3 * ranks["v3"], ranks
 
 
+def test_conditioning_facts_give_each_critics_weights_and_relative_rounding_and_the_cond_range():
+    from bcda.studies import conditioning_facts
+
+    probe = {"rounding": {"v2": {"w_norm": 9.0, "max_abs_q": 4.0, "moved_two": 4e-6, "moved_fused": 0},
+                          "v3": {"w_norm": 6e4, "max_abs_q": 5.0, "moved_two": 0.01, "moved_fused": 0.05}},
+             "deduplicated": [{"task": "INP", "cond_AtA": 1e12}, {"task": "REA", "cond_AtA": 3e18},
+                              {"task": "HCH", "cond_AtA": 2e11}]}
+    got = conditioning_facts(probe)
+    assert (got["cond_v2_w_norm"], got["cond_v3_w_norm"]) == (9.0, 6e4)
+    assert got["cond_v2_moved"] == pytest.approx(1e-6) and got["cond_v3_moved"] == pytest.approx(0.01)
+    assert (got["cond_dedup_min"], got["cond_dedup_max"]) == (2e11, 3e18)
+
+
+def test_the_stored_conditioning_probe_is_what_the_code_gives_now():
+    """The method page's reason v3 is not the default rests on
+    ``data/diagnostics/v3_conditioning.json`` (``scripts/v3_conditioning.py``). v2's weights
+    are recomputed here to 1e-6 (it is well conditioned); v3's rounding differs between CPUs,
+    so only what the page says of it is checked: weights over 1,000 times v2's, and rounding
+    moving its Q by more than 1,000 times as much as v2's."""
+    import sys
+
+    from bcda.studies import conditioning_facts, read_diagnostic
+    sys.path.insert(0, str(DATA.parent / "scripts"))
+    from v3_conditioning import rounding
+
+    stored = read_diagnostic("v3_conditioning.json")
+    assert rounding(V2)["w_norm"] == pytest.approx(stored["rounding"]["v2"]["w_norm"], rel=1e-6)
+    now = rounding(V3)
+    assert now["w_norm"] > 1000 * stored["rounding"]["v2"]["w_norm"]
+    facts = conditioning_facts(stored)
+    assert facts["cond_v3_moved"] > 1000 * facts["cond_v2_moved"]
+    assert facts["cond_v3_w_norm"] > 1000 * facts["cond_v2_w_norm"]
+
+
 def test_the_stored_noisy_target_probe_is_what_the_code_gives_now():
     """The capability page's lambda figure rests on ``data/diagnostics/noisy_targets.csv``:
     two of its REA cells are recomputed here, at the default lambda and at 256 (to 1 %: the

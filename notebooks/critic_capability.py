@@ -532,6 +532,11 @@ from bcda.studies import conditioning_facts
 
 for name, value in conditioning_facts(read_diagnostic("v3_conditioning.json")).items():
     glue(name, value, display=False)  # the method page's
+for name, table in (("v3", rules_v3), ("v2", rules)):  # and its Reacher finals, one BCN
+    glue(f"{name}_REA_one_final", float(table.loc[("REA", "BCDA-DDPG (one BCN)"), "final return"]),
+         display=False)
+glue("v2_REA_pair_final", float(rules.loc[("REA", "BCDA-DDPG (pair, actor lr 1e-4)"), "final return"]),
+     display=False)
 
 
 # %% [markdown]

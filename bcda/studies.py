@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from .capability import bounds, passes, reference_rows
+from .config import BCNConfig
 from .envs import TASKS
 from .results import DATA, SpecResults, seed_matrix
 
@@ -166,6 +167,21 @@ def policy_actions(path: Path | None = None) -> pd.DataFrame:
                    "another policy, noisy"]].round(2)
     table.columns.name = None
     return table
+
+
+def policy_action_range(path: Path | None = None) -> dict[str, float]:
+    """The method page's range of the policy-action probe: the cosine of dQ/da with the
+    bowl's true gradient at another policy's actions, clean targets, over the tasks, for
+    the default BCN (``v2`` at the default λ) and the MLP (``pa_<critic>_min``/``_max``)."""
+    raw = pd.read_csv(path or DATA / "diagnostics" / "policy_actions.csv")
+    clean = raw[(raw["noise_sd"] == 0) & (raw["scored_on"] == "another policy")]
+    default = (clean["regressor"] == "v2") & np.isclose(clean["lam"], BCNConfig().lam)
+    out = {}
+    for name, rows in (("v2", clean[default]), ("mlp", clean[clean["regressor"] == "MLP"])):
+        if rows.empty:
+            raise LookupError(f"policy_action_range: no {name} rows in the probe")
+        out[f"pa_{name}_min"], out[f"pa_{name}_max"] = map(float, rows["cosine"].agg(["min", "max"]))
+    return out
 
 
 def value_fit(path: Path | None = None) -> pd.DataFrame:

@@ -284,10 +284,12 @@ inputs[["seeds", "max average return", "final return", "ms/step"]]
 # passes on all four tasks, `v1` on none.
 
 # %% tags=["nbval-check-output", "hide-input"]
-from bcda.studies import policy_actions
+from bcda.studies import policy_action_range, policy_actions
 
 pa = policy_actions(data / "diagnostics" / "policy_actions.csv")
 plots.save_table(pa, out, "policy_actions")
+for name, value in policy_action_range(data / "diagnostics" / "policy_actions.csv").items():
+    glue(name, value, display=False)  # the method page's
 pa
 
 # %% [markdown]

@@ -231,6 +231,27 @@ def test_the_action_gradient_holds_where_the_actor_moves(task, label):
     assert got["cosine"] >= min(0.9, mlp - 0.1), (got, mlp)
 
 
+def test_policy_action_range_reads_the_default_bcn_and_the_mlp_at_another_policys_clean_actions(
+        tmp_path):
+    from bcda.studies import policy_action_range
+
+    rows = [("INP", "v2", V2.lam, 0.0, "another policy", 0.8), ("REA", "v2", V2.lam, 0.0,
+            "another policy", 0.9), ("REA", "v2", 512.0, 0.0, "another policy", 0.1),
+            ("REA", "v2", V2.lam, 1.0, "another policy", 0.2),
+            ("REA", "v2", V2.lam, 0.0, "same policy", 0.3),
+            ("INP", "MLP", np.nan, 0.0, "another policy", 0.95),
+            ("REA", "MLP", np.nan, 0.0, "another policy", 0.97)]
+    path = tmp_path / "pa.csv"
+    pd.DataFrame(rows, columns=["task", "regressor", "lam", "noise_sd", "scored_on", "cosine"]
+                 ).to_csv(path, index=False)
+    assert policy_action_range(path) == {"pa_v2_min": 0.8, "pa_v2_max": 0.9,
+                                         "pa_mlp_min": 0.95, "pa_mlp_max": 0.97}
+    pd.DataFrame(rows[-2:], columns=["task", "regressor", "lam", "noise_sd", "scored_on",
+                                     "cosine"]).to_csv(path, index=False)
+    with pytest.raises(LookupError, match="no v2 rows"):
+        policy_action_range(path)
+
+
 def test_the_policy_action_probe_is_what_the_code_gives_now():
     probe = pd.read_csv(DATA / "diagnostics" / "policy_actions.csv")
     warm, train, tests = _near_policy("REA")

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from . import show
 from .capability import bounds, passes, reference_rows
 from .config import BCNConfig
 from .envs import TASKS
@@ -601,6 +602,31 @@ def q_scale_table(qs: dict, within: int) -> pd.DataFrame:
 def q_scale_group(table: pd.DataFrame, group: str) -> np.ndarray:
     """Which rows of :func:`q_scale_table` are trials of ``group``."""
     return table.index.str.match(Q_SCALE_GROUPS[group])
+
+
+def q_scale_facts(table: pd.DataFrame, bound: float = 100.0) -> dict[str, float | int | str]:
+    """The method page's numbers from :func:`q_scale_table`: one BCN's (seed 0) peak mean Q,
+    and its W norm and fit error at the table's step; the MLP critic's peak; and, for the
+    pair and today's default (the pair with the slower actor), the seeds that reached 900
+    of those tried, their peak Q's range, the seeds above ``bound`` (the true Q's, 1/(1-γ)),
+    the steps they reached 900 at and their evaluations at or above it."""
+    peak, one = table["peak Q mean"], table.loc["one BCN s0"]
+    out: dict[str, float | int | str] = {
+        "qs_one_peak": float(peak["one BCN s0"]), "qs_one_wnorm": float(one["W norm"]),
+        "qs_one_nmse": float(one["fit NMSE"]), "qs_mlp_peak": float(peak["MLP critic s0"])}
+    for key, group in (("pair", "pair"), ("dflt", "pair, actor lr 1e-4")):
+        rows = table[q_scale_group(table, group)]
+        held = rows["evaluations >= 900"].str.split(" of ")
+        out |= {f"qs_{key}_n": len(rows),
+                f"qs_{key}_reached": int(rows["first step >= 900"].notna().sum()),
+                f"qs_{key}_peak_min": float(rows["peak Q mean"].min()),
+                f"qs_{key}_peak_max": float(rows["peak Q mean"].max()),
+                f"qs_{key}_above": int((rows["peak Q mean"] > bound).sum()),
+                f"qs_{key}_first": show.listing(
+                    [f"{int(x):,}" for x in rows["first step >= 900"].dropna()]),
+                f"qs_{key}_held": show.listing(list(held.str[0])) + " of "
+                + show.listing(list(dict.fromkeys(held.str[1])))}
+    return out
 
 
 def rea_actions(acts: dict) -> pd.DataFrame:

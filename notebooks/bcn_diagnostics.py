@@ -278,6 +278,8 @@ plt.show()
 # %% tags=["nbval-check-output", "hide-input"]
 qtable = studies.q_scale_table(qs, within_steps)
 plots.save_table(qtable, out, "q_scale")
+for name, value in studies.q_scale_facts(qtable).items():  # the method page's numbers
+    glue(name, value, display=False)
 qtable.round(3)
 
 # %% tags=["nbval-check-output", "hide-input"]
@@ -336,6 +338,8 @@ if probe is None:
 else:
     print(probe["what"])
     probe_table = studies.probe_table(probe)
+    for name in ("default", "ascale3"):  # the method page's
+        glue(f"pe_probe_cos_{name}", float(probe_table.loc[name, "grad_cos_ref"]), display=False)
 probe_table if probe is not None else None
 
 # %% [markdown]
@@ -381,6 +385,9 @@ else:
 # %% tags=["nbval-check-output", "hide-input"]
 if acts is not None:
     last = rea.iloc[-1]
+    glue("rea_probe_steps", int(rea.index[-1]), display=False)  # the method page's numbers
+    glue("rea_cost_ratio", float(last[("bcn", "mean_sq_action")] / last[("mlp", "mean_sq_action")]),
+         display=False)
     text = (
         f"After {rea.index[-1]:,} steps the MLP critic's actor pays a control cost of "
         f"{last[('mlp', 'mean_sq_action')]:.3f} per step (return {last[('mlp', 'return')]:.1f}); "

@@ -484,6 +484,29 @@ def _diagnostics_data(root):
     return root
 
 
+def test_q_scale_facts_count_each_groups_seeds_and_read_one_bcns_seed_0():
+    from bcda import studies
+
+    def trial(label, q, first, returns, w=10.0):
+        return {"label": label, "max": max(returns), "first900": first, "returns": returns,
+                "probes": [{"step": s, "q_mean": q * s / 1e4, "w_norm": w, "fit_nmse": 0.1}
+                           for s in (7500, 10000)]}
+    qs = {"trials": [trial("one BCN s0", 500.0, None, [10.0, 850.0], w=3e4),
+                     trial("one BCN, lam=100 s0", 9.0, None, [10.0]),
+                     trial("MLP critic s0", 50.0, 1000, [10.0, 1000.0]),
+                     trial("pair s0", 120.0, None, [10.0, 850.0]),
+                     trial("pair s1", 80.0, 2000, [950.0, 1000.0]),
+                     trial("pair, actor lr 1e-4 (default) s0", 60.0, 1000, [10.0, 1000.0]),
+                     trial("pair, actor lr 1e-4 (default) s1", 40.0, 12000, [900.0, 10.0])]}
+    got = studies.q_scale_facts(studies.q_scale_table(qs, 7500))
+    assert (got["qs_one_peak"], got["qs_one_wnorm"], got["qs_mlp_peak"]) == (500.0, 3e4, 50.0)
+    assert (got["qs_pair_n"], got["qs_pair_reached"], got["qs_pair_above"]) == (2, 1, 1)
+    assert (got["qs_pair_peak_min"], got["qs_pair_peak_max"]) == (80.0, 120.0)
+    assert got["qs_pair_first"] == "2,000" and got["qs_pair_held"] == "0 and 2 of 2"
+    assert (got["qs_dflt_n"], got["qs_dflt_reached"], got["qs_dflt_above"]) == (2, 2, 0)
+    assert got["qs_dflt_first"] == "1,000 and 12,000" and got["qs_dflt_held"] == "1 and 1 of 2"
+
+
 def test_papermill_runs_the_diagnostics_notebook_and_says_what_writes_a_missing_file(tmp_path):
     nb = ROOT / "notebooks" / f"{DIAGNOSTICS}.ipynb"
     data, out = _diagnostics_data(tmp_path / "data"), tmp_path / "art"

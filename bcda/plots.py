@@ -323,7 +323,7 @@ def probe_curves_figure(curves: Mapping[str, pd.DataFrame], highlight: Sequence[
 
 def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
     """The share of runs (all tasks) whose normalised score exceeds tau, per arm
-    (:func:`bcda.stats.performance_profile`); 0 the untrained actor, 1 DDPG's mean. An arm
+    (:func:`bcda.stats.performance_profile`; scores :func:`bcda.scorecard.normalised`). An arm
     with no task stored is named in the legend with no line."""
     taus = np.linspace(-2.0, 2.0, 201)  # runs below -2 count as above no tau shown
     fig, ax = plt.subplots(figsize=(7, 3.6))
@@ -334,7 +334,7 @@ def performance_profile(scores: Mapping[str, Sequence[np.ndarray]]) -> Figure:
         ax.step(taus, profile(np.concatenate(list(x)), taus), where="post", label=name)
     ax.axvline(0, color="grey", lw=0.8, ls=":")
     ax.axvline(1, color="grey", lw=0.8, ls=":")
-    ax.set(xlabel=r"normalised final return $\tau$ (0: untrained actor, 1: DDPG's mean)",
+    ax.set(xlabel=r"normalised final return $\tau$ (0: untrained actor, $\pm$1: DDPG's mean)",
            ylabel=r"share of runs above $\tau$", ylim=(0, 1.02),
            xlim=(-2, 2), title="Fig. 3, all tasks: performance profile")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)

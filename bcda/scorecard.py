@@ -513,11 +513,19 @@ def definition_sensitivity(data: Path = DATA, steps: int = 100_000, seeds: int =
 
 
 # ------------------------------------------------------------------ across tasks
+def normalised(final: np.ndarray, untrained: float, reference: float) -> np.ndarray:
+    """A task's returns on a shared scale: 0 at the untrained actor's return, one unit the
+    size of the reference's (DDPG's mean final) change from it. Where the reference ends
+    below the untrained actor (Ant) it sits at -1, not +1, so a higher return always
+    scores higher and the cross-task statistics keep their direction."""
+    return (np.asarray(final, float) - untrained) / abs(reference - untrained)
+
+
 def normalised_finals(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
                       arms: tuple[str, str] = ("DDPG", "BCDA-DDPG")) -> dict[str, list[np.ndarray]]:
-    """Fig. 3's final returns, normalised per task: 0 is the untrained actor's return (the
-    seed mean of the evaluations before the first update, the same actor for both arms),
-    1 is DDPG's mean final return. Per arm, one array of seeds per task."""
+    """Fig. 3's final returns, :func:`normalised` per task against the untrained actor (the
+    seed mean of the evaluations before the first update, the same actor for both arms)
+    and DDPG's mean final return. Per arm, one array of seeds per task."""
     f3 = _Cells("fig3", data, steps, seeds)
     out: dict[str, list[np.ndarray]] = {a: [] for a in arms}
     for t in f3.res.spec.tasks:
@@ -526,7 +534,7 @@ def normalised_finals(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
             continue
         low, high = f3.untrained(t, arms[0]), final_return(ms[0])
         for a, m in zip(arms, ms):
-            out[a].append((final_per_seed(m) - low) / (high - low))
+            out[a].append(normalised(final_per_seed(m), low, high))
     return out
 
 

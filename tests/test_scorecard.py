@@ -295,6 +295,19 @@ def test_the_ablation_frames_put_v1_beside_the_fixed_critic_without_doubling_the
     assert cov.drop("all")["fixed expected"].sum() > 95  # figures share runs, counted once
 
 
+@pytest.mark.parametrize("untrained,ddpg", [(-60.0, -42.0), (985.0, 180.0)],
+                         ids=["ddpg-improves", "ddpg-ends-below-the-untrained-actor"])
+def test_a_higher_return_scores_higher_on_the_shared_scale(untrained, ddpg):
+    """Ant's DDPG ends below its untrained actor (985 against about 180): a scale with 1 at
+    DDPG's mean would there score a better return lower, and the IQM, the probability of
+    improvement and the profile would count BCDA-DDPG's higher Ant returns as worse."""
+    returns = np.sort(np.random.default_rng(0).uniform(-2000, 2000, 50))
+    scores = sc.normalised(returns, untrained, ddpg)
+    assert np.all(np.diff(scores) > 0)
+    assert sc.normalised(untrained, untrained, ddpg) == 0
+    assert sc.normalised(ddpg, untrained, ddpg) == (1 if ddpg > untrained else -1)
+
+
 def test_the_across_task_numbers_wait_for_runs_instead_of_failing():
     """Before any fixed-critic run is stored, the aggregates are NaN and the profile names
     the arm without a line (the pages build while a rerun is under way)."""

@@ -169,9 +169,9 @@ def test_conditioning_facts_give_each_critics_weights_and_relative_rounding_and_
 def test_the_stored_conditioning_probe_is_what_the_code_gives_now():
     """The method page's reason v3 is not the default rests on
     ``data/diagnostics/v3_conditioning.json`` (``scripts/v3_conditioning.py``). v2's weights
-    are recomputed here to 1e-6 (it is well conditioned); v3's rounding differs between CPUs,
-    so only what the page says of it is checked: weights over 1,000 times v2's, and rounding
-    moving its Q by more than 1,000 times as much as v2's."""
+    are recomputed here to 0.1 % (its float32 nodes round differently on another CPU); v3's
+    rounding differs between CPUs far more, so only what the page says of it is checked:
+    weights over 1,000 times v2's, and rounding moving its Q over 1,000 times as far."""
     import sys
 
     from bcda.studies import conditioning_facts, read_diagnostic
@@ -179,7 +179,7 @@ def test_the_stored_conditioning_probe_is_what_the_code_gives_now():
     from v3_conditioning import rounding
 
     stored = read_diagnostic("v3_conditioning.json")
-    assert rounding(V2)["w_norm"] == pytest.approx(stored["rounding"]["v2"]["w_norm"], rel=1e-6)
+    assert rounding(V2)["w_norm"] == pytest.approx(stored["rounding"]["v2"]["w_norm"], rel=1e-3)
     now = rounding(V3)
     assert now["w_norm"] > 1000 * stored["rounding"]["v2"]["w_norm"]
     facts = conditioning_facts(stored)

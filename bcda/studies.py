@@ -80,9 +80,8 @@ def rules_table(data: Path = DATA, steps: int = 50_000, seeds: int = 3,
                         (1000 * r[f"{phase}_cpu_s"] / r[f"{phase}_calls"]).mean())
             rows.append(row)
     cols = ["seeds", "diverged", "diverged at", "max return per run", "best run",
-            "max average return",
-            "final return", f"step to {frac:.0%} of MLP final", "ms/step", "critic ms/update",
-            "actor ms/update"]
+            "max average return", "final return", f"step to {frac:.0%} of MLP final",
+            "ms/step", "critic ms/update", "actor ms/update"]
     return pd.DataFrame(rows).set_index(["task", "variant"]).reindex(columns=cols)
 
 
@@ -181,7 +180,8 @@ def policy_action_range(path: Path | None = None) -> dict[str, float]:
     for name, rows in (("v2", clean[default]), ("mlp", clean[clean["regressor"] == "MLP"])):
         if rows.empty:
             raise LookupError(f"policy_action_range: no {name} rows in the probe")
-        out[f"pa_{name}_min"], out[f"pa_{name}_max"] = map(float, rows["cosine"].agg(["min", "max"]))
+        out[f"pa_{name}_min"], out[f"pa_{name}_max"] = (float(rows["cosine"].min()),
+                                                        float(rows["cosine"].max()))
     return out
 
 
@@ -443,8 +443,8 @@ def read_diagnostic(name: str, directory: Path = DIAGNOSTICS, missing_ok: bool =
 def conditioning_facts(probe: dict) -> dict[str, float]:
     """The method page's numbers from ``scripts/v3_conditioning.py``: per critic (v2, v3)
     the output-weight norm after 100 accumulated fits and how far rounding (two threads, or
-    the fused path) moves Q at most, as a share of its largest value; and the range of cond(AᵀA) of v3's span
-    without its repeated linear columns on the tasks probed."""
+    the fused path) moves Q at most, as a share of its largest value; and the range of
+    cond(AᵀA) of v3's span without its repeated linear columns on the tasks probed."""
     out = {}
     for label, r in probe["rounding"].items():
         out[f"cond_{label}_w_norm"] = r["w_norm"]

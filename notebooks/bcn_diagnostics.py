@@ -278,15 +278,14 @@ plt.show()
 # %% tags=["nbval-check-output", "hide-input"]
 qtable = studies.q_scale_table(qs, within_steps)
 plots.save_table(qtable, out, "q_scale")
-for name, value in studies.q_scale_facts(qtable).items():  # the method page's numbers
+facts = studies.q_scale_facts(qtable)  # this page's numbers and the method page's
+for name, value in facts.items():
     glue(name, value, display=False)
 qtable.round(3)
 
 # %% tags=["nbval-check-output", "hide-input"]
-over = qtable["peak Q mean"]
 first = qtable["first step >= 900"]
 ms = qtable["critic ms/update"]
-one, mlp_row = "one BCN s0", "MLP critic s0"
 pair = studies.q_scale_group(qtable, "pair")
 dflt_rows = studies.q_scale_group(qtable, "pair, actor lr 1e-4")
 one_rows = studies.q_scale_group(qtable, "one BCN")
@@ -298,26 +297,27 @@ def at(rows) -> str:
 
 text = (
     f"With **one BCN** (the earlier default) the mean $Q$ passes the largest possible true "
-    f"value (100) early and peaks at {over[one]:.0f}, {over[one] / 100:.0f}x too large, while "
+    f"value (100) early and peaks at {facts['qs_one_peak']:.0f}, "
+    f"{facts['qs_one_peak'] / 100:.0f}x too large, while "
     "the fit error stays small: the critic fits its own inflated targets well. This is the "
     "overestimation of bootstrapped, actor-maximised Q-learning, grown by a "
-    f"linear-in-weights model whose output weights are large (W norm {qtable.loc[one, 'W norm']:.3g}). "
-    + (f"The MLP critic's $Q$ stays below 100 (peak {over[mlp_row]:.0f}). " if mlp_row in over
-       else "")
-    + "A larger ridge $\\lambda$, dropout 0.2 and one BCN per twin with the minimum target "
+    f"linear-in-weights model whose output weights are large (W norm {facts['qs_one_wnorm']:.3g}). "
+    f"The MLP critic's $Q$ stays below 100 (peak {facts['qs_mlp_peak']:.0f}). "
+    "A larger ridge $\\lambda$, dropout 0.2 and one BCN per twin with the minimum target "
     "(`n_critics=2`, the actor on the first) each slow or stop the inflation, but none both "
     "keeps $Q$ in scale and learns on both seeds tried.")
-if pair.any():
+if facts["qs_pair_n"]:
     text += (
         f"\n\nThe **pair** (two BCNs, $Q$ their minimum for the targets *and* the actor) "
-        f"reached 900 on {int(first[pair].notna().sum())} of {int(pair.sum())} seeds tried, at "
-        f"{at(pair)} steps, with $Q$ peaking at {over[pair].min():.0f}-{over[pair].max():.0f} "
-        f"(above the true bound on {int((over[pair] > 100).sum())} seeds).")
-if dflt_rows.any():
+        f"reached 900 on {facts['qs_pair_reached']} of {facts['qs_pair_n']} seeds tried, at "
+        f"{at(pair)} steps, with $Q$ peaking at "
+        f"{facts['qs_pair_peak_min']:.0f}-{facts['qs_pair_peak_max']:.0f} "
+        f"(above the true bound on {facts['qs_pair_above']} seeds).")
+if facts["qs_dflt_n"]:
     text += (
         f" With the slower actor (learning rate $10^{{-4}}$, **today's default**) $Q$ peaks at "
-        f"{over[dflt_rows].max():.0f} and {int(first[dflt_rows].notna().sum())} of "
-        f"{int(dflt_rows.sum())} seeds reached 900, at {at(dflt_rows)} steps. Neither holds "
+        f"{facts['qs_dflt_peak_max']:.0f} and {facts['qs_dflt_reached']} of "
+        f"{facts['qs_dflt_n']} seeds reached 900, at {at(dflt_rows)} steps. Neither holds "
         "1000 for long (the column of evaluations at or above 900): the broad critic now "
         "finds a good policy on every seed tried, but keeps it less well than the MLP critic. "
         f"A pair costs two BCN fits: {ms[dflt_rows].mean():.1f} ms per critic update against "
@@ -385,14 +385,14 @@ else:
 # %% tags=["nbval-check-output", "hide-input"]
 if acts is not None:
     last = rea.iloc[-1]
+    ratio = float(last[("bcn", "mean_sq_action")] / last[("mlp", "mean_sq_action")])
     glue("rea_probe_steps", int(rea.index[-1]), display=False)  # the method page's numbers
-    glue("rea_cost_ratio", float(last[("bcn", "mean_sq_action")] / last[("mlp", "mean_sq_action")]),
-         display=False)
+    glue("rea_cost_ratio", ratio, display=False)
     text = (
         f"After {rea.index[-1]:,} steps the MLP critic's actor pays a control cost of "
         f"{last[('mlp', 'mean_sq_action')]:.3f} per step (return {last[('mlp', 'return')]:.1f}); "
         f"the pair's actor pays {last[('bcn', 'mean_sq_action')]:.3f}, "
-        f"{last[('bcn', 'mean_sq_action')] / last[('mlp', 'mean_sq_action')]:.0f}x as much "
+        f"{ratio:.0f}x as much "
         f"(return {last[('bcn', 'return')]:.1f}), with "
         f"{last[('bcn', 'share_saturated')]:.0%} of its action components beyond 0.95. "
         f"About {50 * last[('bcn', 'mean_sq_action')]:.0f} of its episode's "

@@ -517,8 +517,13 @@ def normalised(final: np.ndarray, untrained: float, reference: float) -> np.ndar
     """A task's returns on a shared scale: 0 at the untrained actor's return, one unit the
     size of the reference's (DDPG's mean final) change from it. Where the reference ends
     below the untrained actor (Ant) it sits at -1, not +1, so a higher return always
-    scores higher and the cross-task statistics keep their direction."""
-    return (np.asarray(final, float) - untrained) / abs(reference - untrained)
+    scores higher and the cross-task statistics keep their direction. Raises where the
+    reference has not moved from the untrained actor: the task then has no unit."""
+    unit = abs(reference - untrained)
+    if not unit > 0:
+        raise ValueError(f"normalised: the reference's return ({reference:.4g}) is the untrained"
+                         f" actor's ({untrained:.4g}), so the task has no unit to scale by")
+    return (np.asarray(final, float) - untrained) / unit
 
 
 def normalised_finals(data: Path = DATA, steps: int = 100_000, seeds: int = 5,

@@ -308,6 +308,13 @@ def test_a_higher_return_scores_higher_on_the_shared_scale(untrained, ddpg):
     assert sc.normalised(ddpg, untrained, ddpg) == (1 if ddpg > untrained else -1)
 
 
+def test_the_shared_scale_refuses_a_task_without_a_unit():
+    """Where DDPG's mean equals the untrained actor's return the scale would divide by zero
+    and put inf or NaN into the IQM; it says why instead."""
+    with pytest.raises(ValueError, match="no unit"):
+        sc.normalised(np.array([1.0, 2.0]), 985.0, 985.0)
+
+
 def test_the_across_task_numbers_wait_for_runs_instead_of_failing():
     """Before any fixed-critic run is stored, the aggregates are NaN and the profile names
     the arm without a line (the pages build while a rerun is under way)."""

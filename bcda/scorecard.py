@@ -37,7 +37,7 @@ import pandas as pd
 from . import show
 from .bench import of_construction, step_ratios
 from .config import BCNConfig
-from .envs import ABBR
+from .envs import ABBR, TASKS
 from .paper import PAPER_TIME_RATIO, PAPER_VAR_RATIO
 from .results import (ARCHIVE, DATA, SpecResults, max_average_reward, moving_average, peak_step,
                       seed_matrix, seed_variance, timed_runs, untrained_return)
@@ -541,6 +541,19 @@ def normalised_finals(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
         for a, m in zip(arms, ms):
             out[a].append(normalised(final_per_seed(m), low, high))
     return out
+
+
+def reference_falls(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
+                    reference: str = "DDPG") -> list[str]:
+    """Fig. 3's tasks (Gymnasium names) on which ``reference``'s mean final return ends
+    below the untrained actor's: where :func:`normalised` puts the reference at -1."""
+    f3 = _Cells("fig3", data, steps, seeds)
+    falls = []
+    for t in f3.res.spec.tasks:
+        m = f3.matrix(t, reference)
+        if m is not None and final_return(m) < f3.untrained(t, reference):
+            falls.append(TASKS.get(t, t).split("-v")[0])
+    return falls
 
 
 def aggregates(scores: dict[str, list[np.ndarray]], n: int = 2000) -> pd.DataFrame:

@@ -102,7 +102,7 @@ scorecard.RULES
 # over Fig. 3's seven tasks (Agarwal et al., 2021): each run's final return (mean of its
 # last 10 evaluations) is normalised per task, 0 at the untrained actor's return (the
 # evaluations before the first update, the same actor for both arms) and 1 at DDPG's mean
-# final return; where DDPG's mean ends below the untrained actor's (Ant), it is -1, so a
+# final return; where DDPG's mean ends below the untrained actor's ({glue:text}`score_ref_falls`), it is -1, so a
 # higher return always scores higher. The interquartile mean (IQM) of all runs, and the
 # probability that a BCDA-DDPG run beats a DDPG run on the same task, each with a stratified bootstrap
 # interval (each task's runs resampled on their own; `scipy.stats.bootstrap`). rliable
@@ -111,6 +111,8 @@ scorecard.RULES
 
 # %% tags=["nbval-check-output", "hide-input"]
 finals = scorecard.normalised_finals(data, steps, seeds)
+glue("score_ref_falls", show.listing(scorecard.reference_falls(data, steps, seeds)) or "none",
+     display=False)
 agg = scorecard.aggregates(finals, n_boot)
 plots.save_table(agg, out, "aggregates")
 for key, r in zip(("ddpg", "bcda", "poi"), agg.itertuples()):

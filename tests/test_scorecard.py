@@ -355,3 +355,16 @@ def test_the_ablation_sentence_names_only_the_stored_fixed_critic_cells():
     got = tables.construction_sentence(t, {"fig3": "BCDA-DDPG", "fig4": "BCDA-TD3"})
     assert got == "BCDA-DDPG ends at **917** on INP (1,000) and **-7.79** on REA (-4.67)."
     assert tables.construction_sentence(t, {"fig4": "BCDA-TD3"}) == "no run is stored yet."
+
+
+def test_the_tasks_where_ddpg_falls_are_those_it_scores_below_zero_on():
+    """The pages name the tasks where the shared scale puts DDPG at -1; on the stored runs
+    they are exactly the tasks whose normalised DDPG mean is negative."""
+    falls = sc.reference_falls()
+    finals = sc.normalised_finals()
+    f3 = sc._Cells("fig3", sc.DATA, 100_000, 5)
+    tasks = [t for t in f3.res.spec.tasks
+             if f3.matrix(t, "DDPG") is not None and f3.matrix(t, "BCDA-DDPG") is not None]
+    negative = [sc.TASKS[t].split("-v")[0] for t, x in zip(tasks, finals["DDPG"]) if x.mean() < 0]
+    both = {sc.TASKS[t].split("-v")[0] for t in tasks}
+    assert falls and set(falls) & both == set(negative)

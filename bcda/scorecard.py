@@ -526,18 +526,23 @@ def normalised(final: np.ndarray, untrained: float, reference: float) -> np.ndar
     return (np.asarray(final, float) - untrained) / unit
 
 
-def normalised_finals(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
-                      arms: tuple[str, str] = ("DDPG", "BCDA-DDPG")) -> dict[str, list[np.ndarray]]:
-    """Fig. 3's final returns, :func:`normalised` per task against the untrained actor (the
-    seed mean of the evaluations before the first update, the same actor for both arms)
-    and DDPG's mean final return. Per arm, one array of seeds per task."""
+def _scales(data: Path, steps: int, seeds: int, arms: tuple[str, ...]):
+    """Per Fig. 3 task with every arm stored: the task, the arms' matrices, the untrained
+    actor's return (seed mean of the evaluations before the first update, the same actor
+    for every arm) and the first arm's mean final return: :func:`normalised`'s 0 and ±1."""
     f3 = _Cells("fig3", data, steps, seeds)
-    out: dict[str, list[np.ndarray]] = {a: [] for a in arms}
     for t in f3.res.spec.tasks:
         ms = [f3.matrix(t, a) for a in arms]
-        if any(m is None for m in ms):
-            continue
-        low, high = f3.untrained(t, arms[0]), final_return(ms[0])
+        if all(m is not None for m in ms):
+            yield t, ms, f3.untrained(t, arms[0]), final_return(ms[0])
+
+
+def normalised_finals(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
+                      arms: tuple[str, str] = ("DDPG", "BCDA-DDPG")) -> dict[str, list[np.ndarray]]:
+    """Fig. 3's final returns, :func:`normalised` per task against the untrained actor and
+    DDPG's mean final return (:func:`_scales`). Per arm, one array of seeds per task."""
+    out: dict[str, list[np.ndarray]] = {a: [] for a in arms}
+    for _, ms, low, high in _scales(data, steps, seeds, arms):
         for a, m in zip(arms, ms):
             out[a].append(normalised(final_per_seed(m), low, high))
     return out
@@ -547,13 +552,8 @@ def reference_falls(data: Path = DATA, steps: int = 100_000, seeds: int = 5,
                     reference: str = "DDPG") -> list[str]:
     """Fig. 3's tasks (Gymnasium names) on which ``reference``'s mean final return ends
     below the untrained actor's: where :func:`normalised` puts the reference at -1."""
-    f3 = _Cells("fig3", data, steps, seeds)
-    falls = []
-    for t in f3.res.spec.tasks:
-        m = f3.matrix(t, reference)
-        if m is not None and final_return(m) < f3.untrained(t, reference):
-            falls.append(TASKS.get(t, t).split("-v")[0])
-    return falls
+    return [TASKS.get(t, t).split("-v")[0]
+            for t, _, low, high in _scales(data, steps, seeds, (reference,)) if high < low]
 
 
 def aggregates(scores: dict[str, list[np.ndarray]], n: int = 2000) -> pd.DataFrame:

@@ -102,10 +102,10 @@ scorecard.RULES
 # over Fig. 3's seven tasks (Agarwal et al., 2021): each run's final return (mean of its
 # last 10 evaluations) is normalised per task, 0 at the untrained actor's return (the
 # evaluations before the first update, the same actor for both arms) and 1 at DDPG's mean
-# final return; where DDPG's mean ends below the untrained actor's ({glue:text}`score_ref_falls`), it is -1, so a
-# higher return always scores higher. The interquartile mean (IQM) of all runs, and the
-# probability that a BCDA-DDPG run beats a DDPG run on the same task, each with a stratified bootstrap
-# interval (each task's runs resampled on their own; `scipy.stats.bootstrap`). rliable
+# final return; where DDPG's mean ends below the untrained actor's
+# ({glue:text}`score_ref_falls`), it is -1, so a higher return always scores higher. The
+# interquartile mean (IQM) of all runs, and the probability that a BCDA-DDPG run beats a
+# DDPG run on the same task, each with a stratified bootstrap interval (each task's runs resampled on their own; `scipy.stats.bootstrap`). rliable
 # 1.2.0 does not import beside pandas 3 (its `arch` dependency fails), so the same
 # statistics come from scipy (`bcda.stats`).
 
